@@ -1,0 +1,1 @@
+//! Calibration (placeholder, filled by issue #3).

@@ -1,0 +1,132 @@
+//! The one place that fixes armcal's math conventions: scalar type, units, tolerances, frames.
+//!
+//! # Units
+//! * Lengths are millimetres everywhere (`_mm` in names).
+//! * Angles are **radians inside the library** (`_rad`), **degrees on every interface**
+//!   (machine files, CSV files, the CLI: `_deg`). Arcseconds (`_arcsec`) appear only in
+//!   reports and noise options. Convert with [`deg_to_rad`], [`rad_to_deg`], [`rad_to_arcsec`].
+//!
+//! # Frames and the link transform (the paper's Eq. 1, 3 and 7)
+//! Frame 1 is the arm's base frame (joint 1 turns about Z1). Link *k* (k = 1..6) carries
+//! frame *k* to frame *k+1*:
+//!
+//! ```text
+//! L_k(theta_k) = RotZ(theta_k + theta0_k) * TransZ(d_k) * TransY(b_k) * TransX(a_k)
+//!                * RotX(alpha_k + dalpha_k)
+//! P_ref        = T_base * L_1 * L_2 * ... * L_6 * [p; 1]
+//! ```
+//!
+//! * joint *k* turns about Z_k through the origin of frame *k* (the first factor of L_k);
+//! * `p` (`[probe] tip_mm`) is the probe-ball centre in frame 7, the frame of the probe;
+//! * `T_base` is the pose of frame 1 in the reference (instrument) frame.
+//!
+//! The paper writes its transform `T(i -> i+1)` with `theta_i` and the structure parameters
+//! `d_(i+1), b_(i+1), a_(i+1), alpha_(i+1)`; armcal indexes all of them by the joint, so the
+//! paper's `b3, b5, b7, a5, a7` are armcal's `b_2, b_4, b_6, a_4, a_6` (see
+//! `machines/romer-infinite-2.0.toml` for the line-by-line mapping).
+//!
+//! # The six perpendicularity errors
+//! `dalpha_k` is the perpendicularity error between the axis of joint *k* and the next axis
+//! (joint *k+1*; for k = 6 the probe axis Z7): the tilt, **about X_(k+1)**, of Z_(k+1) away
+//! from Y_k. With the nominal `alpha_k = -90 deg`, `Z_(k+1) = Y_k` exactly; a positive
+//! `dalpha_k` turns Z_(k+1) from Y_k towards Z_k (right-hand rule about X_(k+1)).
+//!
+//! ```text
+//!            Z1 (joint 1)                                 probe axis Z7
+//!             ^                                             ^  * probe-ball centre p
+//!             |                    Z5 (joint 5)    frame 7  | /
+//!             |          frame 4    ^   frame 5  __________ |/   (p = [a7, 0, b7] in frame 7
+//!             |       Z4 (elbow) o--+-----------o  wrist Z6 o     for the ROMER file)
+//!             |         (x)     /   arm 2 (b_4 along Y_4)   (x)  joint 6 turns about Z6
+//!             |                /
+//!             |    arm 1 (b_2 along Y_2), joint 3 turns about Z3 = arm 1 axis
+//!             |  /
+//!   frame 2   o----> Z2 (shoulder hinge), tilted from Y1 by dalpha_1 about X2
+//!             |
+//!   ==========+========== base (frame 1)
+//!
+//!   dalpha_1: Z2 vs Y1   (joints 1-2)      dalpha_4: Z5 vs Y4  (joints 4-5)
+//!   dalpha_2: Z3 vs Y2   (joints 2-3)      dalpha_5: Z6 vs Y5  (joints 5-6)
+//!   dalpha_3: Z4 vs Y3   (joints 3-4)      dalpha_6: Z7 vs Y6  (joint 6 - probe axis)
+//! ```
+//!
+//! The figure `docs/frames.svg` draws the same thing to scale for the ROMER file;
+//! `docs/conventions.md` derives the signs. The test `conventions_pin` in
+//! `kinematics::fk` checks that a small `dalpha_6` moves the tip by `dalpha_6` times the part
+//! of `p` perpendicular to X7, towards `X7 x p`.
+//!
+//! # Base pose
+//! `rotation_deg = [rx, ry, rz]` means `R = RotZ(rz) * RotY(ry) * RotX(rx)` (fixed axes X, then
+//! Y, then Z); the base translation is in the reference frame, mm.
+
+/// The scalar type of every computation.
+pub type Real = f64;
+
+/// Convert degrees to radians.
+///
+/// ```
+/// use armcal::conventions::deg_to_rad;
+/// assert!((deg_to_rad(180.0) - std::f64::consts::PI).abs() < 1e-15);
+/// ```
+#[inline]
+pub fn deg_to_rad(deg: Real) -> Real {
+    deg.to_radians()
+}
+
+/// Convert radians to degrees.
+#[inline]
+pub fn rad_to_deg(rad: Real) -> Real {
+    rad.to_degrees()
+}
+
+/// Arcseconds in one radian: 180 * 3600 / pi.
+pub const ARCSEC_PER_RAD: Real = 180.0 * 3600.0 / std::f64::consts::PI;
+
+/// Convert radians to arcseconds.
+///
+/// ```
+/// use armcal::conventions::{rad_to_arcsec, arcsec_to_rad};
+/// assert!((rad_to_arcsec(arcsec_to_rad(2.0)) - 2.0).abs() < 1e-12);
+/// ```
+#[inline]
+pub fn rad_to_arcsec(rad: Real) -> Real {
+    rad * ARCSEC_PER_RAD
+}
+
+/// Convert arcseconds to radians.
+#[inline]
+pub fn arcsec_to_rad(arcsec: Real) -> Real {
+    arcsec / ARCSEC_PER_RAD
+}
+
+/// Tolerances used by the numerical algorithms, in one place.
+pub mod tol {
+    use super::Real;
+
+    /// Relative singular-value threshold below which a direction of a least-squares problem is
+    /// treated as undetermined (rank deficiency): `sigma_i < RANK_REL * sigma_max`.
+    pub const RANK_REL: Real = 1e-10;
+
+    /// A fit whose relative condition number exceeds this is reported as ill-conditioned
+    /// (warnings, not errors).
+    pub const ILL_CONDITIONED: Real = 1e8;
+
+    /// Degenerate geometry: a point set whose spread along a needed direction, relative to
+    /// its overall size, is below this is rejected (collinear points for a plane, coplanar
+    /// points for a free sphere). 1e-9 relative is far below any real measurement noise
+    /// (sub-micrometre over a metre) yet far above double-precision round-off (1e-16).
+    pub const DEGENERATE_REL: Real = 1e-9;
+}
+
+/// A joint vector in radians, joint 1 first.
+pub type JointsRad = [Real; 6];
+
+/// Convert a joint vector from degrees to radians.
+pub fn joints_deg_to_rad(deg: &[Real; 6]) -> JointsRad {
+    deg.map(deg_to_rad)
+}
+
+/// Convert a joint vector from radians to degrees.
+pub fn joints_rad_to_deg(rad: &JointsRad) -> [Real; 6] {
+    rad.map(rad_to_deg)
+}

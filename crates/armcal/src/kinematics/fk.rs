@@ -1,0 +1,317 @@
+//! Forward kinematics: the probe-ball centre from six joint angles (the paper's Eq. 3 with
+//! the link transform of Eq. 7), one pose at a time or in batches.
+//!
+//! [`Chain`] caches everything about a [`Machine`] that does not depend on the joint angles
+//! (the constant factor `TransZ(d) TransY(b) TransX(a) RotX(alpha + dalpha)` of each link and the
+//! base pose), so a pose costs six sine/cosine pairs and about a hundred flops. The point is
+//! evaluated from the tip backwards (`v <- L_k v`), which needs no 4x4 products.
+//!
+//! ```
+//! use armcal::kinematics::Chain;
+//! use armcal::machine::{Link, Machine, Pose, Probe};
+//! // a straight vertical arm: every alpha = 0, links 100 mm along Z
+//! let link = Link::from_deg(0.0, 100.0, 0.0, 0.0, 0.0, 0.0, -180.0, 180.0);
+//! let probe = Probe { tip_mm: [0.0, 0.0, 50.0], ball_diameter_mm: 6.0 };
+//! let m = Machine::new("stick", Pose::IDENTITY, [link; 6], probe).unwrap();
+//! let p = Chain::new(&m).fk(&[0.0; 6]);
+//! assert!((p[2] - 650.0).abs() < 1e-12);
+//! ```
+
+use crate::conventions::Real;
+use crate::machine::Machine;
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+/// The constant part of one link.
+#[derive(Debug, Clone, Copy)]
+struct LinkConst {
+    theta_offset_rad: Real,
+    /// (a, b, d): the translation TransZ(d) TransY(b) TransX(a) = (a, b, d).
+    t: [Real; 3],
+    cos_beta: Real,
+    sin_beta: Real,
+}
+
+/// A machine prepared for fast forward kinematics.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    links: [LinkConst; 6],
+    tip: [Real; 3],
+    base_r: Matrix3<Real>,
+    base_t: Vector3<Real>,
+}
+
+/// Position and orientation of every frame of the chain for one pose, in the reference frame.
+///
+/// `origin[k]`, `rot[k]` for k = 0..7 are frames 1..7 (index 0 is frame 1 = the base frame
+/// placed by `T_base`); `rot_theta[k]` is frame k+1 turned by its joint (the frame in which
+/// `d, b, a` are applied) and `tip` is the probe-ball centre.
+#[derive(Debug, Clone)]
+pub struct Frames {
+    /// Origins of frames 1..7, mm.
+    pub origin: [Vector3<Real>; 7],
+    /// Rotations of frames 1..7.
+    pub rot: [Matrix3<Real>; 7],
+    /// Rotations of frames 1..6 after their joint's `RotZ(theta + theta0)`.
+    pub rot_theta: [Matrix3<Real>; 6],
+    /// The probe-ball centre, mm.
+    pub tip: Vector3<Real>,
+}
+
+impl Chain {
+    /// Prepare a machine.
+    pub fn new(m: &Machine) -> Self {
+        let links = m.links().map(|l| {
+            let beta = l.alpha_rad + l.dalpha_rad;
+            LinkConst {
+                theta_offset_rad: l.theta_offset_rad,
+                t: [l.a_mm, l.b_mm, l.d_mm],
+                cos_beta: beta.cos(),
+                sin_beta: beta.sin(),
+            }
+        });
+        Chain {
+            links,
+            tip: m.probe().tip_mm,
+            base_r: m.base().rotation(),
+            base_t: Vector3::from(m.base().translation_mm),
+        }
+    }
+
+    /// Probe-ball centre (mm, reference frame) for joint angles in radians.
+    #[inline]
+    pub fn fk(&self, joints_rad: &[Real; 6]) -> [Real; 3] {
+        let [mut x, mut y, mut z] = self.tip;
+        for k in (0..6).rev() {
+            let l = &self.links[k];
+            // RotX(beta)
+            let y1 = l.cos_beta * y - l.sin_beta * z;
+            let z1 = l.sin_beta * y + l.cos_beta * z;
+            // translation (a, b, d)
+            let x2 = x + l.t[0];
+            let y2 = y1 + l.t[1];
+            let z2 = z1 + l.t[2];
+            // RotZ(theta + theta0)
+            let (s, c) = (joints_rad[k] + l.theta_offset_rad).sin_cos();
+            x = c * x2 - s * y2;
+            y = s * x2 + c * y2;
+            z = z2;
+        }
+        let r = &self.base_r;
+        [
+            r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + self.base_t.x,
+            r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + self.base_t.y,
+            r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + self.base_t.z,
+        ]
+    }
+
+    /// Probe-ball centre for joint angles in degrees.
+    pub fn fk_deg(&self, joints_deg: &[Real; 6]) -> [Real; 3] {
+        self.fk(&joints_deg.map(Real::to_radians))
+    }
+
+    /// Forward kinematics of many poses (rad) on the calling thread.
+    ///
+    /// `out` must have the same length as `joints_rad`; extra elements on either side are
+    /// ignored (the shorter length wins).
+    pub fn fk_batch(&self, joints_rad: &[[Real; 6]], out: &mut [[Real; 3]]) {
+        for (q, o) in joints_rad.iter().zip(out.iter_mut()) {
+            *o = self.fk(q);
+        }
+    }
+
+    /// Forward kinematics of many poses, spread over the rayon thread pool.
+    pub fn fk_batch_par(&self, joints_rad: &[[Real; 6]]) -> Vec<[Real; 3]> {
+        joints_rad.par_iter().map(|q| self.fk(q)).collect()
+    }
+
+    /// Every frame of the chain for one pose (rad): what the Jacobians are built from.
+    pub fn frames(&self, joints_rad: &[Real; 6]) -> Frames {
+        let mut origin = [Vector3::zeros(); 7];
+        let mut rot = [Matrix3::identity(); 7];
+        let mut rot_theta = [Matrix3::identity(); 6];
+        origin[0] = self.base_t;
+        rot[0] = self.base_r;
+        for k in 0..6 {
+            let l = &self.links[k];
+            let (s, c) = (joints_rad[k] + l.theta_offset_rad).sin_cos();
+            let rz = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+            let rt = rot[k] * rz;
+            rot_theta[k] = rt;
+            origin[k + 1] = origin[k] + rt * Vector3::from(l.t);
+            let rx = Matrix3::new(
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                l.cos_beta,
+                -l.sin_beta,
+                0.0,
+                l.sin_beta,
+                l.cos_beta,
+            );
+            rot[k + 1] = rt * rx;
+        }
+        let tip = origin[6] + rot[6] * Vector3::from(self.tip);
+        Frames {
+            origin,
+            rot,
+            rot_theta,
+            tip,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::machine::{Link, Pose, Probe};
+    use crate::test_machines::romer_like;
+
+    /// Reference FK: the literal product of 4x4 homogeneous matrices of the paper's Eq. 7.
+    fn fk_reference(m: &Machine, q: &[Real; 6]) -> Vector3<Real> {
+        use nalgebra::Matrix4;
+        let rz = |t: Real| {
+            let (s, c) = t.sin_cos();
+            Matrix4::new(c, -s, 0., 0., s, c, 0., 0., 0., 0., 1., 0., 0., 0., 0., 1.)
+        };
+        let rx = |t: Real| {
+            let (s, c) = t.sin_cos();
+            Matrix4::new(1., 0., 0., 0., 0., c, -s, 0., 0., s, c, 0., 0., 0., 0., 1.)
+        };
+        let tr = |x: Real, y: Real, z: Real| {
+            Matrix4::new(1., 0., 0., x, 0., 1., 0., y, 0., 0., 1., z, 0., 0., 0., 1.)
+        };
+        let b = m.base();
+        let r = b.rotation();
+        let mut t = Matrix4::identity();
+        t.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+        t[(0, 3)] = b.translation_mm[0];
+        t[(1, 3)] = b.translation_mm[1];
+        t[(2, 3)] = b.translation_mm[2];
+        for (l, th) in m.links().iter().zip(q) {
+            t = t
+                * rz(th + l.theta_offset_rad)
+                * tr(0., 0., l.d_mm)
+                * tr(0., l.b_mm, 0.)
+                * tr(l.a_mm, 0., 0.)
+                * rx(l.alpha_rad + l.dalpha_rad);
+        }
+        let p = m.probe().tip_mm;
+        let v = t * nalgebra::Vector4::new(p[0], p[1], p[2], 1.0);
+        Vector3::new(v.x, v.y, v.z)
+    }
+
+    #[test]
+    fn fast_fk_matches_matrix_product() {
+        let m = romer_like()
+            .with_dalpha_rad([1e-3, -2e-3, 3e-4, 5e-4, -7e-4, 9e-4])
+            .unwrap()
+            .with_base(Pose::from_deg([100.0, -20.0, 5.0], [3.0, -40.0, 170.0]))
+            .unwrap();
+        let c = Chain::new(&m);
+        let poses = [
+            [0.0; 6],
+            [0.3, -1.0, 2.0, 0.5, -2.5, 1.0],
+            [3.0, 1.2, -0.4, -1.1, 0.9, -2.0],
+        ];
+        for q in &poses {
+            let a = Vector3::from(c.fk(q));
+            let b = fk_reference(&m, q);
+            let f = c.frames(q).tip;
+            // both sides are a dozen double-precision products of lengths ~1e3 mm: 1e-9 mm
+            // is ~1e-12 relative, a few hundred ulps.
+            assert!((a - b).norm() < 1e-9, "{a} vs {b}");
+            assert!((f - b).norm() < 1e-9);
+        }
+    }
+
+    /// Pins the convention of dalpha_6 (issue #2): a small dalpha_6 moves the tip by
+    /// dalpha_6 times the part of p perpendicular to X7, in the direction X7 x p.
+    #[test]
+    fn conventions_pin() {
+        let m = romer_like();
+        let q = [0.4, -0.7, 1.1, 0.3, -0.9, 0.6];
+        let eps = 1e-7;
+        let mut d = [0.0; 6];
+        d[5] = eps;
+        let m2 = m.with_dalpha_rad(d).unwrap();
+        let f = Chain::new(&m).frames(&q);
+        let moved = Vector3::from(Chain::new(&m2).fk(&q)) - f.tip;
+        let x7 = f.rot[6].column(0).into_owned();
+        let p_ref = f.rot[6] * Vector3::from(m.probe().tip_mm);
+        let perp = p_ref - x7 * x7.dot(&p_ref);
+        let expected = x7.cross(&p_ref) * eps;
+        // first-order: the second-order term is eps^2 |p| / 2 ~ 1e-12 mm
+        assert!((moved - expected).norm() < 1e-10, "{moved} vs {expected}");
+        assert!((moved.norm() - eps * perp.norm()).abs() < 1e-10);
+        // and with alpha_6 = -90 deg, a positive dalpha_6 turns Z7 from Y6 towards Z6
+        let z7 = f.rot[6].column(2).into_owned();
+        let f2 = Chain::new(&m2).frames(&q);
+        let dz7 = f2.rot[6].column(2) - z7;
+        let z6 = f.rot_theta[5].column(2).into_owned();
+        assert!(dz7.dot(&z6) > 0.9 * eps);
+    }
+
+    #[test]
+    fn joint_turns_about_its_axis() {
+        // turning joint k by 180 deg maps the tip to its mirror through the axis of joint k
+        let m = romer_like();
+        let c = Chain::new(&m);
+        let q = [0.2, 0.5, -0.3, 0.8, 0.1, -0.4];
+        for k in 0..6 {
+            let f = c.frames(&q);
+            let mut q2 = q;
+            q2[k] += std::f64::consts::PI;
+            let p2 = Vector3::from(c.fk(&q2));
+            let z = f.rot[k].column(2).into_owned();
+            let o = f.origin[k];
+            let r = f.tip - o;
+            let mirrored = o + z * (2.0 * z.dot(&r)) - r;
+            assert!((p2 - mirrored).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn batch_equals_single() {
+        let m = romer_like();
+        let c = Chain::new(&m);
+        let qs: Vec<[Real; 6]> = (0..50)
+            .map(|i| {
+                let t = i as Real * 0.1;
+                [t, -t, 0.5 * t, t.sin(), t.cos(), 0.1]
+            })
+            .collect();
+        let mut out = vec![[0.0; 3]; qs.len()];
+        c.fk_batch(&qs, &mut out);
+        let par = c.fk_batch_par(&qs);
+        for ((q, a), b) in qs.iter().zip(&out).zip(&par) {
+            assert_eq!(*a, c.fk(q));
+            assert_eq!(a, b);
+        }
+    }
+
+    #[test]
+    fn simple_planar_closed_form() {
+        // two 100 mm links along Y, all twists zero: a planar arm in the XY plane.
+        let mut links = [Link::from_deg(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -180.0, 180.0); 6];
+        links[0].b_mm = 100.0;
+        links[1].b_mm = 100.0;
+        let m = Machine::new(
+            "planar",
+            Pose::IDENTITY,
+            links,
+            Probe {
+                tip_mm: [0.0; 3],
+                ball_diameter_mm: 0.0,
+            },
+        )
+        .unwrap();
+        let (t1, t2) = (0.3_f64, 0.5_f64);
+        let p = Chain::new(&m).fk(&[t1, t2, 0.0, 0.0, 0.0, 0.0]);
+        // Y rotated by theta: (-sin, cos)
+        let ex = -100.0 * t1.sin() - 100.0 * (t1 + t2).sin();
+        let ey = 100.0 * t1.cos() + 100.0 * (t1 + t2).cos();
+        assert!((p[0] - ex).abs() < 1e-12 && (p[1] - ey).abs() < 1e-12 && p[2].abs() < 1e-12);
+    }
+}

@@ -1,0 +1,164 @@
+//! Position-only inverse kinematics by damped least squares.
+//!
+//! The arm has six joints and a point has three coordinates, so a target point has a
+//! three-dimensional family of solutions; the solver returns the one it reaches from the given
+//! start (the simulator uses this to probe a sphere in varied postures). Each step solves
+//! `(J J^T + lambda^2 I) y = e`, `dtheta = J^T y` (Wampler's damped least squares), limits the
+//! step, and clamps every joint into its range.
+
+use super::fk::Chain;
+use crate::conventions::Real;
+use crate::machine::Machine;
+use nalgebra::{Matrix3, Vector3, Vector6};
+use thiserror::Error;
+
+/// Why inverse kinematics failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum IkError {
+    /// The iteration limit was reached before the tip came within tolerance of the target.
+    #[error(
+        "inverse kinematics did not converge: {residual_mm:.3e} mm from the target after \
+         {iterations} iterations (tolerance {tolerance_mm:.1e} mm)"
+    )]
+    NotConverged {
+        /// Iterations done.
+        iterations: usize,
+        /// Remaining distance, mm.
+        residual_mm: Real,
+        /// The tolerance asked for, mm.
+        tolerance_mm: Real,
+    },
+    /// A target coordinate or start angle is not finite.
+    #[error("inverse kinematics input is not finite")]
+    NonFinite,
+}
+
+/// Options of the solver.
+#[derive(Debug, Clone, Copy)]
+pub struct IkOptions {
+    /// Stop when the tip is this close to the target, mm.
+    pub tolerance_mm: Real,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Damping, mm (the `lambda` of damped least squares).
+    pub damping_mm: Real,
+    /// Largest change of any joint in one step, rad.
+    pub max_step_rad: Real,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            tolerance_mm: 1e-9,
+            max_iterations: 500,
+            damping_mm: 1.0,
+            max_step_rad: 0.2,
+        }
+    }
+}
+
+/// A converged solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkSolution {
+    /// Joint angles, rad, inside the machine's ranges.
+    pub joints_rad: [Real; 6],
+    /// Distance of the tip from the target, mm.
+    pub residual_mm: Real,
+    /// Iterations used.
+    pub iterations: usize,
+}
+
+/// Move the probe-ball centre to `target_mm` starting from `start_rad`.
+///
+/// ```
+/// use armcal::kinematics::{solve_position, IkOptions, Chain};
+/// # use armcal::machine::{Link, Machine, Pose, Probe};
+/// # let mut links = [Link::from_deg(0.0, 0.0, 300.0, 0.0, -90.0, 0.0, -180.0, 180.0); 6];
+/// # let m = Machine::new("demo", Pose::IDENTITY, links,
+/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 }).unwrap();
+/// let start = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
+/// let target = Chain::new(&m).fk(&[0.2, 0.1, 0.4, 0.3, 0.6, 0.5]);
+/// let s = solve_position(&m, target, start, &IkOptions::default()).unwrap();
+/// assert!(s.residual_mm < 1e-9);
+/// ```
+pub fn solve_position(
+    machine: &Machine,
+    target_mm: [Real; 3],
+    start_rad: [Real; 6],
+    opts: &IkOptions,
+) -> Result<IkSolution, IkError> {
+    if target_mm.iter().chain(start_rad.iter()).any(|v| !v.is_finite()) {
+        return Err(IkError::NonFinite);
+    }
+    let chain = Chain::new(machine);
+    let links = machine.links();
+    let target = Vector3::from(target_mm);
+    let mut q = start_rad;
+    for (qi, l) in q.iter_mut().zip(links) {
+        *qi = qi.clamp(l.min_rad, l.max_rad);
+    }
+    let mut residual = Real::INFINITY;
+    for it in 0..opts.max_iterations {
+        let (p, j) = chain.joint_jacobian(&q);
+        let e = target - p;
+        residual = e.norm();
+        if residual <= opts.tolerance_mm {
+            return Ok(IkSolution {
+                joints_rad: q,
+                residual_mm: residual,
+                iterations: it,
+            });
+        }
+        // damping fades as the target is approached so the last steps are Gauss-Newton
+        let lambda = opts.damping_mm.min(residual);
+        let a: Matrix3<Real> = j * j.transpose() + Matrix3::identity() * (lambda * lambda);
+        let Some(y) = a.cholesky().map(|c| c.solve(&e)) else {
+            break;
+        };
+        let mut dq: Vector6<Real> = j.transpose() * y;
+        let m = dq.amax();
+        if m > opts.max_step_rad {
+            dq *= opts.max_step_rad / m;
+        }
+        for (i, l) in links.iter().enumerate() {
+            q[i] = (q[i] + dq[i]).clamp(l.min_rad, l.max_rad);
+        }
+    }
+    Err(IkError::NotConverged {
+        iterations: opts.max_iterations,
+        residual_mm: residual,
+        tolerance_mm: opts.tolerance_mm,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_machines::romer_like;
+
+    #[test]
+    fn reaches_reachable_targets_within_ranges() {
+        let m = romer_like();
+        let c = Chain::new(&m);
+        let truth = [0.5, 0.9, -0.6, 0.7, 1.2, -0.5];
+        let target = c.fk(&truth);
+        let s = solve_position(&m, target, [0.3, 1.2, -0.2, 0.4, 0.8, 0.0], &IkOptions::default())
+            .unwrap();
+        let p = Vector3::from(c.fk(&s.joints_rad));
+        assert!((p - Vector3::from(target)).norm() < 1e-9);
+        assert!(m.check_range(&s.joints_rad).is_ok());
+    }
+
+    #[test]
+    fn unreachable_target_is_a_typed_error() {
+        let m = romer_like();
+        // 10 m away: farther than the arm's length
+        let r = solve_position(&m, [1e4, 0.0, 0.0], [0.0; 6], &IkOptions::default());
+        match r {
+            Err(IkError::NotConverged { residual_mm, .. }) => assert!(residual_mm > 1e3),
+            other => panic!("expected NotConverged, got {other:?}"),
+        }
+        let r = solve_position(&m, [Real::NAN, 0.0, 0.0], [0.0; 6], &IkOptions::default());
+        assert_eq!(r, Err(IkError::NonFinite));
+    }
+}

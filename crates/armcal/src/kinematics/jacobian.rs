@@ -1,0 +1,297 @@
+//! Analytic Jacobians of the probe-ball centre: with respect to the six joint angles and with
+//! respect to every model parameter ([`Param`]).
+//!
+//! Every column is a screw or a translation read off the chain's frames ([`Chain::frames`]):
+//! a joint or zero offset turns about `Z_k` through `o_k`; `d, b, a` translate along
+//! `Z_k, Y_k', X_k'`; `alpha, dalpha` turn about `X_(k+1)` through `o_(k+1)`. Units: mm per rad
+//! for angles, mm per mm for lengths. Checked against central finite differences in the tests.
+
+use super::fk::Chain;
+use crate::conventions::Real;
+use crate::machine::Machine;
+use nalgebra::{Matrix3, Matrix3x6, Vector3};
+
+/// The kind of a per-link parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum LinkParam {
+    /// Zero offset `theta0`, rad.
+    ThetaOffset,
+    /// `d`, mm.
+    D,
+    /// `b`, mm.
+    B,
+    /// `a`, mm.
+    A,
+    /// Nominal twist `alpha`, rad.
+    Alpha,
+    /// Perpendicularity error `dalpha`, rad (same column as `Alpha`).
+    DAlpha,
+}
+
+impl LinkParam {
+    /// All six kinds, in storage order.
+    pub const ALL: [LinkParam; 6] = [
+        LinkParam::ThetaOffset,
+        LinkParam::D,
+        LinkParam::B,
+        LinkParam::A,
+        LinkParam::Alpha,
+        LinkParam::DAlpha,
+    ];
+    fn key(self) -> &'static str {
+        match self {
+            LinkParam::ThetaOffset => "theta_offset",
+            LinkParam::D => "d",
+            LinkParam::B => "b",
+            LinkParam::A => "a",
+            LinkParam::Alpha => "alpha",
+            LinkParam::DAlpha => "dalpha",
+        }
+    }
+}
+
+/// One model parameter. Angles are rad, lengths mm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Param {
+    /// A parameter of link `k` (0-based index, joint k+1).
+    Link(usize, LinkParam),
+    /// Component `i` (0..3) of the probe tip in frame 7, mm.
+    Tip(usize),
+    /// Component `i` (0..3) of the base translation, mm.
+    BaseTranslation(usize),
+    /// Base rotation angle `i` (0 = rx, 1 = ry, 2 = rz), rad.
+    BaseRotation(usize),
+}
+
+impl Param {
+    /// Number of distinct parameters.
+    pub const COUNT: usize = 36 + 3 + 6;
+
+    /// Every parameter in a fixed order (links 1..6 x [`LinkParam::ALL`], tip, base).
+    pub fn all() -> Vec<Param> {
+        let mut v = Vec::with_capacity(Self::COUNT);
+        for k in 0..6 {
+            for p in LinkParam::ALL {
+                v.push(Param::Link(k, p));
+            }
+        }
+        v.extend((0..3).map(Param::Tip));
+        v.extend((0..3).map(Param::BaseTranslation));
+        v.extend((0..3).map(Param::BaseRotation));
+        v
+    }
+
+    /// A readable name with its unit, e.g. `dalpha_3_rad`, `b_2_mm`, `base_rz_rad`.
+    pub fn name(&self) -> String {
+        match *self {
+            Param::Link(k, p) => {
+                let unit = match p {
+                    LinkParam::D | LinkParam::B | LinkParam::A => "mm",
+                    _ => "rad",
+                };
+                format!("{}_{}_{unit}", p.key(), k + 1)
+            }
+            Param::Tip(i) => format!("tip_{}_mm", ["x", "y", "z"][i.min(2)]),
+            Param::BaseTranslation(i) => format!("base_t{}_mm", ["x", "y", "z"][i.min(2)]),
+            Param::BaseRotation(i) => format!("base_r{}_rad", ["x", "y", "z"][i.min(2)]),
+        }
+    }
+
+    /// Whether this is an angle (rad) rather than a length (mm).
+    pub fn is_angle(&self) -> bool {
+        matches!(
+            self,
+            Param::BaseRotation(_)
+                | Param::Link(
+                    _,
+                    LinkParam::ThetaOffset | LinkParam::Alpha | LinkParam::DAlpha
+                )
+        )
+    }
+}
+
+/// Read one parameter of a machine (rad or mm).
+pub fn param_value(m: &Machine, p: Param) -> Real {
+    match p {
+        Param::Link(k, lp) => {
+            let l = &m.links()[k.min(5)];
+            match lp {
+                LinkParam::ThetaOffset => l.theta_offset_rad,
+                LinkParam::D => l.d_mm,
+                LinkParam::B => l.b_mm,
+                LinkParam::A => l.a_mm,
+                LinkParam::Alpha => l.alpha_rad,
+                LinkParam::DAlpha => l.dalpha_rad,
+            }
+        }
+        Param::Tip(i) => m.probe().tip_mm[i.min(2)],
+        Param::BaseTranslation(i) => m.base().translation_mm[i.min(2)],
+        Param::BaseRotation(i) => m.base().rotation_rad[i.min(2)],
+    }
+}
+
+/// A copy of `m` with parameter `p` set to `value` (rad or mm).
+pub fn with_param(
+    m: &Machine,
+    p: Param,
+    value: Real,
+) -> Result<Machine, crate::machine::MachineError> {
+    match p {
+        Param::BaseTranslation(i) => {
+            let mut b = *m.base();
+            b.translation_mm[i.min(2)] = value;
+            m.with_base(b)
+        }
+        Param::BaseRotation(i) => {
+            let mut b = *m.base();
+            b.rotation_rad[i.min(2)] = value;
+            m.with_base(b)
+        }
+        Param::Tip(i) => m.modified(|_, probe| probe.tip_mm[i.min(2)] = value),
+        Param::Link(k, lp) => m.modified(|links, _| {
+            let l = &mut links[k.min(5)];
+            match lp {
+                LinkParam::ThetaOffset => l.theta_offset_rad = value,
+                LinkParam::D => l.d_mm = value,
+                LinkParam::B => l.b_mm = value,
+                LinkParam::A => l.a_mm = value,
+                LinkParam::Alpha => l.alpha_rad = value,
+                LinkParam::DAlpha => l.dalpha_rad = value,
+            }
+        }),
+    }
+}
+
+impl Chain {
+    /// Jacobian of the tip (mm, reference frame) with respect to the joint angles (rad):
+    /// column k is `Z_k x (P - o_k)`.
+    pub fn joint_jacobian(&self, joints_rad: &[Real; 6]) -> (Vector3<Real>, Matrix3x6<Real>) {
+        let f = self.frames(joints_rad);
+        let mut j = Matrix3x6::zeros();
+        for k in 0..6 {
+            let z = f.rot[k].column(2).into_owned();
+            j.set_column(k, &z.cross(&(f.tip - f.origin[k])));
+        }
+        (f.tip, j)
+    }
+}
+
+/// Derivatives of the tip with respect to a list of parameters, for one pose.
+///
+/// Returns the tip (mm) and one column per parameter (mm/rad or mm/mm), in the order given.
+pub fn param_jacobian(
+    m: &Machine,
+    chain: &Chain,
+    joints_rad: &[Real; 6],
+    params: &[Param],
+) -> (Vector3<Real>, Vec<Vector3<Real>>) {
+    let f = chain.frames(joints_rad);
+    let base_t = Vector3::from(m.base().translation_mm);
+    let [_, ry, rz] = m.base().rotation_rad;
+    let rot_z = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), rz);
+    let rot_y = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), ry);
+    let cols = params
+        .iter()
+        .map(|p| match *p {
+            Param::Link(k, lp) => {
+                let k = k.min(5);
+                let rt: &Matrix3<Real> = &f.rot_theta[k];
+                match lp {
+                    LinkParam::ThetaOffset => {
+                        let z = f.rot[k].column(2).into_owned();
+                        z.cross(&(f.tip - f.origin[k]))
+                    }
+                    LinkParam::D => rt.column(2).into_owned(),
+                    LinkParam::B => rt.column(1).into_owned(),
+                    LinkParam::A => rt.column(0).into_owned(),
+                    LinkParam::Alpha | LinkParam::DAlpha => {
+                        let x = rt.column(0).into_owned();
+                        x.cross(&(f.tip - f.origin[k + 1]))
+                    }
+                }
+            }
+            Param::Tip(i) => f.rot[6].column(i.min(2)).into_owned(),
+            Param::BaseTranslation(i) => {
+                let mut e = Vector3::zeros();
+                e[i.min(2)] = 1.0;
+                e
+            }
+            Param::BaseRotation(i) => {
+                // R = Rz Ry Rx: d/drx -> axis Rz Ry ex, d/dry -> Rz ey, d/drz -> ez
+                let axis = match i {
+                    0 => rot_z * rot_y * Vector3::x(),
+                    1 => rot_z * Vector3::y(),
+                    _ => Vector3::z(),
+                };
+                axis.cross(&(f.tip - base_t))
+            }
+        })
+        .collect();
+    (f.tip, cols)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::machine::Pose;
+    use crate::test_machines::romer_like;
+
+    fn test_machine() -> Machine {
+        romer_like()
+            .with_dalpha_rad([1e-3, -2e-3, 3e-4, 5e-4, -7e-4, 9e-4])
+            .unwrap()
+            .with_base(Pose::from_deg([100.0, -20.0, 5.0], [13.0, -40.0, 170.0]))
+            .unwrap()
+    }
+
+    /// Central differences with step h have truncation error ~ h^2 |P'''| / 6; with
+    /// h = 1e-6 (rad or mm) and |P'''| <~ 2e3 mm that is ~3e-10, and round-off is
+    /// ~ 1e-16 * 2e3 / 1e-6 = 2e-7 mm per unit. 1e-6 bounds both comfortably.
+    const FD_TOL: Real = 1e-6;
+
+    #[test]
+    fn joint_jacobian_matches_finite_differences() {
+        let m = test_machine();
+        let c = Chain::new(&m);
+        let q = [0.3, -0.8, 1.3, 0.6, -1.9, 0.7];
+        let (_, j) = c.joint_jacobian(&q);
+        let h = 1e-6;
+        for k in 0..6 {
+            let (mut qp, mut qm) = (q, q);
+            qp[k] += h;
+            qm[k] -= h;
+            let fd = (Vector3::from(c.fk(&qp)) - Vector3::from(c.fk(&qm))) / (2.0 * h);
+            assert!((fd - j.column(k)).norm() < FD_TOL, "joint {k}");
+        }
+    }
+
+    #[test]
+    fn param_jacobian_matches_finite_differences() {
+        let m = test_machine();
+        let c = Chain::new(&m);
+        let params = Param::all();
+        assert_eq!(params.len(), Param::COUNT);
+        for q in [[0.3, -0.8, 1.3, 0.6, -1.9, 0.7], [0.0; 6]] {
+            let (_, cols) = param_jacobian(&m, &c, &q, &params);
+            let h = 1e-6;
+            for (p, col) in params.iter().zip(&cols) {
+                let v = param_value(&m, *p);
+                let mp = with_param(&m, *p, v + h).unwrap();
+                let mm = with_param(&m, *p, v - h).unwrap();
+                let fd = (Vector3::from(Chain::new(&mp).fk(&q))
+                    - Vector3::from(Chain::new(&mm).fk(&q)))
+                    / (2.0 * h);
+                assert!((fd - col).norm() < FD_TOL, "{}: {fd} vs {col}", p.name());
+            }
+        }
+    }
+
+    #[test]
+    fn names_carry_units() {
+        for p in Param::all() {
+            let n = p.name();
+            assert!(n.ends_with("_mm") || n.ends_with("_rad"), "{n}");
+            assert_eq!(p.is_angle(), n.ends_with("_rad"), "{n}");
+        }
+    }
+}

@@ -1,0 +1,11 @@
+//! Kinematics of the arm: forward kinematics, Jacobians, position-only inverse kinematics.
+//!
+//! Nothing here touches files; machines come in as [`crate::machine::Machine`] values.
+
+mod fk;
+mod ik;
+mod jacobian;
+
+pub use fk::{Chain, Frames};
+pub use ik::{solve_position, IkError, IkOptions, IkSolution};
+pub use jacobian::{param_jacobian, param_value, with_param, LinkParam, Param};

@@ -1,0 +1,23 @@
+//! # armcal
+//!
+//! Calibration of articulated arm coordinate measuring machines (AACMMs).
+//!
+//! * [`conventions`]: units, frames, tolerances — read this first.
+//! * [`machine`]: the arm's geometry, validated.
+//! * [`kinematics`]: forward kinematics, Jacobians, inverse kinematics.
+//! * [`fit`]: least-squares geometric fits (plane, line, circle, sphere).
+//! * [`calib`]: the paper's two-point symmetric method, the exact model-based estimator,
+//!   the virtual arm and the standard-sphere verification.
+//!
+//! The library does no file or terminal IO; the `armcal-io` crate adapts file formats and
+//! `armcal-cli` is the command-line program.
+#![deny(missing_docs)]
+
+pub mod calib;
+pub mod conventions;
+pub mod fit;
+pub mod kinematics;
+pub mod machine;
+
+#[cfg(test)]
+pub(crate) mod test_machines;
