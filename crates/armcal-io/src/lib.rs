@@ -1,1 +1,16 @@
-//! File-format adapters.
+//! File-format adapters for armcal: the library's kinematics and fits never touch files;
+//! this crate turns files into validated library values and back, with errors that say
+//! which file, line and column were wrong.
+//!
+//! * [`error`]: [`FormatError`] and [`Location`]; atomic writes.
+//! * [`table`]: a CSV reader with named columns and line-numbered errors.
+//! * [`machine_toml`]: machine files (TOML).
+//! * [`points`]: point files (`x_mm,y_mm,z_mm`).
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod machine_toml;
+pub mod points;
+pub mod table;
+
+pub use error::{FormatError, Location};

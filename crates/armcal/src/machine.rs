@@ -183,7 +183,10 @@ fn check_finite(what: impl FnOnce() -> String, v: Real) -> Result<(), MachineErr
     if v.is_finite() {
         Ok(())
     } else {
-        Err(MachineError::NonFinite { what: what(), value: v })
+        Err(MachineError::NonFinite {
+            what: what(),
+            value: v,
+        })
     }
 }
 
@@ -283,7 +286,10 @@ impl Machine {
     }
 
     /// A copy whose geometry is changed by `f`, validated again.
-    pub fn modified(&self, f: impl FnOnce(&mut [Link; 6], &mut Probe)) -> Result<Self, MachineError> {
+    pub fn modified(
+        &self,
+        f: impl FnOnce(&mut [Link; 6], &mut Probe),
+    ) -> Result<Self, MachineError> {
         let mut links = self.links;
         let mut probe = self.probe;
         f(&mut links, &mut probe);

@@ -87,7 +87,11 @@ pub fn solve_position(
     start_rad: [Real; 6],
     opts: &IkOptions,
 ) -> Result<IkSolution, IkError> {
-    if target_mm.iter().chain(start_rad.iter()).any(|v| !v.is_finite()) {
+    if target_mm
+        .iter()
+        .chain(start_rad.iter())
+        .any(|v| !v.is_finite())
+    {
         return Err(IkError::NonFinite);
     }
     let chain = Chain::new(machine);
@@ -142,8 +146,13 @@ mod tests {
         let c = Chain::new(&m);
         let truth = [0.5, 0.9, -0.6, 0.7, 1.2, -0.5];
         let target = c.fk(&truth);
-        let s = solve_position(&m, target, [0.3, 1.2, -0.2, 0.4, 0.8, 0.0], &IkOptions::default())
-            .unwrap();
+        let s = solve_position(
+            &m,
+            target,
+            [0.3, 1.2, -0.2, 0.4, 0.8, 0.0],
+            &IkOptions::default(),
+        )
+        .unwrap();
         let p = Vector3::from(c.fk(&s.joints_rad));
         assert!((p - Vector3::from(target)).norm() < 1e-9);
         assert!(m.check_range(&s.joints_rad).is_ok());
