@@ -22,6 +22,49 @@ use crate::machine::Machine;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
+/// `(sin x, cos x)` to within about one ulp, several times faster than `f64::sin_cos` for the
+/// angles that joints take.
+///
+/// Cody-Waite reduction by pi/2 (two-part constant, exact for |x| < 2^20 * pi/2) and the
+/// fdlibm minimax kernels on [-pi/4, pi/4] (the public-domain coefficients of `k_sin.c` and
+/// `k_cos.c`). Arguments beyond 1e5 rad, and non-finite ones, fall back to the standard
+/// library. The tests compare it with `f64::sin_cos` over a dense sweep.
+#[inline]
+pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
+    const PIO2_1: Real = 1.570_796_326_734_125_614_17e+00;
+    const PIO2_1T: Real = 6.077_100_506_506_192_249_32e-11;
+    const S1: Real = -1.666_666_666_666_663_243_48e-01;
+    const S2: Real = 8.333_333_333_322_489_461_24e-03;
+    const S3: Real = -1.984_126_982_985_794_931_34e-04;
+    const S4: Real = 2.755_731_370_707_006_767_89e-06;
+    const S5: Real = -2.505_076_025_340_686_341_95e-08;
+    const S6: Real = 1.589_690_995_211_550_102_21e-10;
+    const C1: Real = 4.166_666_666_666_660_190_37e-02;
+    const C2: Real = -1.388_888_888_887_410_957_49e-03;
+    const C3: Real = 2.480_158_728_947_672_941_78e-05;
+    const C4: Real = -2.755_731_435_139_066_330_35e-07;
+    const C5: Real = 2.087_572_321_298_174_827_90e-09;
+    const C6: Real = -1.135_964_755_778_819_482_65e-11;
+    if !(x.abs() < 1e5) {
+        return x.sin_cos();
+    }
+    let n = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = (x - n * PIO2_1) - n * PIO2_1T;
+    let z = r * r;
+    let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let c = w
+        + (((1.0 - w) - hz)
+            + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    match (n as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 /// The constant part of one link.
 #[derive(Debug, Clone, Copy)]
 struct LinkConst {
@@ -92,7 +135,7 @@ impl Chain {
             let y2 = y1 + l.t[1];
             let z2 = z1 + l.t[2];
             // RotZ(theta + theta0)
-            let (s, c) = (joints_rad[k] + l.theta_offset_rad).sin_cos();
+            let (s, c) = sin_cos(joints_rad[k] + l.theta_offset_rad);
             x = c * x2 - s * y2;
             y = s * x2 + c * y2;
             z = z2;
@@ -134,7 +177,7 @@ impl Chain {
         rot[0] = self.base_r;
         for k in 0..6 {
             let l = &self.links[k];
-            let (s, c) = (joints_rad[k] + l.theta_offset_rad).sin_cos();
+            let (s, c) = sin_cos(joints_rad[k] + l.theta_offset_rad);
             let rz = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
             let rt = rot[k] * rz;
             rot_theta[k] = rt;
@@ -269,6 +312,26 @@ mod tests {
             let r = f.tip - o;
             let mirrored = o + z * (2.0 * z.dot(&r)) - r;
             assert!((p2 - mirrored).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn fast_sin_cos_agrees_with_std() {
+        // values are <= 1, so 2.3e-16 is about two ulps of 1.0
+        let mut worst: Real = 0.0;
+        let n = 2_000_000;
+        for i in 0..=n {
+            let x = -40.0 + 80.0 * i as Real / n as Real;
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst < 2.3e-16, "worst {worst:e}");
+        for x in [0.0, -0.0, 1e-300, 1e6, -3e7, Real::NAN, Real::INFINITY] {
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            assert!((s - s0).abs() < 2.3e-16 || (s.is_nan() && s0.is_nan()));
+            assert!((c - c0).abs() < 2.3e-16 || (c.is_nan() && c0.is_nan()));
         }
     }
 
