@@ -5,12 +5,18 @@
 //! * [`error`]: [`FormatError`] and [`Location`]; atomic writes.
 //! * [`table`]: a CSV reader with named columns and line-numbered errors.
 //! * [`machine_toml`]: machine files (TOML).
-//! * [`points`]: point files (`x_mm,y_mm,z_mm`).
+//! * [`points`]: point files (`x_mm,y_mm,z_mm`) and NIST `.ds` files.
+//! * [`poses`]: pose files (`theta1_deg..theta6_deg`).
+//! * [`measurements`]: calibration measurement files.
+//! * [`result`]: calibration results (JSON).
 #![deny(missing_docs)]
 
 pub mod error;
 pub mod machine_toml;
+pub mod measurements;
 pub mod points;
+pub mod poses;
+pub mod result;
 pub mod table;
 
 pub use error::{FormatError, Location};

@@ -17,6 +17,7 @@ pub mod calib;
 pub mod conventions;
 pub mod fit;
 pub mod kinematics;
+pub mod lsq;
 pub mod machine;
 
 #[cfg(test)]

@@ -1,0 +1,113 @@
+//! Calibration results as JSON (`armcal calibrate --output result.json`).
+//!
+//! Keys other tools rely on (keep them): `method`, `delta_alpha_rad` (6 numbers, da1..da6),
+//! `delta_alpha_std_rad` (6 numbers, or `null` where the method gives no uncertainty: the
+//! paper's method), `residual_rms_mm`, and `corrected_machine` (the machine file's content as
+//! TOML text; `armcal calibrate --write-machine` writes it as a file).
+
+use crate::error::{write_atomic, FormatError, Location};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The pose of the arm's base in the instrument's frame, as estimated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PoseJson {
+    /// mm.
+    pub translation_mm: [f64; 3],
+    /// `[rx, ry, rz]`, deg, `R = RotZ(rz) RotY(ry) RotX(rx)`.
+    pub rotation_deg: [f64; 3],
+}
+
+/// A calibration result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationResult {
+    /// `paper` or `model`.
+    pub method: String,
+    /// Name of the nominal machine.
+    pub machine: String,
+    /// The six errors, rad.
+    pub delta_alpha_rad: [f64; 6],
+    /// Their standard uncertainties, rad (`null` for the paper's method).
+    pub delta_alpha_std_rad: [Option<f64>; 6],
+    /// The six errors, deg (for people).
+    pub delta_alpha_deg: [f64; 6],
+    /// The six errors, arcsec (for people).
+    pub delta_alpha_arcsec: [f64; 6],
+    /// RMS per coordinate of measured minus predicted points with these errors and the
+    /// best-fitting instrument pose, mm.
+    pub residual_rms_mm: f64,
+    /// Points used.
+    pub n_points: usize,
+    /// Condition number of the column-scaled Jacobian (model method only).
+    pub condition_number: Option<f64>,
+    /// Correlations of the six errors (model method only).
+    pub delta_alpha_correlation: Option<[[f64; 6]; 6]>,
+    /// The instrument pose found (model method) or used for the residual (paper method).
+    pub base_in_instrument: PoseJson,
+    /// Warnings for the person.
+    pub warnings: Vec<String>,
+    /// The corrected machine file (TOML text).
+    pub corrected_machine: String,
+}
+
+/// Write a result as pretty JSON, atomically.
+pub fn write_result(path: &Path, r: &CalibrationResult) -> Result<(), FormatError> {
+    let text = serde_json::to_string_pretty(r).map_err(|e| {
+        FormatError::invalid(Location::file(path), format!("cannot serialise: {e}"))
+    })?;
+    write_atomic(path, format!("{text}\n").as_bytes())
+}
+
+/// Read a result file.
+pub fn read_result(path: &Path) -> Result<CalibrationResult, FormatError> {
+    let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| {
+        FormatError::invalid(
+            Location::file(path)
+                .at_line(e.line())
+                .at_column(e.column().to_string()),
+            format!("not a calibration result: {e}"),
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_errors() {
+        let r = CalibrationResult {
+            method: "model".into(),
+            machine: "m".into(),
+            delta_alpha_rad: [1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 1.0 / 3.0],
+            delta_alpha_std_rad: [Some(1e-6), None, Some(1e-6), None, Some(1e-6), None],
+            delta_alpha_deg: [0.0; 6],
+            delta_alpha_arcsec: [0.0; 6],
+            residual_rms_mm: 0.004,
+            n_points: 120,
+            condition_number: Some(123.0),
+            delta_alpha_correlation: None,
+            base_in_instrument: PoseJson {
+                translation_mm: [1.0, 2.0, 3.0],
+                rotation_deg: [0.0, 0.0, 90.0],
+            },
+            warnings: vec![],
+            corrected_machine: "name = \"m\"\n".into(),
+        };
+        let dir = std::env::temp_dir().join(format!("armcal-res-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("r.json");
+        write_result(&p, &r).unwrap();
+        assert_eq!(read_result(&p).unwrap(), r);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        for key in ["method", "delta_alpha_rad", "delta_alpha_std_rad", "residual_rms_mm"] {
+            assert!(v.get(key).is_some(), "{key}");
+        }
+        std::fs::write(&p, "{\"method\": 3}").unwrap();
+        let e = read_result(&p).unwrap_err().to_string();
+        assert!(e.contains("line 1"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
