@@ -1,1 +1,1160 @@
-//! Machine files (TOML).
+//! Machine files (TOML): the arm's geometry as a person or a tool writes it.
+//!
+//! ```toml
+//! name = "my arm"
+//! [base]                      # optional; identity by default
+//! translation_mm = [0, 0, 0]  # frame 1 in the reference frame, mm
+//! rotation_deg = [0, 0, 0]    # [rx, ry, rz]: R = RotZ(rz) * RotY(ry) * RotX(rx)
+//!
+//! [[link]]                    # exactly six, joint 1 first
+//! theta_offset_deg = 0
+//! d_mm = 150
+//! b_mm = 0
+//! a_mm = 0
+//! alpha_deg = -90
+//! dalpha_deg = 0              # optional, default 0
+//! min_deg = -180
+//! max_deg = 180
+//! # ... five more [[link]] tables
+//!
+//! [probe]
+//! tip_mm = [25.962, 0, 176.484] # probe-ball centre in frame 7
+//! ball_diameter_mm = 6
+//! ```
+//!
+//! See [`armcal::conventions`] for what the numbers mean (the link transform
+//! `L_k = RotZ(theta_k + theta0_k) TransZ(d_k) TransY(b_k) TransX(a_k) RotX(alpha_k + dalpha_k)`).
+//! Lengths are millimetres, angles degrees; integers are accepted where numbers are expected.
+//!
+//! Every error names the file, the 1-based line and column, the key and, inside a `[[link]]`
+//! table, the link number. Unknown keys are rejected (a misspelt `dalpha_deg` must not
+//! silently become 0), and so are `nan` and `inf`, which TOML allows.
+//!
+//! [`machine_to_toml`] writes the same format; numbers use the shortest form that reads back
+//! to the same double, so a written file parses back to the machine it came from (up to the
+//! last bit of the degree/radian conversion) and writing that machine again gives the same
+//! text.
+
+use crate::error::{write_atomic, FormatError, Location};
+use armcal::conventions::{rad_to_deg, Real};
+use armcal::machine::{Link, Machine, MachineError, Pose, Probe};
+use serde::de::IgnoredAny;
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::ops::Range;
+use std::path::Path;
+use toml::{Spanned, Value};
+
+/// The keys of a `[[link]]` table, in file order.
+const LINK_KEYS: [&str; 8] = [
+    "theta_offset_deg",
+    "d_mm",
+    "b_mm",
+    "a_mm",
+    "alpha_deg",
+    "dalpha_deg",
+    "min_deg",
+    "max_deg",
+];
+
+/// One value with its byte span; its type is checked by hand so that the message can name
+/// the key and the link.
+type Field = Option<Spanned<Value>>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[serde(expecting = "a machine file (keys `name`, [base], [[link]], [probe])")]
+struct RawFile {
+    name: Field,
+    base: Option<Spanned<RawBase>>,
+    link: Option<Spanned<Vec<Spanned<RawLink>>>>,
+    probe: Option<Spanned<RawProbe>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[serde(expecting = "a [base] table with `translation_mm` and `rotation_deg`")]
+struct RawBase {
+    translation_mm: Field,
+    rotation_deg: Field,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[serde(expecting = "a [[link]] table")]
+struct RawLink {
+    theta_offset_deg: Field,
+    d_mm: Field,
+    b_mm: Field,
+    a_mm: Field,
+    alpha_deg: Field,
+    dalpha_deg: Field,
+    min_deg: Field,
+    max_deg: Field,
+}
+
+impl RawLink {
+    fn fields(&self) -> [(&'static str, &Field); 8] {
+        [
+            (LINK_KEYS[0], &self.theta_offset_deg),
+            (LINK_KEYS[1], &self.d_mm),
+            (LINK_KEYS[2], &self.b_mm),
+            (LINK_KEYS[3], &self.a_mm),
+            (LINK_KEYS[4], &self.alpha_deg),
+            (LINK_KEYS[5], &self.dalpha_deg),
+            (LINK_KEYS[6], &self.min_deg),
+            (LINK_KEYS[7], &self.max_deg),
+        ]
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[serde(expecting = "a [probe] table with `tip_mm` and `ball_diameter_mm`")]
+struct RawProbe {
+    tip_mm: Field,
+    ball_diameter_mm: Field,
+}
+
+/// Only the outline of a file (where its tables are), read leniently to give syntax and
+/// unknown-key errors a context.
+#[derive(Deserialize)]
+struct Outline {
+    base: Option<Spanned<IgnoredAny>>,
+    link: Option<Vec<Spanned<IgnoredAny>>>,
+    probe: Option<Spanned<IgnoredAny>>,
+}
+
+/// The text being parsed, for turning byte offsets into lines and columns.
+struct Src<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Src<'_> {
+    /// 1-based line and column (in characters) of byte `offset`.
+    fn line_col(&self, offset: usize) -> (usize, usize) {
+        let mut o = offset.min(self.text.len());
+        while o > 0 && !self.text.is_char_boundary(o) {
+            o -= 1;
+        }
+        let before = self.text.get(..o).unwrap_or("");
+        let line = before.matches('\n').count() + 1;
+        let col = before.rsplit('\n').next().unwrap_or("").chars().count() + 1;
+        (line, col)
+    }
+
+    fn line(&self, offset: usize) -> usize {
+        self.line_col(offset).0
+    }
+
+    fn loc(&self, offset: usize) -> Location {
+        let (line, col) = self.line_col(offset);
+        Location::file(self.path)
+            .at_line(line)
+            .at_column(col.to_string())
+    }
+
+    fn err(&self, span: &Range<usize>, message: impl Into<String>) -> FormatError {
+        FormatError::invalid(self.loc(span.start), message)
+    }
+
+    fn err_file(&self, message: impl Into<String>) -> FormatError {
+        FormatError::invalid(Location::file(self.path), message)
+    }
+
+    /// The text of the line holding `offset`, trimmed and shortened for a message.
+    fn line_text(&self, offset: usize) -> String {
+        let line = self.line(offset);
+        let t = self.text.lines().nth(line - 1).unwrap_or("").trim();
+        if t.chars().count() > 60 {
+            let short: String = t.chars().take(57).collect();
+            format!("{short}...")
+        } else {
+            t.to_string()
+        }
+    }
+}
+
+/// Which part of the file a value belongs to, for messages.
+#[derive(Clone, Copy)]
+enum Part {
+    Base,
+    Link(usize),
+    Probe,
+}
+
+impl Part {
+    /// `key` described for a person: "`d_mm` of link 3".
+    fn key(self, key: &str) -> String {
+        match self {
+            Part::Base => format!("`{key}` in [base]"),
+            Part::Link(n) => format!("`{key}` of link {n}"),
+            Part::Probe => format!("`{key}` in [probe]"),
+        }
+    }
+    /// The name `MachineError` uses for this key (e.g. "link 3 d_mm").
+    fn machine_name(self, key: &str) -> String {
+        match self {
+            Part::Base => format!("base {key}"),
+            Part::Link(n) => format!("link {n} {key}"),
+            Part::Probe => format!("probe {key}"),
+        }
+    }
+}
+
+/// Parses values and remembers where each key was, so that a [`MachineError`] raised later
+/// can be pointed at its line.
+struct Reader<'a> {
+    src: Src<'a>,
+    /// `MachineError` names ("link 3 min_deg", "base translation_mm[0]") and their spans.
+    spans: Vec<(String, Range<usize>)>,
+}
+
+fn article(type_str: &str) -> &'static str {
+    match type_str {
+        "integer" | "array" => "an",
+        _ => "a",
+    }
+}
+
+impl Reader<'_> {
+    /// A finite number (TOML integer or float).
+    fn number(&mut self, part: Part, key: &str, f: &Spanned<Value>) -> Result<Real, FormatError> {
+        self.spans.push((part.machine_name(key), f.span()));
+        self.to_number(part, key, f.get_ref(), &f.span())
+    }
+
+    fn to_number(
+        &self,
+        part: Part,
+        key: &str,
+        v: &Value,
+        span: &Range<usize>,
+    ) -> Result<Real, FormatError> {
+        let x = match v {
+            Value::Integer(i) => *i as Real,
+            Value::Float(x) => *x,
+            other => {
+                let t = other.type_str();
+                return Err(self.src.err(
+                    span,
+                    format!(
+                        "{} must be a number, found {} {t} (`{}`)",
+                        part.key(key),
+                        article(t),
+                        self.src.line_text(span.start)
+                    ),
+                ));
+            }
+        };
+        if !x.is_finite() {
+            return Err(self.src.err(
+                span,
+                format!(
+                    "{} is {}: a machine file needs finite numbers (TOML allows nan and inf, \
+                     armcal does not)",
+                    part.key(key),
+                    fmt_num(x)
+                ),
+            ));
+        }
+        Ok(x)
+    }
+
+    /// A required number.
+    fn required(
+        &mut self,
+        part: Part,
+        key: &str,
+        f: &Field,
+        table_span: &Range<usize>,
+    ) -> Result<Real, FormatError> {
+        match f {
+            Some(f) => self.number(part, key, f),
+            None => Err(self.missing(part, key, table_span)),
+        }
+    }
+
+    fn missing(&self, part: Part, key: &str, table_span: &Range<usize>) -> FormatError {
+        let line = self.src.line(table_span.start);
+        let table = match part {
+            Part::Base => format!("the [base] table (line {line})"),
+            Part::Link(n) => format!("link {n} (the [[link]] table at line {line})"),
+            Part::Probe => format!("the [probe] table (line {line})"),
+        };
+        self.src.err(table_span, format!("{table} has no `{key}`"))
+    }
+
+    /// An array of exactly three finite numbers.
+    fn vec3(
+        &mut self,
+        part: Part,
+        key: &str,
+        f: &Spanned<Value>,
+    ) -> Result<[Real; 3], FormatError> {
+        let span = f.span();
+        for i in 0..3 {
+            self.spans
+                .push((format!("{}[{i}]", part.machine_name(key)), span.clone()));
+        }
+        let items = match f.get_ref() {
+            Value::Array(a) => a,
+            other => {
+                let t = other.type_str();
+                return Err(self.src.err(
+                    &span,
+                    format!(
+                        "{} must be an array of three numbers [x, y, z], found {} {t} (`{}`)",
+                        part.key(key),
+                        article(t),
+                        self.src.line_text(span.start)
+                    ),
+                ));
+            }
+        };
+        if items.len() != 3 {
+            return Err(self.src.err(
+                &span,
+                format!(
+                    "{} must be an array of three numbers [x, y, z], found {} value{}",
+                    part.key(key),
+                    items.len(),
+                    if items.len() == 1 { "" } else { "s" }
+                ),
+            ));
+        }
+        let mut out = [0.0; 3];
+        for (i, (o, v)) in out.iter_mut().zip(items).enumerate() {
+            *o = self.to_number(part, &format!("{key}[{i}]"), v, &span)?;
+        }
+        Ok(out)
+    }
+
+    /// The line of the key `MachineError` calls `name`, if known.
+    fn span_of(&self, name: &str) -> Option<&Range<usize>> {
+        self.spans.iter().find(|(n, _)| n == name).map(|(_, s)| s)
+    }
+
+    /// Point a `MachineError` at the line of the offending key.
+    fn machine_error(&self, e: MachineError) -> FormatError {
+        let name = match &e {
+            MachineError::NonFinite { what, .. } => what.clone(),
+            MachineError::InvertedRange { link, .. } => format!("link {link} min_deg"),
+            MachineError::NegativeBall(_) => "probe ball_diameter_mm".to_string(),
+        };
+        match self.span_of(&name) {
+            Some(span) => self.src.err(span, e.to_string()),
+            None => self.src.err_file(e.to_string()),
+        }
+    }
+}
+
+/// Turn a serde/TOML error into a located one, naming the table it happened in.
+fn toml_error(src: &Src<'_>, e: &toml::de::Error) -> FormatError {
+    let mut message = e.message().trim().replace('\n', ": ");
+    if let Some(rest) = message.strip_prefix("unknown field") {
+        message = format!("unknown key{rest}");
+    }
+    let Some(span) = e.span() else {
+        return src.err_file(message);
+    };
+    let offset = span.start;
+    let context = toml::from_str::<Outline>(src.text)
+        .ok()
+        .and_then(|o| {
+            let inside = |s: &Range<usize>| s.start <= offset && offset < s.end.max(s.start + 1);
+            if let Some(n) = o
+                .link
+                .as_ref()
+                .and_then(|links| links.iter().position(|l| inside(&l.span())))
+            {
+                return Some(format!("in link {}: ", n + 1));
+            }
+            if o.base.as_ref().is_some_and(|b| inside(&b.span())) {
+                return Some("in [base]: ".to_string());
+            }
+            if o.probe.as_ref().is_some_and(|p| inside(&p.span())) {
+                return Some("in [probe]: ".to_string());
+            }
+            None
+        })
+        .unwrap_or_default();
+    let text = src.line_text(offset);
+    let mut msg = format!("{context}{message} (at `{text}`)");
+    if text == "[link]" {
+        msg.push_str("; links are an array of tables: write [[link]], six times");
+    }
+    src.err(&span, msg)
+}
+
+/// Parse a machine file's text; `path` is used only in messages.
+pub fn parse_machine(path: &Path, text: &str) -> Result<Machine, FormatError> {
+    let src = Src { path, text };
+    let raw: RawFile = toml::from_str(text).map_err(|e| toml_error(&src, &e))?;
+    let mut r = Reader {
+        src,
+        spans: Vec::new(),
+    };
+
+    let name = match &raw.name {
+        Some(n) => match n.get_ref() {
+            Value::String(s) => s.clone(),
+            other => {
+                let t = other.type_str();
+                return Err(r.src.err(
+                    &n.span(),
+                    format!(
+                        "`name` must be a string (name = \"...\"), found {} {t}",
+                        article(t)
+                    ),
+                ));
+            }
+        },
+        None => {
+            return Err(r
+                .src
+                .err_file("the file has no `name` (write name = \"...\" at the top)"))
+        }
+    };
+
+    let base = match &raw.base {
+        None => Pose::IDENTITY,
+        Some(b) => {
+            let b = b.get_ref();
+            let t = match &b.translation_mm {
+                Some(f) => r.vec3(Part::Base, "translation_mm", f)?,
+                None => [0.0; 3],
+            };
+            let rot = match &b.rotation_deg {
+                Some(f) => r.vec3(Part::Base, "rotation_deg", f)?,
+                None => [0.0; 3],
+            };
+            Pose::from_deg(t, rot)
+        }
+    };
+
+    let links_raw = match &raw.link {
+        Some(l) => l.get_ref().as_slice(),
+        None => &[],
+    };
+    match links_raw.len() {
+        6 => {}
+        0 => {
+            return Err(r.src.err_file(
+                "the file has no [[link]] tables: a machine needs exactly six, joint 1 first",
+            ))
+        }
+        n if n < 6 => {
+            let last = &links_raw[n - 1].span();
+            return Err(r.src.err(
+                last,
+                format!(
+                    "found {n} [[link]] table{} (the last at line {}): a machine needs exactly \
+                     six, joint 1 first",
+                    if n == 1 { "" } else { "s" },
+                    r.src.line(last.start)
+                ),
+            ));
+        }
+        n => {
+            let seventh = &links_raw[6].span();
+            return Err(r.src.err(
+                seventh,
+                format!(
+                    "found {n} [[link]] tables: a machine needs exactly six; the seventh starts \
+                     at line {}",
+                    r.src.line(seventh.start)
+                ),
+            ));
+        }
+    }
+
+    let mut links = [Link::from_deg(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0); 6];
+    for (k, (out, raw_link)) in links.iter_mut().zip(links_raw).enumerate() {
+        let part = Part::Link(k + 1);
+        let span = raw_link.span();
+        let l = raw_link.get_ref();
+        let mut v = [0.0; 8];
+        for (slot, (key, f)) in v.iter_mut().zip(l.fields()) {
+            *slot = if key == "dalpha_deg" && f.is_none() {
+                0.0
+            } else {
+                r.required(part, key, f, &span)?
+            };
+        }
+        let [theta0, d, b, a, alpha, dalpha, min, max] = v;
+        if min > max {
+            let at = l.min_deg.as_ref().map(|f| f.span()).unwrap_or(span);
+            return Err(r.src.err(
+                &at,
+                format!(
+                    "link {}: min_deg ({}) is greater than max_deg ({}): the joint range is empty",
+                    k + 1,
+                    show(min),
+                    show(max)
+                ),
+            ));
+        }
+        *out = Link::from_deg(theta0, d, b, a, alpha, dalpha, min, max);
+    }
+
+    let probe = match &raw.probe {
+        None => {
+            return Err(r.src.err_file(
+                "the file has no [probe] table (with tip_mm = [x, y, z] and ball_diameter_mm)",
+            ))
+        }
+        Some(p) => {
+            let span = p.span();
+            let p = p.get_ref();
+            let tip_mm = match &p.tip_mm {
+                Some(f) => r.vec3(Part::Probe, "tip_mm", f)?,
+                None => return Err(r.missing(Part::Probe, "tip_mm", &span)),
+            };
+            let ball = r.required(Part::Probe, "ball_diameter_mm", &p.ball_diameter_mm, &span)?;
+            if ball < 0.0 {
+                let at = p
+                    .ball_diameter_mm
+                    .as_ref()
+                    .map(|f| f.span())
+                    .unwrap_or(span);
+                return Err(r.src.err(
+                    &at,
+                    format!(
+                        "`ball_diameter_mm` in [probe] must be >= 0, got {}",
+                        show(ball)
+                    ),
+                ));
+            }
+            Probe {
+                tip_mm,
+                ball_diameter_mm: ball,
+            }
+        }
+    };
+
+    Machine::new(name, base, links, probe).map_err(|e| r.machine_error(e))
+}
+
+/// Read and parse a machine file.
+pub fn read_machine(path: &Path) -> Result<Machine, FormatError> {
+    let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let (line, col) = Src {
+            path,
+            text: std::str::from_utf8(&e.as_bytes()[..e.utf8_error().valid_up_to()]).unwrap_or(""),
+        }
+        .line_col(usize::MAX);
+        FormatError::invalid(
+            Location::file(path)
+                .at_line(line)
+                .at_column(col.to_string()),
+            "the file is not valid UTF-8 text",
+        )
+    })?;
+    parse_machine(path, &text)
+}
+
+/// A number as TOML: the shortest text that reads back to the same double, always with a
+/// decimal point (or exponent) so that TOML reads it as a float whatever its size.
+fn fmt_num(v: Real) -> String {
+    if v.is_nan() {
+        return "nan".into();
+    }
+    if v.is_infinite() {
+        return if v > 0.0 { "inf".into() } else { "-inf".into() };
+    }
+    let s = format!("{v}");
+    if s.contains(['.', 'e', 'E']) {
+        s
+    } else {
+        s + ".0"
+    }
+}
+
+/// A number for a message: as written in a file, without a forced `.0`.
+fn show(v: Real) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        fmt_num(v)
+    }
+}
+
+/// The double `k` steps (ulps) away from `x` in the total order of doubles, if finite.
+fn ulp_step(x: Real, k: i64) -> Option<Real> {
+    // order-preserving map of the bit patterns onto i64 (its own inverse)
+    let flip = |i: i64| if i < 0 { i ^ i64::MAX } else { i };
+    let j = flip(x.to_bits() as i64).checked_add(k)?;
+    let y = Real::from_bits(flip(j) as u64);
+    y.is_finite().then_some(y)
+}
+
+/// An angle (rad) as the degree value a machine file gets.
+///
+/// `rad_to_deg` followed by `deg_to_rad` does not always give back the same double, so the
+/// value written is chosen among the doubles next to `rad_to_deg(rad)`: one that reads back
+/// to exactly `rad` if there is one (almost always), else one that reads back to the nearest
+/// double reachable; among several, the shortest text, then the smallest value. The choice
+/// depends only on the value read back, so writing a file, reading it and writing it again
+/// gives the same text.
+fn deg_text(rad: Real) -> String {
+    let x0 = rad_to_deg(rad);
+    if !x0.is_finite() {
+        return fmt_num(x0);
+    }
+    let back = |x: Real| armcal::conventions::deg_to_rad(x);
+    let window: Vec<Real> = (-8..=8).filter_map(|k| ulp_step(x0, k)).collect();
+    // the radian value the file will read back as: `rad` itself if reachable
+    let target = if window.iter().any(|&x| back(x).to_bits() == rad.to_bits()) {
+        rad
+    } else {
+        window
+            .iter()
+            .map(|&x| back(x))
+            .min_by(|a, b| {
+                let da = (a - rad).abs();
+                let db = (b - rad).abs();
+                da.total_cmp(&db).then(a.total_cmp(b))
+            })
+            .unwrap_or(rad)
+    };
+    let best = window
+        .iter()
+        .filter(|&&x| back(x).to_bits() == target.to_bits())
+        .map(|&x| (fmt_num(x), x))
+        .min_by(|(sa, a), (sb, b)| sa.len().cmp(&sb.len()).then(a.total_cmp(b)));
+    match best {
+        Some((s, _)) => s,
+        None => fmt_num(x0),
+    }
+}
+
+fn fmt_vec3(v: &[Real; 3]) -> String {
+    format!("[{}, {}, {}]", fmt_num(v[0]), fmt_num(v[1]), fmt_num(v[2]))
+}
+
+/// A TOML basic string.
+fn toml_string(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            '\t' => out.push_str("\\t"),
+            '\r' => out.push_str("\\r"),
+            c if c.is_control() => {
+                let _ = write!(out, "\\u{:04X}", c as u32);
+            }
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
+/// A machine as a machine file. `header_comment` (any number of lines, may be empty) is
+/// written first as `#` comments. The text parses back with [`parse_machine`] to the same
+/// machine (angles within the last bit of the degree/radian conversion).
+pub fn machine_to_toml(m: &Machine, header_comment: &str) -> String {
+    let mut s = String::new();
+    for line in header_comment.lines() {
+        // control characters are not allowed in TOML comments
+        let clean: String = line
+            .chars()
+            .map(|c| if c.is_control() && c != '\t' { ' ' } else { c })
+            .collect();
+        let clean = clean.trim_end();
+        if clean.is_empty() {
+            s.push_str("#\n");
+        } else {
+            let _ = writeln!(s, "# {clean}");
+        }
+    }
+    if !s.is_empty() {
+        s.push('\n');
+    }
+    let _ = writeln!(s, "name = {}", toml_string(m.name()));
+    let b = m.base();
+    s.push_str("\n[base]\n");
+    let _ = writeln!(s, "translation_mm = {}", fmt_vec3(&b.translation_mm));
+    let [rx, ry, rz] = b.rotation_rad;
+    let _ = writeln!(
+        s,
+        "rotation_deg = [{}, {}, {}]",
+        deg_text(rx),
+        deg_text(ry),
+        deg_text(rz)
+    );
+    for (k, l) in m.links().iter().enumerate() {
+        let _ = writeln!(s, "\n[[link]] # joint {}", k + 1);
+        let values = [
+            deg_text(l.theta_offset_rad),
+            fmt_num(l.d_mm),
+            fmt_num(l.b_mm),
+            fmt_num(l.a_mm),
+            deg_text(l.alpha_rad),
+            deg_text(l.dalpha_rad),
+            deg_text(l.min_rad),
+            deg_text(l.max_rad),
+        ];
+        for (key, v) in LINK_KEYS.iter().zip(values) {
+            let _ = writeln!(s, "{key} = {v}");
+        }
+    }
+    let p = m.probe();
+    s.push_str("\n[probe]\n");
+    let _ = writeln!(s, "tip_mm = {}", fmt_vec3(&p.tip_mm));
+    let _ = writeln!(s, "ball_diameter_mm = {}", fmt_num(p.ball_diameter_mm));
+    s
+}
+
+/// Write a machine file atomically (see [`machine_to_toml`]).
+pub fn write_machine(path: &Path, m: &Machine, header_comment: &str) -> Result<(), FormatError> {
+    write_atomic(path, machine_to_toml(m, header_comment).as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const P: &str = "arm.toml";
+
+    /// A valid file; line numbers below refer to it.
+    fn good() -> String {
+        let mut s = String::from("# test arm\nname = \"test arm\"\n\n[base]\ntranslation_mm = [1, 2, 3]\nrotation_deg = [0, 0, 30]\n");
+        // [base] on lines 4-6; link k (1-based) header at line 8 + 10 (k - 1)
+        for k in 1..=6 {
+            let _ = write!(
+                s,
+                "\n[[link]]\ntheta_offset_deg = {}\nd_mm = {}\nb_mm = {}\na_mm = 0\nalpha_deg = -90\ndalpha_deg = 0.01\nmin_deg = -180\nmax_deg = 180.5\n",
+                10 * k,
+                if k == 1 { 150 } else { 0 },
+                100 * k
+            );
+        }
+        // probe: header at line 68, tip_mm line 69, ball_diameter_mm line 70
+        s.push_str("\n[probe]\ntip_mm = [25.962, 0, 176.484]\nball_diameter_mm = 6\n");
+        s
+    }
+
+    /// The 1-based line of link k's `key` in `good()`.
+    fn link_line(k: usize, key: &str) -> usize {
+        let pos = LINK_KEYS.iter().position(|x| *x == key).unwrap();
+        8 + 10 * (k - 1) + 1 + pos
+    }
+
+    fn err(text: &str) -> (String, Location) {
+        let e = parse_machine(Path::new(P), text).unwrap_err();
+        let loc = e.location().cloned().unwrap();
+        (e.to_string(), loc)
+    }
+
+    fn replace_line(text: &str, line: usize, new: &str) -> String {
+        let mut v: Vec<&str> = text.lines().collect();
+        v[line - 1] = new;
+        v.join("\n") + "\n"
+    }
+
+    #[test]
+    fn parses_good_file() {
+        let m = parse_machine(Path::new(P), &good()).unwrap();
+        assert_eq!(m.name(), "test arm");
+        assert_eq!(m.base().translation_mm, [1.0, 2.0, 3.0]);
+        assert!((m.base().rotation_deg()[2] - 30.0).abs() < 1e-12);
+        let l = &m.links()[2];
+        assert_eq!(l.b_mm, 300.0);
+        assert!((rad_to_deg(l.theta_offset_rad) - 30.0).abs() < 1e-12);
+        assert!((rad_to_deg(l.dalpha_rad) - 0.01).abs() < 1e-15);
+        assert_eq!(m.links()[0].d_mm, 150.0);
+        assert_eq!(m.probe().tip_mm, [25.962, 0.0, 176.484]);
+        assert_eq!(m.probe().ball_diameter_mm, 6.0);
+        assert_eq!(link_line(1, "theta_offset_deg"), 9);
+        assert_eq!(
+            good().lines().nth(link_line(3, "b_mm") - 1),
+            Some("b_mm = 300")
+        );
+    }
+
+    #[test]
+    fn base_and_dalpha_are_optional() {
+        let t = good();
+        let t = t.replace(
+            "[base]\ntranslation_mm = [1, 2, 3]\nrotation_deg = [0, 0, 30]\n",
+            "",
+        );
+        let t = t.replace("dalpha_deg = 0.01\n", "");
+        let m = parse_machine(Path::new(P), &t).unwrap();
+        assert_eq!(*m.base(), Pose::IDENTITY);
+        assert_eq!(m.dalpha_rad(), [0.0; 6]);
+    }
+
+    #[test]
+    fn missing_and_extra_links() {
+        let t = good();
+        // drop link 6 (its header is line 58, ten lines each)
+        let lines: Vec<&str> = t.lines().collect();
+        let five = lines[..57].join("\n") + "\n" + &lines[67..].join("\n") + "\n";
+        let (e, loc) = err(&five);
+        assert!(e.contains("found 5 [[link]] tables"), "{e}");
+        assert!(e.contains("exactly six"), "{e}");
+        assert!(e.contains("line 48"), "{e}");
+        assert_eq!(loc.line, Some(48));
+
+        // a seventh link after the sixth
+        let seventh = "\n[[link]]\ntheta_offset_deg = 0\nd_mm = 0\nb_mm = 0\na_mm = 0\nalpha_deg = 0\nmin_deg = 0\nmax_deg = 0\n";
+        let seven = lines[..67].join("\n") + "\n" + seventh + &lines[67..].join("\n") + "\n";
+        let (e, loc) = err(&seven);
+        assert!(e.contains("found 7 [[link]] tables"), "{e}");
+        assert!(e.contains("line 69"), "{e}");
+        assert_eq!(loc.line, Some(69));
+
+        let none = "name = \"x\"\n[probe]\ntip_mm = [0, 0, 1]\nball_diameter_mm = 1\n";
+        let e = parse_machine(Path::new(P), none).unwrap_err().to_string();
+        assert!(e.contains("no [[link]] tables"), "{e}");
+
+        // [link] instead of [[link]]
+        let t = "name = \"x\"\n[link]\nd_mm = 1\n";
+        let (e, loc) = err(t);
+        assert!(e.contains("[[link]]") && e.contains("line 2"), "{e}");
+        assert_eq!(loc.line, Some(2));
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let t = good();
+        let line = link_line(4, "dalpha_deg");
+        let t2 = replace_line(&t, line, "dalpha = 0.01");
+        let (e, loc) = err(&t2);
+        assert!(e.contains("unknown key `dalpha`"), "{e}");
+        assert!(e.contains("in link 4"), "{e}");
+        assert!(e.contains(&format!("line {line}")), "{e}");
+        assert_eq!(loc.line, Some(line));
+        assert_eq!(loc.column.as_deref(), Some("1"));
+
+        let t3 = replace_line(&t, 69, "tip = [0, 0, 1]");
+        let (e, loc) = err(&t3);
+        assert!(
+            e.contains("unknown key `tip`") && e.contains("in [probe]"),
+            "{e}"
+        );
+        assert_eq!(loc.line, Some(69));
+
+        let t4 = format!("colour = \"red\"\n{t}");
+        let (e, loc) = err(&t4);
+        assert!(
+            e.contains("unknown key `colour`") && e.contains("line 1"),
+            "{e}"
+        );
+        assert_eq!(loc.line, Some(1));
+
+        let t5 = t.replace("[base]", "[bsae]");
+        let (e, loc) = err(&t5);
+        assert!(
+            e.contains("unknown key `bsae`") && e.contains("line 4"),
+            "{e}"
+        );
+        assert_eq!(loc.line, Some(4));
+    }
+
+    #[test]
+    fn missing_keys_are_named() {
+        let t = good();
+        let line = link_line(2, "a_mm");
+        let lines: Vec<&str> = t.lines().collect();
+        let t2 = lines[..line - 1].join("\n") + "\n" + &lines[line..].join("\n") + "\n";
+        let (e, loc) = err(&t2);
+        assert!(e.contains("link 2") && e.contains("no `a_mm`"), "{e}");
+        assert!(e.contains("line 18"), "{e}");
+        assert_eq!(loc.line, Some(18));
+
+        let t3 = t.replace("ball_diameter_mm = 6\n", "");
+        let (e, _) = err(&t3);
+        assert!(
+            e.contains("[probe]") && e.contains("no `ball_diameter_mm`"),
+            "{e}"
+        );
+
+        let t4 = t.replace("name = \"test arm\"\n", "");
+        let e = parse_machine(Path::new(P), &t4).unwrap_err().to_string();
+        assert!(e.contains("no `name`"), "{e}");
+    }
+
+    #[test]
+    fn missing_probe() {
+        let t = good();
+        let t = t.replace(
+            "\n[probe]\ntip_mm = [25.962, 0, 176.484]\nball_diameter_mm = 6\n",
+            "",
+        );
+        let e = parse_machine(Path::new(P), &t).unwrap_err().to_string();
+        assert!(e.contains("no [probe] table"), "{e}");
+        assert!(e.starts_with("arm.toml"), "{e}");
+    }
+
+    #[test]
+    fn wrong_types_are_named() {
+        let t = good();
+        let line = link_line(5, "d_mm");
+        let (e, loc) = err(&replace_line(&t, line, "d_mm = \"150\""));
+        assert!(e.contains("`d_mm` of link 5 must be a number"), "{e}");
+        assert!(e.contains("found a string"), "{e}");
+        assert!(e.contains(&format!("line {line}")), "{e}");
+        assert_eq!(loc.line, Some(line));
+        assert_eq!(loc.column.as_deref(), Some("8"));
+
+        let (e, loc) = err(&replace_line(&t, 69, "tip_mm = [25.962, 0]"));
+        assert!(
+            e.contains("`tip_mm` in [probe]") && e.contains("found 2 values"),
+            "{e}"
+        );
+        assert_eq!(loc.line, Some(69));
+
+        let (e, loc) = err(&replace_line(&t, 69, "tip_mm = 3"));
+        assert!(e.contains("`tip_mm` in [probe] must be an array"), "{e}");
+        assert_eq!(loc.line, Some(69));
+
+        let (e, loc) = err(&replace_line(&t, 5, "translation_mm = [1, true, 3]"));
+        assert!(
+            e.contains("`translation_mm[1]` in [base] must be a number"),
+            "{e}"
+        );
+        assert_eq!(loc.line, Some(5));
+
+        let (e, loc) = err(&replace_line(&t, 2, "name = 7"));
+        assert!(e.contains("`name` must be a string"), "{e}");
+        assert_eq!(loc.line, Some(2));
+
+        let (e, loc) = err(&t.replace("[base]\n", "base = 3\n[oops]\n"));
+        assert!(e.contains("line 4") && e.contains("base = 3"), "{e}");
+        assert_eq!(loc.line, Some(4));
+
+        // a syntax error
+        let (e, loc) = err(&replace_line(&t, 30, "b_mm = = 3"));
+        assert_eq!(loc.line, Some(30), "{e}");
+        assert!(e.contains("b_mm = = 3"), "{e}");
+    }
+
+    #[test]
+    fn non_finite_numbers_are_rejected() {
+        let t = good();
+        for (bad, shown) in [("nan", "nan"), ("inf", "inf"), ("-inf", "-inf")] {
+            let line = link_line(3, "alpha_deg");
+            let (e, loc) = err(&replace_line(&t, line, &format!("alpha_deg = {bad}")));
+            assert!(
+                e.contains(&format!("`alpha_deg` of link 3 is {shown}")),
+                "{e}"
+            );
+            assert!(e.contains("finite"), "{e}");
+            assert_eq!(loc.line, Some(line), "{e}");
+        }
+        let (e, loc) = err(&replace_line(&t, 69, "tip_mm = [0, nan, 1]"));
+        assert!(e.contains("`tip_mm[1]` in [probe] is nan"), "{e}");
+        assert_eq!(loc.line, Some(69));
+        let (e, loc) = err(&replace_line(&t, 6, "rotation_deg = [0, inf, 1]"));
+        assert!(e.contains("`rotation_deg[1]` in [base] is inf"), "{e}");
+        assert_eq!(loc.line, Some(6));
+    }
+
+    #[test]
+    fn inverted_range_names_link_and_line() {
+        let t = good();
+        let line = link_line(6, "min_deg");
+        let (e, loc) = err(&replace_line(&t, line, "min_deg = 200"));
+        assert!(
+            e.contains("link 6: min_deg (200) is greater than max_deg (180.5)"),
+            "{e}"
+        );
+        assert!(e.contains(&format!("line {line}")), "{e}");
+        assert_eq!(loc.line, Some(line));
+    }
+
+    #[test]
+    fn negative_ball() {
+        let t = good();
+        let (e, loc) = err(&replace_line(&t, 70, "ball_diameter_mm = -6"));
+        assert!(
+            e.contains("`ball_diameter_mm` in [probe] must be >= 0, got -6"),
+            "{e}"
+        );
+        assert!(e.contains("line 70"), "{e}");
+        assert_eq!(loc.line, Some(70));
+    }
+
+    #[test]
+    fn machine_errors_are_located() {
+        let text = good();
+        let mut r = Reader {
+            src: Src {
+                path: Path::new(P),
+                text: &text,
+            },
+            spans: Vec::new(),
+        };
+        // re-read to collect the spans the way parse_machine does
+        let raw: RawFile = toml::from_str(&text).unwrap();
+        let links = raw.link.unwrap();
+        for (k, l) in links.get_ref().iter().enumerate() {
+            for (key, f) in l.get_ref().fields() {
+                r.number(Part::Link(k + 1), key, f.as_ref().unwrap())
+                    .unwrap();
+            }
+        }
+        let p = raw.probe.unwrap();
+        r.number(
+            Part::Probe,
+            "ball_diameter_mm",
+            p.get_ref().ball_diameter_mm.as_ref().unwrap(),
+        )
+        .unwrap();
+        let e = r.machine_error(MachineError::InvertedRange {
+            link: 2,
+            min_deg: 1.0,
+            max_deg: 0.0,
+        });
+        assert_eq!(e.location().unwrap().line, Some(link_line(2, "min_deg")));
+        let e = r.machine_error(MachineError::NonFinite {
+            what: "link 4 b_mm".into(),
+            value: Real::NAN,
+        });
+        assert_eq!(e.location().unwrap().line, Some(link_line(4, "b_mm")));
+        assert!(e.to_string().contains("link 4 b_mm"), "{e}");
+        let e = r.machine_error(MachineError::NegativeBall(-1.0));
+        assert_eq!(e.location().unwrap().line, Some(70));
+    }
+
+    fn assert_close(a: &Machine, b: &Machine) {
+        let close = |x: Real, y: Real| (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1e-300);
+        assert_eq!(a.name(), b.name());
+        for i in 0..3 {
+            assert!(close(
+                a.base().translation_mm[i],
+                b.base().translation_mm[i]
+            ));
+            assert!(close(a.base().rotation_rad[i], b.base().rotation_rad[i]));
+            assert!(close(a.probe().tip_mm[i], b.probe().tip_mm[i]));
+        }
+        assert!(close(
+            a.probe().ball_diameter_mm,
+            b.probe().ball_diameter_mm
+        ));
+        for (x, y) in a.links().iter().zip(b.links()) {
+            for (u, v) in [
+                (x.theta_offset_rad, y.theta_offset_rad),
+                (x.d_mm, y.d_mm),
+                (x.b_mm, y.b_mm),
+                (x.a_mm, y.a_mm),
+                (x.alpha_rad, y.alpha_rad),
+                (x.dalpha_rad, y.dalpha_rad),
+                (x.min_rad, y.min_rad),
+                (x.max_rad, y.max_rad),
+            ] {
+                assert!(close(u, v), "{u} vs {v}");
+            }
+        }
+    }
+
+    /// A machine with awkward numbers: thirds, tiny perpendicularity errors, huge and negative
+    /// values, a name that needs escaping.
+    fn awkward() -> Machine {
+        let mut links = [Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0); 6];
+        for (k, l) in links.iter_mut().enumerate() {
+            let x = (k as Real + 1.0) / 3.0;
+            l.theta_offset_rad = x * 0.7;
+            l.d_mm = -x * 1e3;
+            l.b_mm = x * 1e21;
+            l.a_mm = 1e-7 / x;
+            l.alpha_rad = -std::f64::consts::FRAC_PI_2 + x * 1e-3;
+            l.dalpha_rad = x * 4.2e-6;
+            l.min_rad = -x;
+            l.max_rad = x;
+        }
+        let probe = Probe {
+            tip_mm: [25.962, -0.0, 176.484],
+            ball_diameter_mm: 6.0,
+        };
+        let base = Pose {
+            translation_mm: [0.1 + 0.2, -1e-30, 12345.678],
+            rotation_rad: [0.3, -1.2, 3.1],
+        };
+        Machine::new("arm \"7\" \\ é\tx", base, links, probe).unwrap()
+    }
+
+    #[test]
+    fn round_trip() {
+        let good_m = parse_machine(Path::new(P), &good()).unwrap();
+        for m in [awkward(), good_m] {
+            let t1 = machine_to_toml(&m, "written by a test\n\nsecond line\r\nbell \u{7}");
+            assert!(
+                t1.starts_with("# written by a test\n#\n# second line\n# bell\n\n"),
+                "{t1}"
+            );
+            let m1 = parse_machine(Path::new(P), &t1).unwrap_or_else(|e| panic!("{e}\n{t1}"));
+            assert_close(&m, &m1);
+            // lengths are bit-for-bit
+            assert_eq!(m.links()[3].b_mm.to_bits(), m1.links()[3].b_mm.to_bits());
+            let t2 = machine_to_toml(&m1, "written by a test\n\nsecond line\r\nbell \u{7}");
+            assert_eq!(t1, t2);
+            let m2 = parse_machine(Path::new(P), &t2).unwrap();
+            assert_eq!(m1, m2);
+        }
+        let t = machine_to_toml(&awkward(), "");
+        assert!(t.starts_with("name = "), "{t}");
+    }
+
+    #[test]
+    fn degree_text_is_stable() {
+        // writing, reading and writing again never changes the text of an angle, and the
+        // value read back is the value written whenever a degree double can express it
+        let mut x: Real = 0.123;
+        let (mut n, mut exact) = (0, 0);
+        for _ in 0..20000 {
+            x = (x * 3.9 * (1.0 - x)).clamp(1e-9, 1.0 - 1e-9); // logistic map: varied values
+            for v in [x * 7.0 - 3.5, x * 1e-5, (x - 0.5) * 720.0, -x * 1e-300] {
+                let s = deg_text(v);
+                let back = armcal::conventions::deg_to_rad(s.parse::<Real>().unwrap());
+                assert!((back - v).abs() <= 2.0 * Real::EPSILON * v.abs(), "{v} {s}");
+                assert_eq!(deg_text(back), s, "{v}");
+                n += 1;
+                exact += usize::from(back.to_bits() == v.to_bits());
+            }
+        }
+        assert!(exact * 10 > n * 8, "{exact} of {n}");
+        assert_eq!(deg_text(0.0), "0.0");
+        assert_eq!(deg_text(-std::f64::consts::FRAC_PI_2), "-90.0");
+        assert_eq!(deg_text(armcal::conventions::deg_to_rad(0.1)), "0.1");
+        assert_eq!(ulp_step(1.0, 1), Some(1.0 + Real::EPSILON));
+        assert_eq!(ulp_step(0.0, -1), Some(-0.0));
+        assert_eq!(ulp_step(Real::MAX, 1), None);
+    }
+
+    #[test]
+    fn number_format() {
+        assert_eq!(fmt_num(150.0), "150.0");
+        assert_eq!(fmt_num(-0.0), "-0.0");
+        assert_eq!(fmt_num(0.1), "0.1");
+        assert_eq!(fmt_num(1e21).parse::<f64>().unwrap(), 1e21);
+        assert_eq!(toml_string("a\"b\\c\u{1}"), "\"a\\\"b\\\\c\\u0001\"");
+    }
+
+    #[test]
+    fn read_and_write_files() {
+        let dir = std::env::temp_dir().join(format!("armcal-io-mt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("m.toml");
+        let m = awkward();
+        write_machine(&path, &m, "header").unwrap();
+        let back = read_machine(&path).unwrap();
+        assert_close(&m, &back);
+        let e = read_machine(&dir.join("missing.toml")).unwrap_err();
+        assert!(matches!(e, FormatError::Io { .. }));
+        std::fs::write(&path, b"name = \"x\"\n\xff\n").unwrap();
+        let e = read_machine(&path).unwrap_err();
+        assert!(e.to_string().contains("UTF-8"), "{e}");
+        assert_eq!(e.location().unwrap().line, Some(2));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
