@@ -263,6 +263,28 @@ pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate
     })
 }
 
+/// How well given errors explain a measurement set: the RMS per coordinate (mm) of measured
+/// minus predicted points after the best rigid alignment of the predictions (errors fixed,
+/// instrument pose fitted by [`rigid_alignment`], which is the exact least-squares pose), and
+/// that pose. Used to judge the paper's estimate by the same yardstick as the model's.
+pub fn residual_rms_with(
+    nominal: &Machine,
+    dalpha_rad: [Real; 6],
+    data: &[Measurement],
+) -> Result<(Real, Pose), CalibError> {
+    let m = nominal.with_dalpha_rad(dalpha_rad)?.with_base(Pose::IDENTITY)?;
+    let c = Chain::new(&m);
+    let a: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(c.fk(&d.joints_rad))).collect();
+    let b: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(d.point_mm)).collect();
+    let (r, t) = rigid_alignment(&a, &b).ok_or_else(|| CalibError::Unidentifiable {
+        condition_number: Real::INFINITY,
+        detail: "the points do not fix the instrument's frame (rigid alignment failed)".into(),
+    })?;
+    let ss: Real = a.iter().zip(&b).map(|(p, q)| (r * p + t - q).norm_squared()).sum();
+    let rms = (ss / (3 * data.len()).max(1) as Real).sqrt();
+    Ok((rms, Pose::from_matrix(&r, &t)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,177 @@
+//! The virtual arm proves which estimator is right (issue #3, section 6).
+//!
+//! Truths are the shipped machine files with errors injected; the instrument's frame is
+//! rotated and shifted against the arm's. Figures are printed with `--nocapture`.
+
+use armcal::calib::plan::{plan, Plan, PlanOptions};
+use armcal::calib::simulate::{simulate, SimOptions};
+use armcal::calib::{model, paper};
+use armcal::conventions::Real;
+use armcal::machine::{Machine, Pose};
+use armcal_io::machine_toml::read_machine;
+use std::path::Path;
+
+fn machine(file: &str) -> Machine {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../machines").join(file);
+    read_machine(&p).expect("shipped machine file parses")
+}
+
+/// The paper's reported results, injected as degrees (what the paper says they are).
+fn paper_errors_rad() -> [Real; 6] {
+    paper::published::PRINTED.map(Real::to_radians)
+}
+
+const MACHINES: [&str; 2] = ["romer-infinite-2.0.toml", "demo-2.5m.toml"];
+
+fn rotated_instrument() -> Pose {
+    Pose::from_deg([1500.0, 200.0, -100.0], [5.0, -10.0, 120.0])
+}
+
+fn default_plan(m: &Machine) -> Plan {
+    plan(m, &PlanOptions::default()).expect("the default plan fits both machines")
+}
+
+#[test]
+fn model_method_recovers_every_error_noise_free() {
+    // mixed signs and sizes, so that nothing relies on all errors being positive
+    let injected = [
+        paper_errors_rad(),
+        [4e-4, -7e-4, 1.2e-3, -3e-4, 9e-4, -1.5e-3],
+    ];
+    for file in MACHINES {
+        let m = machine(file);
+        let p = default_plan(&m);
+        for da in injected {
+            let truth = m.with_dalpha_rad(da).unwrap();
+            for pose in [Pose::IDENTITY, rotated_instrument()] {
+                let data = simulate(
+                    &p,
+                    &truth,
+                    &SimOptions {
+                        instrument_pose: pose,
+                        ..SimOptions::default()
+                    },
+                )
+                .unwrap();
+                let est = model::estimate(&m, &data).unwrap();
+                let worst = (0..6)
+                    .map(|k| (est.delta_alpha_rad[k] - da[k]).abs())
+                    .fold(0.0, Real::max);
+                println!("{file}: worst |error| {worst:.2e} rad, condition {:.1}", est.condition_number);
+                // the issue's bound; round-off alone is ~1e-16 rad
+                assert!(worst < 1e-9, "{file}: {worst:e}");
+                assert!(est.warnings.is_empty(), "{:?}", est.warnings);
+            }
+        }
+    }
+}
+
+/// With noise the model method's errors must be consistent with its reported uncertainties:
+/// over many seeds, the mean of z^2 = ((estimate - truth) / std)^2 is 1 for an honest std.
+#[test]
+fn model_uncertainties_are_consistent_over_seeds() {
+    let seeds = 120;
+    for file in MACHINES {
+        let m = machine(file);
+        let truth = m.with_dalpha_rad(paper_errors_rad()).unwrap();
+        let p = default_plan(&m);
+        let mut z2 = [0.0; 6];
+        let mut spread = [0.0; 6];
+        let mut reported = [0.0; 6];
+        for seed in 0..seeds {
+            let data = simulate(
+                &p,
+                &truth,
+                &SimOptions {
+                    instrument_pose: rotated_instrument(),
+                    instrument_noise_mm: 0.005,
+                    encoder_noise_arcsec: 2.0,
+                    seed,
+                },
+            )
+            .unwrap();
+            let est = model::estimate(&m, &data).unwrap();
+            for k in 0..6 {
+                let e = est.delta_alpha_rad[k] - truth.dalpha_rad()[k];
+                z2[k] += (e / est.delta_alpha_std_rad[k]).powi(2) / seeds as Real;
+                spread[k] += e * e / seeds as Real;
+                reported[k] += est.delta_alpha_std_rad[k] / seeds as Real;
+            }
+        }
+        for k in 0..6 {
+            println!(
+                "{file} da{}: observed spread {:.2} arcsec, mean reported std {:.2} arcsec, mean z^2 {:.2}",
+                k + 1,
+                armcal::conventions::rad_to_arcsec(spread[k].sqrt()),
+                armcal::conventions::rad_to_arcsec(reported[k]),
+                z2[k]
+            );
+            // mean of 120 chi^2(1) values has standard deviation sqrt(2/120) = 0.13; the band
+            // [0.5, 1.6] is about 4 of them either way, yet rejects a std off by 40 %.
+            assert!(z2[k] > 0.5 && z2[k] < 1.6, "{file} da{}: mean z^2 = {}", k + 1, z2[k]);
+        }
+    }
+}
+
+/// The paper's method on the same data, noise free: its bias per error, and why.
+///
+/// In armcal's convention (the issue's: dalpha_k tilts Z_(k+1) at the end of link k):
+/// * da1, da3, da5 (plane normals): the sweep of joint k+1 traces a plane normal to Z_(k+1);
+///   turning joint k by 180 deg mirrors that normal, so the two planes meet at 2 |dalpha_k|:
+///   the paper's value is exactly twice the error, without its sign.
+/// * da6 (Eq. 4): turning joint 5 moves the tip off the joint-5 axis by both dalpha_6 (lever
+///   b7) and dalpha_5 (lever L6 = hypot(a7, b7)), so Eq. 4 gives |dalpha_6 -/+ (L6/b7) dalpha_5|
+///   (minus on the ROMER, plus on the demo arm, whose link 5 twists the other way).
+/// * da4, da2 (Eq. 5, 6): the levers b5 + b7 and b3 + b5 + b7 assume the tilt happens before
+///   the arm length (at the joint), but in the paper's own Eq. 7 the RotX comes after TransY(b):
+///   the real levers are shorter (the paper's value for an isolated da4 is 0.25 x it for the
+///   ROMER), every other error leaks in, and dY depends on how the instrument is turned.
+#[test]
+fn paper_method_bias_is_measured_and_explained() {
+    for file in MACHINES {
+        let m = machine(file);
+        let p = default_plan(&m);
+        let da = paper_errors_rad();
+        let truth = m.with_dalpha_rad(da).unwrap();
+        for pose in [Pose::IDENTITY, rotated_instrument()] {
+            let data = simulate(
+                &p,
+                &truth,
+                &SimOptions {
+                    instrument_pose: pose,
+                    ..SimOptions::default()
+                },
+            )
+            .unwrap();
+            let est = paper::estimate(&m, &data).unwrap().delta_alpha_rad;
+            println!("{file} instrument t = {:?} mm:", pose.translation_mm);
+            for k in 0..6 {
+                println!(
+                    "  da{}: truth {:.4} deg, paper {:.4} deg, bias {:+.4} deg ({:+.0} %)",
+                    k + 1,
+                    da[k].to_degrees(),
+                    est[k].to_degrees(),
+                    (est[k] - da[k]).to_degrees(),
+                    100.0 * (est[k] / da[k] - 1.0)
+                );
+            }
+            // normal angles: twice the error (second-order terms ~ dalpha^2 ~ 1e-6 relative)
+            for k in [0, 2, 4] {
+                assert!((est[k] / (2.0 * da[k].abs()) - 1.0).abs() < 1e-4, "da{}", k + 1);
+            }
+            // Eq. 4 mixes da5 in with lever ratio L6 / b7; whether the two tilts add or
+            // subtract depends on the sign of link 5's twist (-90 deg on the ROMER, +90 on the
+            // demo arm), so accept either sign but nothing else (2 % covers the second-order
+            // terms and the wrist offsets along the joint-5 axis)
+            let tip = m.probe().tip_mm;
+            let l6 = (tip[0] * tip[0] + tip[2] * tip[2]).sqrt();
+            let r = l6 / tip[2];
+            let candidates = [(da[5] - r * da[4]).abs(), (da[5] + r * da[4]).abs()];
+            assert!(
+                candidates.iter().any(|c| (est[5] / c - 1.0).abs() < 2e-2),
+                "da6: {} vs {candidates:?}",
+                est[5]
+            );
+        }
+    }
+}
