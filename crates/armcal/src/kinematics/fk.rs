@@ -31,6 +31,30 @@ use rayon::prelude::*;
 /// library. The tests compare it with `f64::sin_cos` over a dense sweep.
 #[inline]
 pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
+    if !(x.abs() < 1e5) {
+        return x.sin_cos();
+    }
+    sin_cos_reduced(x)
+}
+
+/// Sines and cosines of `N` angles with the same kernel, free of branches so that the loop
+/// vectorises; `None` if any angle needs the standard library's reduction (|x| >= 1e5 rad or
+/// not finite).
+#[inline]
+pub(crate) fn sin_cos_lanes<const N: usize>(x: &[Real; N]) -> Option<([Real; N], [Real; N])> {
+    if !x.iter().all(|v| v.abs() < 1e5) {
+        return None;
+    }
+    let mut s = [0.0; N];
+    let mut c = [0.0; N];
+    for i in 0..N {
+        (s[i], c[i]) = sin_cos_reduced(x[i]);
+    }
+    Some((s, c))
+}
+
+#[inline(always)]
+fn sin_cos_reduced(x: Real) -> (Real, Real) {
     const PIO2_1: Real = 1.570_796_326_734_125_614_17e+00;
     const PIO2_1T: Real = 6.077_100_506_506_192_249_32e-11;
     const S1: Real = -1.666_666_666_666_663_243_48e-01;
@@ -45,10 +69,12 @@ pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
     const C4: Real = -2.755_731_435_139_066_330_35e-07;
     const C5: Real = 2.087_572_321_298_174_827_90e-09;
     const C6: Real = -1.135_964_755_778_819_482_65e-11;
-    if !(x.abs() < 1e5) {
-        return x.sin_cos();
-    }
-    let n = (x * std::f64::consts::FRAC_2_PI).round();
+    // round to nearest with the 1.5 * 2^52 trick: branch-free, and the quadrant is in the
+    // low bits of the sum
+    const MAGIC: Real = 6_755_399_441_055_744.0;
+    let t = x * std::f64::consts::FRAC_2_PI + MAGIC;
+    let q = t.to_bits();
+    let n = t - MAGIC;
     let r = (x - n * PIO2_1) - n * PIO2_1T;
     let z = r * r;
     let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
@@ -57,12 +83,10 @@ pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
     let c = w
         + (((1.0 - w) - hz)
             + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
-    match (n as i64) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    let (s1, c1) = if q & 1 == 0 { (s, c) } else { (c, s) };
+    let sin = if q & 2 == 0 { s1 } else { -s1 };
+    let cos = if q.wrapping_add(1) & 2 == 0 { c1 } else { -c1 };
+    (sin, cos)
 }
 
 /// The constant part of one link.
@@ -158,14 +182,65 @@ impl Chain {
     /// `out` must have the same length as `joints_rad`; extra elements on either side are
     /// ignored (the shorter length wins).
     pub fn fk_batch(&self, joints_rad: &[[Real; 6]], out: &mut [[Real; 3]]) {
-        for (q, o) in joints_rad.iter().zip(out.iter_mut()) {
+        const LANES: usize = 4;
+        let n = joints_rad.len().min(out.len());
+        let (qs, outs) = (&joints_rad[..n], &mut out[..n]);
+        let mut chunks_q = qs.chunks_exact(LANES);
+        let mut chunks_o = outs.chunks_exact_mut(LANES);
+        for (cq, co) in (&mut chunks_q).zip(&mut chunks_o) {
+            // all 24 angles of the chunk at once: the branch-free kernel vectorises
+            let mut x = [0.0; 6 * LANES];
+            for (i, q) in cq.iter().enumerate() {
+                for k in 0..6 {
+                    x[6 * i + k] = q[k] + self.links[k].theta_offset_rad;
+                }
+            }
+            let Some((s, c)) = sin_cos_lanes(&x) else {
+                for (q, o) in cq.iter().zip(co.iter_mut()) {
+                    *o = self.fk(q);
+                }
+                continue;
+            };
+            for (i, o) in co.iter_mut().enumerate() {
+                *o = self.fk_with_sincos(&s[6 * i..6 * i + 6], &c[6 * i..6 * i + 6]);
+            }
+        }
+        for (q, o) in chunks_q.remainder().iter().zip(chunks_o.into_remainder()) {
             *o = self.fk(q);
         }
     }
 
+    /// The chain for one pose whose joint sines and cosines (of `theta + theta0`) are given.
+    #[inline]
+    fn fk_with_sincos(&self, s: &[Real], c: &[Real]) -> [Real; 3] {
+        let [mut x, mut y, mut z] = self.tip;
+        for k in (0..6).rev() {
+            let l = &self.links[k];
+            let y1 = l.cos_beta * y - l.sin_beta * z;
+            let z1 = l.sin_beta * y + l.cos_beta * z;
+            let x2 = x + l.t[0];
+            let y2 = y1 + l.t[1];
+            let z2 = z1 + l.t[2];
+            x = c[k] * x2 - s[k] * y2;
+            y = s[k] * x2 + c[k] * y2;
+            z = z2;
+        }
+        let r = &self.base_r;
+        [
+            r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + self.base_t.x,
+            r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + self.base_t.y,
+            r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + self.base_t.z,
+        ]
+    }
+
     /// Forward kinematics of many poses, spread over the rayon thread pool.
     pub fn fk_batch_par(&self, joints_rad: &[[Real; 6]]) -> Vec<[Real; 3]> {
-        joints_rad.par_iter().map(|q| self.fk(q)).collect()
+        const CHUNK: usize = 4096;
+        let mut out = vec![[0.0; 3]; joints_rad.len()];
+        out.par_chunks_mut(CHUNK)
+            .zip(joints_rad.par_chunks(CHUNK))
+            .for_each(|(o, q)| self.fk_batch(q, o));
+        out
     }
 
     /// Every frame of the chain for one pose (rad): what the Jacobians are built from.

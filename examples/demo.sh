@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# The main job on bundled files: forward kinematics and a NIST sphere fit, then the paper's
+# whole procedure on a virtual ROMER arm that has the paper's reported errors:
+# plan -> simulate -> calibrate (paper and model) -> simulate-sphere -> verify.
+# Outputs go to out/demo/ (override with OUT=...).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --quiet -p armcal-cli
+armcal=target/release/armcal
+out=${OUT:-out/demo}
+mkdir -p "$out"
+M=machines/romer-infinite-2.0.toml
+T=examples/truth/romer-paper-errors.toml
+step() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
+
+step "forward kinematics of examples/data/poses.csv"
+"$armcal" fk --machine "$M" --angles examples/data/poses.csv --output "$out/poses-fk.csv"
+"$armcal" fk --machine "$M" --angles examples/data/poses.csv
+
+step "sphere fit of a NIST reference data set (sph16)"
+"$armcal" fit sphere --points examples/data/nist-sph16.csv
+
+step "the paper's procedure (first lines; all of it in $out/procedure.md)"
+"$armcal" plan --machine "$M" --output "$out/procedure.md" --poses "$out/plan.csv" | head -n 12
+
+step "simulate it on a virtual arm (5 um instrument, 2 arcsec encoders, instrument turned and shifted)"
+"$armcal" simulate --machine "$M" --truth "$T" --seed 1 \
+  --encoder-noise-arcsec 2 --instrument-noise-mm 0.005 \
+  --instrument-pose=1500,200,-100,5,-10,120 --output "$out/cal.csv"
+
+step "calibrate with the paper's formulas, as published"
+"$armcal" calibrate --machine "$M" --data "$out/cal.csv" --method paper --truth "$T" \
+  --output "$out/paper.json"
+
+step "calibrate with the exact model"
+"$armcal" calibrate --machine "$M" --data "$out/cal.csv" --method model --truth "$T" \
+  --output "$out/model.json" --write-machine "$out/corrected.toml"
+
+step "probe the 15.8754 mm standard sphere at 4 points with the virtual arm"
+"$armcal" simulate-sphere --truth "$T" --seed 1 --encoder-noise-arcsec 2 --output "$out/sphere.csv"
+
+step "verify: nominal model vs the model method's correction"
+"$armcal" verify --machine "$M" --calibration "$out/model.json" --points "$out/sphere.csv"
+
+step "verify: nominal model vs the paper method's correction"
+"$armcal" verify --machine "$M" --calibration "$out/paper.json" --points "$out/sphere.csv"
+
+printf '\nall outputs in %s\n' "$out"
