@@ -160,8 +160,10 @@ fn csv_error(path: &Path, e: csv::Error) -> FormatError {
 /// assert_eq!(fmt_f64(x).parse::<f64>().unwrap(), x);
 /// ```
 pub fn fmt_f64(v: f64) -> String {
-    // Rust's Display for f64 is the shortest string that parses back to the same value.
-    format!("{v}")
+    // Rust's Debug for f64 is the shortest string that parses back to the same value, and it
+    // switches to exponent notation for very small and very large magnitudes (1e-22, not
+    // 0.0000000000000000000001).
+    format!("{v:?}")
 }
 
 /// A CSV writer into memory; write the bytes with [`crate::error::write_atomic`].

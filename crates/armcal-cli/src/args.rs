@@ -1,0 +1,309 @@
+//! Command-line flags, parsed and validated into typed values before any work starts.
+
+use armcal::calib::plan::PlanOptions;
+use armcal::machine::Pose;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// An option value that is syntactically fine but makes no sense (exit code 2).
+#[derive(Debug, Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// armcal: calibrate articulated arm coordinate measuring machines.
+///
+/// Lengths are millimetres, angles on every interface degrees.
+#[derive(Debug, Parser)]
+#[command(name = "armcal", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Forward kinematics: probe-ball centres of the poses in a CSV file.
+    Fk(FkArgs),
+    /// Least-squares fit of a plane, line, circle or sphere to points.
+    Fit(FitArgs),
+    /// Print the six experiments of the paper's procedure (sections 3.1-3.6).
+    Plan(PlanArgs),
+    /// Simulate the procedure on a virtual arm with known true geometry.
+    Simulate(SimulateArgs),
+    /// Estimate the six perpendicularity errors from a measurement file.
+    Calibrate(CalibrateArgs),
+    /// Simulate probing a standard sphere with a virtual arm.
+    SimulateSphere(SphereArgs),
+    /// Standard-sphere verification: the sphere with the nominal and the corrected model.
+    Verify(VerifyArgs),
+}
+
+/// Parse "x,y,z" as three finite numbers.
+pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v = parse_list(s)?;
+    <[f64; 3]>::try_from(v.as_slice())
+        .map_err(|_| format!("expected three comma-separated numbers, got `{s}`"))
+}
+
+/// Parse "a,b,c,d" as four finite numbers.
+pub fn parse_vec4(s: &str) -> Result<[f64; 4], String> {
+    let v = parse_list(s)?;
+    <[f64; 4]>::try_from(v.as_slice())
+        .map_err(|_| format!("expected four comma-separated numbers, got `{s}`"))
+}
+
+/// Parse "tx,ty,tz,rx,ry,rz" (mm, deg) as a pose.
+pub fn parse_pose(s: &str) -> Result<Pose, String> {
+    let v = parse_list(s)?;
+    if v.len() != 6 {
+        return Err(format!(
+            "expected six comma-separated numbers tx_mm,ty_mm,tz_mm,rx_deg,ry_deg,rz_deg, got `{s}`"
+        ));
+    }
+    Ok(Pose::from_deg([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
+}
+
+fn parse_list(s: &str) -> Result<Vec<f64>, String> {
+    s.split(',')
+        .map(|p| {
+            let p = p.trim();
+            match p.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(format!("`{p}` is not a finite number")),
+            }
+        })
+        .collect()
+}
+
+/// A finite number >= 0.
+pub fn parse_nonneg(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number >= 0")),
+    }
+}
+
+/// A finite number > 0.
+pub fn parse_pos(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number > 0")),
+    }
+}
+
+/// `armcal fk`.
+#[derive(Debug, Args)]
+pub struct FkArgs {
+    /// Machine file (TOML).
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// Pose file: CSV with theta1_deg..theta6_deg (other columns are passed through).
+    #[arg(long)]
+    pub angles: PathBuf,
+    /// Write the poses with x_mm,y_mm,z_mm appended (full precision) to this CSV file.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+}
+
+/// The shape to fit.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Shape {
+    /// Sphere (free diameter, or fixed with --fixed-diameter-mm).
+    Sphere,
+    /// Plane.
+    Plane,
+    /// 3-D circle (least-squares plane, then a circle in it: NIST's method).
+    Circle,
+    /// 3-D line.
+    Line,
+}
+
+/// `armcal fit`.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// Which shape.
+    #[arg(value_enum)]
+    pub shape: Shape,
+    /// Points: CSV with x_mm,y_mm,z_mm, or a NIST `.ds` file.
+    #[arg(long)]
+    pub points: PathBuf,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Sphere only: fit the centre of a sphere of this known diameter (e.g. a probe ball), mm.
+    #[arg(long, value_parser = parse_pos)]
+    pub fixed_diameter_mm: Option<f64>,
+}
+
+/// Options that shape the plan (shared by `plan` and `simulate`).
+#[derive(Debug, Args, Clone)]
+pub struct PlanFlags {
+    /// Repeated readings of each fixed posture (da2, da4, da6).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Points per sweep (da1, da3, da5).
+    #[arg(long, default_value_t = 15)]
+    pub sweep_points: usize,
+    /// Keep sweeps this far inside the joint ranges, deg.
+    #[arg(long, default_value_t = 2.0, value_parser = parse_nonneg)]
+    pub sweep_margin_deg: f64,
+    /// Joints 1-4 where the paper leaves them free (3.1, 3.2; joints 1-2 of 3.4), deg.
+    #[arg(long, default_value = "0,90,0,0", value_parser = parse_vec4)]
+    pub free_joints_deg: [f64; 4],
+}
+
+impl PlanFlags {
+    /// The library's options.
+    pub fn options(&self) -> PlanOptions {
+        PlanOptions {
+            repeats: self.repeats,
+            sweep_points: self.sweep_points,
+            sweep_margin_deg: self.sweep_margin_deg,
+            free_joints_deg: self.free_joints_deg,
+        }
+    }
+}
+
+/// `armcal plan`.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// Machine file (TOML).
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// Also write the procedure (Markdown) to this file.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Also write the planned poses as CSV (experiment, posture, step, theta1_deg..theta6_deg).
+    #[arg(long)]
+    pub poses: Option<PathBuf>,
+    /// Plan options.
+    #[command(flatten)]
+    pub plan: PlanFlags,
+}
+
+/// `armcal simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Nominal machine file: its joint ranges shape the plan.
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// The virtual arm's true geometry (a machine file with errors in it).
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Random seed; the same seed gives the same file.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Encoder noise, one standard deviation, arcsec.
+    #[arg(long, default_value_t = 0.0, value_parser = parse_nonneg)]
+    pub encoder_noise_arcsec: f64,
+    /// Reference-instrument noise per axis, one standard deviation, mm.
+    #[arg(long, default_value_t = 0.0, value_parser = parse_nonneg)]
+    pub instrument_noise_mm: f64,
+    /// Pose of the arm's base in the instrument's frame: tx_mm,ty_mm,tz_mm,rx_deg,ry_deg,rz_deg.
+    #[arg(long, default_value = "0,0,0,0,0,0", value_parser = parse_pose, allow_hyphen_values = true)]
+    pub instrument_pose: Pose,
+    /// Output measurement file (CSV).
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Plan options.
+    #[command(flatten)]
+    pub plan: PlanFlags,
+}
+
+/// The estimator.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum Method {
+    /// The paper's formulas, Eq. (4)-(6) and plane-normal angles, as published.
+    Paper,
+    /// Exact model-based nonlinear least squares (errors + instrument pose).
+    Model,
+}
+
+/// `armcal calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Nominal machine file (TOML).
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// Measurement file (CSV).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Estimator.
+    #[arg(long, value_enum, default_value_t = Method::Model)]
+    pub method: Method,
+    /// Write the result as JSON.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+    /// Write the corrected machine file (dalpha_deg filled in).
+    #[arg(long)]
+    pub write_machine: Option<PathBuf>,
+    /// A virtual arm's true machine: also print each estimate's error against it.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+}
+
+/// `armcal simulate-sphere`.
+#[derive(Debug, Args)]
+pub struct SphereArgs {
+    /// The virtual arm's true geometry (machine file).
+    #[arg(long)]
+    pub truth: PathBuf,
+    /// Centre of the sphere in the arm's base frame: x_mm,y_mm,z_mm.
+    #[arg(long, default_value = "1300,0,0", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub centre_mm: [f64; 3],
+    /// Diameter of the artefact, mm.
+    #[arg(long, default_value_t = armcal::calib::verify::PAPER_SPHERE_DIAMETER_MM, value_parser = parse_pos)]
+    pub diameter_mm: f64,
+    /// Number of probed points (the paper: 4).
+    #[arg(long, default_value_t = 4)]
+    pub points: usize,
+    /// Encoder noise, arcsec.
+    #[arg(long, default_value_t = 0.0, value_parser = parse_nonneg)]
+    pub encoder_noise_arcsec: f64,
+    /// Random seed (postures and noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output joint-angle log (CSV: point, theta1_deg..theta6_deg).
+    #[arg(long)]
+    pub output: PathBuf,
+}
+
+/// `armcal verify`.
+#[derive(Debug, Args)]
+pub struct VerifyArgs {
+    /// Nominal machine file (TOML).
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// A calibration result (JSON from `armcal calibrate --output`); its errors are applied
+    /// to the machine.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Joint-angle log of the probed points (CSV with theta1_deg..theta6_deg).
+    #[arg(long)]
+    pub points: PathBuf,
+    /// Certified diameter of the artefact, mm.
+    #[arg(long, default_value_t = armcal::calib::verify::PAPER_SPHERE_DIAMETER_MM, value_parser = parse_pos)]
+    pub diameter: f64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vectors_and_poses() {
+        assert_eq!(parse_vec3("1, 2,-3").unwrap(), [1.0, 2.0, -3.0]);
+        assert!(parse_vec3("1,2").is_err());
+        assert!(parse_vec3("1,NaN,2").is_err());
+        let p = parse_pose("1,2,3,0,0,90").unwrap();
+        assert!((p.rotation_rad[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!(parse_pose("1,2,3").is_err());
+        assert!(parse_nonneg("-1").is_err() && parse_pos("0").is_err());
+    }
+}

@@ -1,0 +1,118 @@
+//! `armcal calibrate`: the six perpendicularity errors from a measurement file.
+
+use crate::args::{CalibrateArgs, Method};
+use crate::report::{e, f, TextTable};
+use armcal::calib::{model, paper, Experiment};
+use armcal::conventions::{rad_to_arcsec, rad_to_deg};
+use armcal_io::machine_toml::{machine_to_toml, read_machine, write_machine};
+use armcal_io::measurements::read_measurements;
+use armcal_io::result::{write_result, CalibrationResult, PoseJson};
+
+pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
+    let nominal = read_machine(&a.machine)?;
+    let truth = a.truth.as_ref().map(|t| read_machine(t)).transpose()?;
+    let data = read_measurements(&a.data)?;
+    let (method, da, std, cond, corr, pose, rms, warnings) = match a.method {
+        Method::Model => {
+            let r = model::estimate(&nominal, &data)?;
+            (
+                "model",
+                r.delta_alpha_rad,
+                r.delta_alpha_std_rad.map(Some),
+                Some(r.condition_number),
+                Some(r.delta_alpha_correlation),
+                r.base_in_instrument,
+                r.residual_rms_mm,
+                r.warnings,
+            )
+        }
+        Method::Paper => {
+            let r = paper::estimate(&nominal, &data)?;
+            let (rms, pose) = model::residual_rms_with(&nominal, r.delta_alpha_rad, &data)?;
+            let mut w = vec![
+                "the paper's formulas are first-order, tied to the ideal geometry, take dY in the \
+                 instrument's own Y axis, and give no sign for da1, da3, da5; compare with \
+                 --method model"
+                    .to_string(),
+            ];
+            if rms > 0.05 {
+                w.push(format!(
+                    "these errors leave {rms:.3} mm RMS between the model and the measurements"
+                ));
+            }
+            ("paper", r.delta_alpha_rad, [None; 6], None, None, pose, rms, w)
+        }
+    };
+    let corrected = nominal.with_dalpha_rad(da)?.with_name(format!("{} (calibrated)", nominal.name()));
+    let header = format!(
+        "Corrected by `armcal calibrate --method {method}` from {}; dalpha_deg filled in.",
+        a.data.display()
+    );
+    let toml = machine_to_toml(&corrected, &header);
+
+    // the table a person reads at a glance
+    println!(
+        "armcal calibrate: method `{method}`{}, {} points, machine `{}`",
+        if method == "model" { " (exact nonlinear least squares)" } else { " (the paper's Eq. 4-6, as published)" },
+        data.len(),
+        nominal.name()
+    );
+    let mut headers = vec!["error", "section", "rad", "deg", "arcsec", "std_arcsec"];
+    if truth.is_some() {
+        headers.extend(["truth_arcsec", "error_arcsec"]);
+    }
+    let mut t = TextTable::new(&headers);
+    for x in Experiment::ALL {
+        let k = x.index();
+        let mut row = vec![
+            x.code().to_string(),
+            x.section().to_string(),
+            e(da[k], 4),
+            f(rad_to_deg(da[k]), 5),
+            f(rad_to_arcsec(da[k]), 2),
+            std[k].map_or("-".into(), |s| f(rad_to_arcsec(s), 2)),
+        ];
+        if let Some(tr) = &truth {
+            let tv = tr.dalpha_rad()[k];
+            row.push(f(rad_to_arcsec(tv), 2));
+            row.push(f(rad_to_arcsec(da[k] - tv), 2));
+        }
+        t.row(row);
+    }
+    print!("{}", t.render());
+    println!(
+        "residual RMS {} mm per coordinate{}",
+        f(rms, 5),
+        cond.map_or(String::new(), |c| format!(", condition number {}", e(c, 2)))
+    );
+    for w in &warnings {
+        println!("warning: {w}");
+    }
+    if let Some(out) = &a.output {
+        let r = CalibrationResult {
+            method: method.into(),
+            machine: nominal.name().into(),
+            delta_alpha_rad: da,
+            delta_alpha_std_rad: std,
+            delta_alpha_deg: da.map(rad_to_deg),
+            delta_alpha_arcsec: da.map(rad_to_arcsec),
+            residual_rms_mm: rms,
+            n_points: data.len(),
+            condition_number: cond,
+            delta_alpha_correlation: corr,
+            base_in_instrument: PoseJson {
+                translation_mm: pose.translation_mm,
+                rotation_deg: pose.rotation_deg(),
+            },
+            warnings: warnings.clone(),
+            corrected_machine: toml,
+        };
+        write_result(out, &r)?;
+        println!("result -> {}", out.display());
+    }
+    if let Some(out) = &a.write_machine {
+        write_machine(out, &corrected, &header)?;
+        println!("corrected machine -> {}", out.display());
+    }
+    Ok(())
+}
