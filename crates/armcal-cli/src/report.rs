@@ -47,7 +47,12 @@ impl TextTable {
         };
         let mut out = line(&self.headers);
         out.push('\n');
-        out.push_str(&w.iter().map(|k| "-".repeat(*k)).collect::<Vec<_>>().join("  "));
+        out.push_str(
+            &w.iter()
+                .map(|k| "-".repeat(*k))
+                .collect::<Vec<_>>()
+                .join("  "),
+        );
         out.push('\n');
         for r in &self.rows {
             out.push_str(&line(r));

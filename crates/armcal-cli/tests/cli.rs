@@ -31,7 +31,10 @@ fn ok(args: &[&str]) -> String {
 fn fails(args: &[&str]) -> (i32, String) {
     let o = armcal(args);
     assert!(!o.status.success(), "armcal {args:?} should have failed");
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned())
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -61,12 +64,31 @@ fn plan_simulate_calibrate_verify_chain() {
     let text = ok(&["plan", "--machine", ROMER, "--repeats", "3"]);
     assert!(text.contains("Step 6. da1 (section 3.6)"), "{text}");
     ok(&[
-        "simulate", "--machine", ROMER, "--truth", TRUTH, "--seed", "3",
-        "--instrument-pose=900,-400,50,10,20,-150", "--repeats", "3", "--output", s(&cal),
+        "simulate",
+        "--machine",
+        ROMER,
+        "--truth",
+        TRUTH,
+        "--seed",
+        "3",
+        "--instrument-pose=900,-400,50,10,20,-150",
+        "--repeats",
+        "3",
+        "--output",
+        s(&cal),
     ]);
     ok(&[
-        "calibrate", "--machine", ROMER, "--data", s(&cal), "--method", "model",
-        "--output", s(&res), "--write-machine", s(&corrected),
+        "calibrate",
+        "--machine",
+        ROMER,
+        "--data",
+        s(&cal),
+        "--method",
+        "model",
+        "--output",
+        s(&res),
+        "--write-machine",
+        s(&corrected),
     ]);
     let r = json(&std::fs::read_to_string(&res).unwrap());
     assert_eq!(r["method"], "model");
@@ -78,25 +100,61 @@ fn plan_simulate_calibrate_verify_chain() {
         assert!(r["delta_alpha_std_rad"][k].is_number());
     }
     assert!(r["residual_rms_mm"].as_f64().unwrap() < 1e-8);
-    assert!(r["corrected_machine"].as_str().unwrap().contains("dalpha_deg"));
+    assert!(r["corrected_machine"]
+        .as_str()
+        .unwrap()
+        .contains("dalpha_deg"));
     // the corrected machine file is a machine file, with the errors in it
     let fk_in = d.join("one.csv");
-    std::fs::write(&fk_in, "theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n10,20,30,40,50,60\n").unwrap();
+    std::fs::write(
+        &fk_in,
+        "theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n10,20,30,40,50,60\n",
+    )
+    .unwrap();
     let a = ok(&["fk", "--machine", s(&corrected), "--angles", s(&fk_in)]);
     let b = ok(&["fk", "--machine", TRUTH, "--angles", s(&fk_in)]);
     assert_eq!(a.lines().last(), b.lines().last());
 
-    ok(&["simulate-sphere", "--truth", TRUTH, "--points", "6", "--output", s(&log)]);
+    ok(&[
+        "simulate-sphere",
+        "--truth",
+        TRUTH,
+        "--points",
+        "6",
+        "--output",
+        s(&log),
+    ]);
     let v = json(&ok(&[
-        "verify", "--machine", ROMER, "--calibration", s(&res), "--points", s(&log), "--json",
+        "verify",
+        "--machine",
+        ROMER,
+        "--calibration",
+        s(&res),
+        "--points",
+        s(&log),
+        "--json",
     ]));
     let nominal = v["nominal"]["error_mm"].as_f64().unwrap();
     let fixed = v["corrected"]["error_mm"].as_f64().unwrap();
     assert!(fixed.abs() < 1e-6, "corrected sphere error {fixed} mm");
-    assert!(nominal.abs() > 100.0 * fixed.abs().max(1e-9), "{nominal} vs {fixed}");
-    assert!(v["corrected"]["form_mm"].is_number(), "6 points: form is reported");
+    assert!(
+        nominal.abs() > 100.0 * fixed.abs().max(1e-9),
+        "{nominal} vs {fixed}"
+    );
+    assert!(
+        v["corrected"]["form_mm"].is_number(),
+        "6 points: form is reported"
+    );
     // the paper's method runs on the same file
-    let p = ok(&["calibrate", "--machine", ROMER, "--data", s(&cal), "--method", "paper"]);
+    let p = ok(&[
+        "calibrate",
+        "--machine",
+        ROMER,
+        "--data",
+        s(&cal),
+        "--method",
+        "paper",
+    ]);
     assert!(p.contains("da6") && p.contains("warning"), "{p}");
     std::fs::remove_dir_all(&d).ok();
 }
@@ -109,8 +167,19 @@ fn simulate_is_reproducible() {
     let c = d.join("c.csv");
     let run = |seed: &str, out: &Path| {
         ok(&[
-            "simulate", "--machine", ROMER, "--truth", TRUTH, "--seed", seed,
-            "--instrument-noise-mm", "0.005", "--encoder-noise-arcsec", "2", "--output", s(out),
+            "simulate",
+            "--machine",
+            ROMER,
+            "--truth",
+            TRUTH,
+            "--seed",
+            seed,
+            "--instrument-noise-mm",
+            "0.005",
+            "--encoder-noise-arcsec",
+            "2",
+            "--output",
+            s(out),
         ]);
         std::fs::read(out).unwrap()
     };
@@ -123,7 +192,15 @@ fn simulate_is_reproducible() {
 fn fk_writes_full_precision() {
     let d = tmp("fk");
     let out = d.join("fk.csv");
-    ok(&["fk", "--machine", ROMER, "--angles", "examples/data/poses.csv", "--output", s(&out)]);
+    ok(&[
+        "fk",
+        "--machine",
+        ROMER,
+        "--angles",
+        "examples/data/poses.csv",
+        "--output",
+        s(&out),
+    ]);
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines = text.lines();
     assert_eq!(
@@ -143,9 +220,17 @@ fn fk_writes_full_precision() {
 fn fit_json_keys_on_nist_data() {
     let nist = "crates/armcal/tests/fixtures/nist";
     let cases = [
-        ("sphere", "Sphere/sph16.ds", vec!["centre_mm", "diameter_mm"]),
+        (
+            "sphere",
+            "Sphere/sph16.ds",
+            vec!["centre_mm", "diameter_mm"],
+        ),
         ("plane", "Plane/pla26.ds", vec!["point_mm", "normal"]),
-        ("circle", "Circle3d/cir10.ds", vec!["centre_mm", "normal", "diameter_mm"]),
+        (
+            "circle",
+            "Circle3d/cir10.ds",
+            vec!["centre_mm", "normal", "diameter_mm"],
+        ),
         ("line", "Line3d/lin8.ds", vec!["point_mm", "direction"]),
     ];
     for (shape, file, keys) in cases {
@@ -156,7 +241,13 @@ fn fit_json_keys_on_nist_data() {
         }
     }
     // the certified sph16 diameter, to the digits the table prints
-    let v = json(&ok(&["fit", "sphere", "--points", "examples/data/nist-sph16.csv", "--json"]));
+    let v = json(&ok(&[
+        "fit",
+        "sphere",
+        "--points",
+        "examples/data/nist-sph16.csv",
+        "--json",
+    ]));
     let d = v["diameter_mm"].as_f64().unwrap();
     let cert: f64 = std::fs::read_to_string(root().join(nist).join("Sphere/sph16.fit"))
         .unwrap()
@@ -173,7 +264,15 @@ fn fit_json_keys_on_nist_data() {
 fn bad_measurement_file_names_line_and_column_and_exits_2() {
     let d = tmp("badcal");
     let cal = d.join("cal.csv");
-    ok(&["simulate", "--machine", ROMER, "--truth", TRUTH, "--output", s(&cal)]);
+    ok(&[
+        "simulate",
+        "--machine",
+        ROMER,
+        "--truth",
+        TRUTH,
+        "--output",
+        s(&cal),
+    ]);
     let good = std::fs::read_to_string(&cal).unwrap();
     // line 5 of the file (2 comment lines + header + 2 data lines before it)
     let mut lines: Vec<String> = good.lines().map(String::from).collect();
@@ -183,22 +282,31 @@ fn bad_measurement_file_names_line_and_column_and_exits_2() {
     let res = d.join("result.json");
     std::fs::write(&res, "previous result\n").unwrap();
     let (code, err) = fails(&[
-        "calibrate", "--machine", ROMER, "--data", s(&bad), "--output", s(&res),
+        "calibrate",
+        "--machine",
+        ROMER,
+        "--data",
+        s(&bad),
+        "--output",
+        s(&res),
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("line 5, column experiment") && err.contains("da9"), "{err}");
+    assert!(
+        err.contains("line 5, column experiment") && err.contains("da9"),
+        "{err}"
+    );
     // nothing already written is corrupted
     assert_eq!(std::fs::read_to_string(&res).unwrap(), "previous result\n");
 
     // too few points in one experiment: named with its count
-    let few: Vec<&str> = good
-        .lines()
-        .filter(|l| !l.starts_with("da3,B"))
-        .collect();
+    let few: Vec<&str> = good.lines().filter(|l| !l.starts_with("da3,B")).collect();
     std::fs::write(&bad, few.join("\n")).unwrap();
     let (code, err) = fails(&["calibrate", "--machine", ROMER, "--data", s(&bad)]);
     assert_eq!(code, 2);
-    assert!(err.contains("da3") && err.contains("posture B") && err.contains("0 point"), "{err}");
+    assert!(
+        err.contains("da3") && err.contains("posture B") && err.contains("0 point"),
+        "{err}"
+    );
 
     // a non-finite number
     let nan = good.replacen(",da6,A,", ",da6,A,", 1);
@@ -209,7 +317,10 @@ fn bad_measurement_file_names_line_and_column_and_exits_2() {
     std::fs::write(&bad, l.join("\n")).unwrap();
     let (code, err) = fails(&["calibrate", "--machine", ROMER, "--data", s(&bad)]);
     assert_eq!(code, 2);
-    assert!(err.contains("line 4, column y_mm") && err.contains("finite"), "{err}");
+    assert!(
+        err.contains("line 4, column y_mm") && err.contains("finite"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&d).ok();
 }
 
@@ -218,7 +329,11 @@ fn bad_machine_file_and_bad_points_exit_2_with_location() {
     let d = tmp("badmachine");
     let m = d.join("m.toml");
     let text = std::fs::read_to_string(root().join(ROMER)).unwrap();
-    std::fs::write(&m, text.replacen("d_mm = 150", "d_mm = 150\nlength_mm = 3", 1)).unwrap();
+    std::fs::write(
+        &m,
+        text.replacen("d_mm = 150", "d_mm = 150\nlength_mm = 3", 1),
+    )
+    .unwrap();
     let (code, err) = fails(&["plan", "--machine", s(&m)]);
     assert_eq!(code, 2);
     assert!(err.contains("length_mm") && err.contains("line"), "{err}");
@@ -230,7 +345,11 @@ fn bad_machine_file_and_bad_points_exit_2_with_location() {
     assert_eq!(code, 2);
     assert!(err.to_lowercase().contains("collinear"), "{err}");
     // coplanar points for a sphere
-    std::fs::write(&p, "x_mm,y_mm,z_mm\n1,0,0\n0,1,0\n-1,0,0\n0,-1,0\n0.5,0.5,0\n").unwrap();
+    std::fs::write(
+        &p,
+        "x_mm,y_mm,z_mm\n1,0,0\n0,1,0\n-1,0,0\n0,-1,0\n0.5,0.5,0\n",
+    )
+    .unwrap();
     let (code, err) = fails(&["fit", "sphere", "--points", s(&p)]);
     assert_eq!(code, 2);
     assert!(err.to_lowercase().contains("coplanar"), "{err}");
@@ -241,12 +360,28 @@ fn bad_machine_file_and_bad_points_exit_2_with_location() {
     assert!(err.contains("missing column `x_mm`"), "{err}");
     // an angle out of the machine's range in a pose file
     let q = d.join("q.csv");
-    std::fs::write(&q, "theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,0,0,100,0,0\n").unwrap();
+    std::fs::write(
+        &q,
+        "theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,0,0,100,0,0\n",
+    )
+    .unwrap();
     let (code, err) = fails(&["fk", "--machine", ROMER, "--angles", s(&q)]);
     assert_eq!(code, 2);
-    assert!(err.contains("line 2, column theta4_deg") && err.contains("outside the range"), "{err}");
+    assert!(
+        err.contains("line 2, column theta4_deg") && err.contains("outside the range"),
+        "{err}"
+    );
     // a bad option value is refused before any work
-    let (code, err) = fails(&["simulate", "--machine", ROMER, "--truth", TRUTH, "--instrument-pose=1,2,3", "--output", s(&q)]);
+    let (code, err) = fails(&[
+        "simulate",
+        "--machine",
+        ROMER,
+        "--truth",
+        TRUTH,
+        "--instrument-pose=1,2,3",
+        "--output",
+        s(&q),
+    ]);
     assert_eq!(code, 2);
     assert!(err.contains("six comma-separated numbers"), "{err}");
     std::fs::remove_dir_all(&d).ok();

@@ -97,7 +97,10 @@ pub fn measurements_to_csv(data: &[Measurement], comment: &str) -> Vec<u8> {
     w.comment(comment);
     w.row_str(HEADER);
     for m in data {
-        let mut row = vec![m.experiment.code().to_string(), m.posture.code().to_string()];
+        let mut row = vec![
+            m.experiment.code().to_string(),
+            m.posture.code().to_string(),
+        ];
         row.extend(m.joints_rad.iter().map(|v| fmt_f64(v.to_degrees())));
         row.extend(m.point_mm.iter().map(|v| fmt_f64(*v)));
         w.row_str(row.iter().map(String::as_str));
@@ -116,17 +119,36 @@ mod tests {
 
     #[test]
     fn errors_name_line_and_column() {
-        let e = parse(&format!("{H}da1,A,0,0,0,0,0,0,1,2,3\nda7,A,0,0,0,0,0,0,1,2,3\n"))
+        let e = parse(&format!(
+            "{H}da1,A,0,0,0,0,0,0,1,2,3\nda7,A,0,0,0,0,0,0,1,2,3\n"
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("line 3, column experiment") && e.contains("da7"),
+            "{e}"
+        );
+        let e = parse(&format!("{H}da1,C,0,0,0,0,0,0,1,2,3\n"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("line 3, column experiment") && e.contains("da7"), "{e}");
-        let e = parse(&format!("{H}da1,C,0,0,0,0,0,0,1,2,3\n")).unwrap_err().to_string();
         assert!(e.contains("line 2, column posture"), "{e}");
-        let e = parse(&format!("{H}da1,A,0,0,0,0,0,0,1,inf,3\n")).unwrap_err().to_string();
-        assert!(e.contains("line 2, column y_mm") && e.contains("finite"), "{e}");
-        let e = parse(&format!("{H}da1,A,0,0,0,400,0,0,1,2,3\n")).unwrap_err().to_string();
-        assert!(e.contains("column theta4_deg") && e.contains("out of range"), "{e}");
-        let e = parse("experiment,posture,x_mm\nda1,A,1\n").unwrap_err().to_string();
+        let e = parse(&format!("{H}da1,A,0,0,0,0,0,0,1,inf,3\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 2, column y_mm") && e.contains("finite"),
+            "{e}"
+        );
+        let e = parse(&format!("{H}da1,A,0,0,0,400,0,0,1,2,3\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("column theta4_deg") && e.contains("out of range"),
+            "{e}"
+        );
+        let e = parse("experiment,posture,x_mm\nda1,A,1\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing column"), "{e}");
     }
 

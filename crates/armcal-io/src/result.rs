@@ -102,7 +102,12 @@ mod tests {
         assert_eq!(read_result(&p).unwrap(), r);
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
-        for key in ["method", "delta_alpha_rad", "delta_alpha_std_rad", "residual_rms_mm"] {
+        for key in [
+            "method",
+            "delta_alpha_rad",
+            "delta_alpha_std_rad",
+            "residual_rms_mm",
+        ] {
             assert!(v.get(key).is_some(), "{key}");
         }
         std::fs::write(&p, "{\"method\": 3}").unwrap();

@@ -153,13 +153,17 @@ pub fn statistics(residuals: &DVector<Real>, jacobian: &DMatrix<Real>) -> Statis
     let svd = js.svd(false, true);
     let sv = &svd.singular_values;
     let smax = sv.iter().cloned().fold(0.0, Real::max);
-    let (imin, smin) = sv
-        .iter()
-        .cloned()
-        .enumerate()
-        .fold((0, Real::INFINITY), |a, (i, s)| if s < a.1 { (i, s) } else { a });
+    let (imin, smin) =
+        sv.iter().cloned().enumerate().fold(
+            (0, Real::INFINITY),
+            |a, (i, s)| if s < a.1 { (i, s) } else { a },
+        );
     let rank = sv.iter().filter(|s| **s > tol::RANK_REL * smax).count();
-    let condition_number = if smin > 0.0 { smax / smin } else { Real::INFINITY };
+    let condition_number = if smin > 0.0 {
+        smax / smin
+    } else {
+        Real::INFINITY
+    };
     let mut cov = DMatrix::zeros(n, n);
     let mut weakest = DVector::zeros(n);
     if let Some(vt) = &svd.v_t {
@@ -221,8 +225,15 @@ mod tests {
     fn line_fit_matches_closed_form() {
         let x: Vec<Real> = (0..10).map(|i| i as Real).collect();
         let noise = [0.1, -0.2, 0.05, 0.0, 0.3, -0.1, -0.05, 0.2, -0.3, 0.1];
-        let y: Vec<Real> = x.iter().zip(noise).map(|(x, e)| 2.0 + 0.5 * x + e).collect();
-        let model = Line { x: x.clone(), y: y.clone() };
+        let y: Vec<Real> = x
+            .iter()
+            .zip(noise)
+            .map(|(x, e)| 2.0 + 0.5 * x + e)
+            .collect();
+        let model = Line {
+            x: x.clone(),
+            y: y.clone(),
+        };
         let s = minimize(&model, DVector::from_vec(vec![0.0, 0.0])).unwrap();
         assert!(s.converged);
         // closed form

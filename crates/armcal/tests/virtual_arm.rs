@@ -12,7 +12,9 @@ use armcal_io::machine_toml::read_machine;
 use std::path::Path;
 
 fn machine(file: &str) -> Machine {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../machines").join(file);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../machines")
+        .join(file);
     read_machine(&p).expect("shipped machine file parses")
 }
 
@@ -57,7 +59,10 @@ fn model_method_recovers_every_error_noise_free() {
                 let worst = (0..6)
                     .map(|k| (est.delta_alpha_rad[k] - da[k]).abs())
                     .fold(0.0, Real::max);
-                println!("{file}: worst |error| {worst:.2e} rad, condition {:.1}", est.condition_number);
+                println!(
+                    "{file}: worst |error| {worst:.2e} rad, condition {:.1}",
+                    est.condition_number
+                );
                 // the bound; round-off alone is ~1e-16 rad
                 assert!(worst < 1e-9, "{file}: {worst:e}");
                 assert!(est.warnings.is_empty(), "{:?}", est.warnings);
@@ -108,7 +113,12 @@ fn model_uncertainties_are_consistent_over_seeds() {
             );
             // mean of 120 chi^2(1) values has standard deviation sqrt(2/120) = 0.13; the band
             // [0.5, 1.6] is about 4 of them either way, yet rejects a std off by 40 %.
-            assert!(z2[k] > 0.5 && z2[k] < 1.6, "{file} da{}: mean z^2 = {}", k + 1, z2[k]);
+            assert!(
+                z2[k] > 0.5 && z2[k] < 1.6,
+                "{file} da{}: mean z^2 = {}",
+                k + 1,
+                z2[k]
+            );
         }
     }
 }
@@ -157,7 +167,11 @@ fn paper_method_bias_is_measured_and_explained() {
             }
             // normal angles: twice the error (second-order terms ~ dalpha^2 ~ 1e-6 relative)
             for k in [0, 2, 4] {
-                assert!((est[k] / (2.0 * da[k].abs()) - 1.0).abs() < 1e-4, "da{}", k + 1);
+                assert!(
+                    (est[k] / (2.0 * da[k].abs()) - 1.0).abs() < 1e-4,
+                    "da{}",
+                    k + 1
+                );
             }
             // Eq. 4 mixes da5 in with lever ratio L6 / b7; whether the two tilts add or
             // subtract depends on the sign of link 5's twist (-90 deg on the ROMER, +90 on the

@@ -40,10 +40,21 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
                     "these errors leave {rms:.3} mm RMS between the model and the measurements"
                 ));
             }
-            ("paper", r.delta_alpha_rad, [None; 6], None, None, pose, rms, w)
+            (
+                "paper",
+                r.delta_alpha_rad,
+                [None; 6],
+                None,
+                None,
+                pose,
+                rms,
+                w,
+            )
         }
     };
-    let corrected = nominal.with_dalpha_rad(da)?.with_name(format!("{} (calibrated)", nominal.name()));
+    let corrected = nominal
+        .with_dalpha_rad(da)?
+        .with_name(format!("{} (calibrated)", nominal.name()));
     let header = format!(
         "Corrected by `armcal calibrate --method {method}` from {}; dalpha_deg filled in.",
         a.data.display()
@@ -53,7 +64,11 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
     // the table a person reads at a glance
     println!(
         "armcal calibrate: method `{method}`{}, {} points, machine `{}`",
-        if method == "model" { " (exact nonlinear least squares)" } else { " (the paper's Eq. 4-6, as published)" },
+        if method == "model" {
+            " (exact nonlinear least squares)"
+        } else {
+            " (the paper's Eq. 4-6, as published)"
+        },
         data.len(),
         nominal.name()
     );

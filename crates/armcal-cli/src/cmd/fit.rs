@@ -47,12 +47,25 @@ pub fn run(a: FitArgs) -> anyhow::Result<()> {
                     "n_points": s.stats.n_points,
                 }),
                 vec![
-                    ("centre_mm".into(), v3(&s.centre_mm, 6), sc.map_or("-".into(), |c| v3(&c, 6))),
-                    ("diameter_mm".into(), f(s.diameter_mm, 6), s.std_diameter_mm.map_or("-".into(), |v| f(v, 6))),
+                    (
+                        "centre_mm".into(),
+                        v3(&s.centre_mm, 6),
+                        sc.map_or("-".into(), |c| v3(&c, 6)),
+                    ),
+                    (
+                        "diameter_mm".into(),
+                        f(s.diameter_mm, 6),
+                        s.std_diameter_mm.map_or("-".into(), |v| f(v, 6)),
+                    ),
                     ("rms_mm".into(), e(s.stats.rms_mm, 3), String::new()),
                     ("form_mm".into(), e(s.stats.form_mm, 3), String::new()),
                 ],
-                if a.fixed_diameter_mm.is_some() { "sphere (fixed diameter)" } else { "sphere" }.into(),
+                if a.fixed_diameter_mm.is_some() {
+                    "sphere (fixed diameter)"
+                } else {
+                    "sphere"
+                }
+                .into(),
             )
         }
         Shape::Plane => {
@@ -69,8 +82,19 @@ pub fn run(a: FitArgs) -> anyhow::Result<()> {
                     "n_points": p.stats.n_points,
                 }),
                 vec![
-                    ("point_mm".into(), v3(&p.point_mm, 6), p.std_offset_mm.map_or("-".into(), |v| format!("{} (along normal)", f(v, 6)))),
-                    ("normal".into(), v3(&p.normal, 9), p.std_tilt_rad.map_or("-".into(), |t| format!("tilt [{}, {}] rad", e(t[0], 2), e(t[1], 2)))),
+                    (
+                        "point_mm".into(),
+                        v3(&p.point_mm, 6),
+                        p.std_offset_mm
+                            .map_or("-".into(), |v| format!("{} (along normal)", f(v, 6))),
+                    ),
+                    (
+                        "normal".into(),
+                        v3(&p.normal, 9),
+                        p.std_tilt_rad.map_or("-".into(), |t| {
+                            format!("tilt [{}, {}] rad", e(t[0], 2), e(t[1], 2))
+                        }),
+                    ),
                     ("rms_mm".into(), e(p.stats.rms_mm, 3), String::new()),
                     ("form_mm".into(), e(p.stats.form_mm, 3), String::new()),
                 ],
@@ -93,9 +117,17 @@ pub fn run(a: FitArgs) -> anyhow::Result<()> {
                     "n_points": c.stats.n_points,
                 }),
                 vec![
-                    ("centre_mm".into(), v3(&c.centre_mm, 6), c.std_centre_mm.map_or("-".into(), |s| v3(&s, 6))),
+                    (
+                        "centre_mm".into(),
+                        v3(&c.centre_mm, 6),
+                        c.std_centre_mm.map_or("-".into(), |s| v3(&s, 6)),
+                    ),
                     ("normal".into(), v3(&c.normal, 9), String::new()),
-                    ("diameter_mm".into(), f(c.diameter_mm, 6), c.std_diameter_mm.map_or("-".into(), |v| f(v, 6))),
+                    (
+                        "diameter_mm".into(),
+                        f(c.diameter_mm, 6),
+                        c.std_diameter_mm.map_or("-".into(), |v| f(v, 6)),
+                    ),
                     ("rms_mm".into(), e(c.stats.rms_mm, 3), String::new()),
                     ("form_mm".into(), e(c.stats.form_mm, 3), String::new()),
                 ],
@@ -116,8 +148,20 @@ pub fn run(a: FitArgs) -> anyhow::Result<()> {
                     "n_points": l.stats.n_points,
                 }),
                 vec![
-                    ("point_mm".into(), v3(&l.point_mm, 6), l.std_offset_mm.map_or("-".into(), |s| format!("[{}, {}] (across)", f(s[0], 6), f(s[1], 6)))),
-                    ("direction".into(), v3(&l.direction, 9), l.std_tilt_rad.map_or("-".into(), |t| format!("tilt [{}, {}] rad", e(t[0], 2), e(t[1], 2)))),
+                    (
+                        "point_mm".into(),
+                        v3(&l.point_mm, 6),
+                        l.std_offset_mm.map_or("-".into(), |s| {
+                            format!("[{}, {}] (across)", f(s[0], 6), f(s[1], 6))
+                        }),
+                    ),
+                    (
+                        "direction".into(),
+                        v3(&l.direction, 9),
+                        l.std_tilt_rad.map_or("-".into(), |t| {
+                            format!("tilt [{}, {}] rad", e(t[0], 2), e(t[1], 2))
+                        }),
+                    ),
                     ("rms_mm".into(), e(l.stats.rms_mm, 3), String::new()),
                     ("form_mm".into(), e(l.stats.form_mm, 3), String::new()),
                 ],
@@ -128,7 +172,10 @@ pub fn run(a: FitArgs) -> anyhow::Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&obj)?);
     } else {
-        println!("{title} fit of {} points from {src} (orthogonal least squares)", pts.len());
+        println!(
+            "{title} fit of {} points from {src} (orthogonal least squares)",
+            pts.len()
+        );
         let mut t = TextTable::new(&["quantity", "value", "standard uncertainty"]);
         for (n, v, s) in rows {
             t.row(vec![n, v, s]);

@@ -10,7 +10,11 @@ pub fn run(a: FkArgs) -> anyhow::Result<()> {
     let file = poses::read_poses(&a.angles)?;
     file.check_ranges(&a.angles, &m)?;
     let chain = Chain::new(&m);
-    let q_rad: Vec<[f64; 6]> = file.joints_deg.iter().map(|q| q.map(f64::to_radians)).collect();
+    let q_rad: Vec<[f64; 6]> = file
+        .joints_deg
+        .iter()
+        .map(|q| q.map(f64::to_radians))
+        .collect();
     let mut pts = vec![[0.0; 3]; q_rad.len()];
     chain.fk_batch(&q_rad, &mut pts);
     match &a.output {
@@ -27,7 +31,11 @@ pub fn run(a: FkArgs) -> anyhow::Result<()> {
         }
         None => {
             // label rows by the file's first other column if it has one, else by line
-            let label = file.extra_headers.first().cloned().unwrap_or_else(|| "line".into());
+            let label = file
+                .extra_headers
+                .first()
+                .cloned()
+                .unwrap_or_else(|| "line".into());
             let mut t = TextTable::new(&[label.as_str(), "x_mm", "y_mm", "z_mm"]);
             for (i, (p, line)) in pts.iter().zip(&file.lines).enumerate() {
                 let name = match file.extra_values.get(i).and_then(|v| v.first()) {
@@ -36,7 +44,10 @@ pub fn run(a: FkArgs) -> anyhow::Result<()> {
                 };
                 t.row(vec![name, f(p[0], 4), f(p[1], 4), f(p[2], 4)]);
             }
-            println!("machine `{}`: probe-ball centre in the reference frame", m.name());
+            println!(
+                "machine `{}`: probe-ball centre in the reference frame",
+                m.name()
+            );
             print!("{}", t.render());
         }
     }

@@ -20,14 +20,22 @@ fn step(out: &mut String, n: usize, e: &PlannedExperiment) {
         "da2" => "Eq. (6): da2 = dY(P9,P10) / (2 (b3 + b5 + b7)) - da4 - da6",
         _ => "angle between the least-squares planes of the two sweeps",
     };
-    let _ = writeln!(out, "\nStep {n}. {} (section {}): {formula}", x.code(), x.section());
+    let _ = writeln!(
+        out,
+        "\nStep {n}. {} (section {}): {formula}",
+        x.code(),
+        x.section()
+    );
     let _ = writeln!(out, "   {}", e.summary());
     for (i, p) in e.postures.iter().enumerate() {
         let first = &p.joints_deg[0];
         match p.swept_joint {
             Some(j) => {
-                let vals: Vec<String> =
-                    p.joints_deg.iter().map(|q| format!("{:.2}", q[j - 1])).collect();
+                let vals: Vec<String> = p
+                    .joints_deg
+                    .iter()
+                    .map(|q| format!("{:.2}", q[j - 1]))
+                    .collect();
                 let _ = writeln!(
                     out,
                     "   Posture {}: set the joints to {} with joint {j} free; clamp every other \
@@ -54,9 +62,18 @@ fn step(out: &mut String, n: usize, e: &PlannedExperiment) {
             let turned: Vec<String> = e
                 .turned_joints
                 .iter()
-                .map(|j| format!("joint {j} by 180 deg (to {:.2})", e.postures[1].joints_deg[0][j - 1]))
+                .map(|j| {
+                    format!(
+                        "joint {j} by 180 deg (to {:.2})",
+                        e.postures[1].joints_deg[0][j - 1]
+                    )
+                })
                 .collect();
-            let _ = writeln!(out, "   Release and turn {}; keep every other joint clamped.", turned.join(" and "));
+            let _ = writeln!(
+                out,
+                "   Release and turn {}; keep every other joint clamped.",
+                turned.join(" and ")
+            );
         }
     }
 }
@@ -91,8 +108,15 @@ pub fn run(a: PlanArgs) -> anyhow::Result<()> {
     }
     if let Some(out) = &a.poses {
         let mut w = CsvOut::new(&[
-            "experiment", "posture", "step", "theta1_deg", "theta2_deg", "theta3_deg",
-            "theta4_deg", "theta5_deg", "theta6_deg",
+            "experiment",
+            "posture",
+            "step",
+            "theta1_deg",
+            "theta2_deg",
+            "theta3_deg",
+            "theta4_deg",
+            "theta5_deg",
+            "theta6_deg",
         ]);
         let mut last = None;
         let mut k = 0;

@@ -34,7 +34,14 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<()> {
         b.rotation_deg()[1],
         b.rotation_deg()[2]
     );
-    write_atomic(&a.output, &measurements::measurements_to_csv(&data, &comment))?;
-    println!("armcal simulate: {} points -> {}", data.len(), a.output.display());
+    write_atomic(
+        &a.output,
+        &measurements::measurements_to_csv(&data, &comment),
+    )?;
+    println!(
+        "armcal simulate: {} points -> {}",
+        data.len(),
+        a.output.display()
+    );
     Ok(())
 }

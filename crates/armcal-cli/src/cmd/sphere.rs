@@ -2,7 +2,9 @@
 
 use crate::args::{SphereArgs, VerifyArgs};
 use crate::report::{f, TextTable};
-use armcal::calib::verify::{simulate_sphere, verify as verify_sphere, SphereResult, SphereSimOptions};
+use armcal::calib::verify::{
+    simulate_sphere, verify as verify_sphere, SphereResult, SphereSimOptions,
+};
 use armcal_io::error::write_atomic;
 use armcal_io::machine_toml::read_machine;
 use armcal_io::poses::{poses_to_csv, read_poses, PoseFile};
@@ -74,9 +76,15 @@ pub fn verify(a: VerifyArgs) -> anyhow::Result<()> {
         None => None,
     };
     let log = read_poses(&a.points)?;
-    let q: Vec<[f64; 6]> = log.joints_deg.iter().map(|v| v.map(f64::to_radians)).collect();
-    let rep = verify_sphere(&nominal, corrected.as_ref().map(|c| &c.0), &q, a.diameter)
-        .map_err(|e| anyhow::Error::new(e).context(format!("fitting the sphere of {}", a.points.display())))?;
+    let q: Vec<[f64; 6]> = log
+        .joints_deg
+        .iter()
+        .map(|v| v.map(f64::to_radians))
+        .collect();
+    let rep =
+        verify_sphere(&nominal, corrected.as_ref().map(|c| &c.0), &q, a.diameter).map_err(|e| {
+            anyhow::Error::new(e).context(format!("fitting the sphere of {}", a.points.display()))
+        })?;
     if a.json {
         let v = json!({
             "nominal_diameter_mm": rep.nominal_diameter_mm,

@@ -142,9 +142,7 @@ pub struct Measurement {
 #[derive(Debug, Error)]
 pub enum CalibError {
     /// An experiment has too few points in one posture.
-    #[error(
-        "experiment {experiment} posture {posture}: {got} point(s), at least {needed} needed"
-    )]
+    #[error("experiment {experiment} posture {posture}: {got} point(s), at least {needed} needed")]
     TooFewPoints {
         /// The experiment.
         experiment: Experiment,
@@ -219,11 +217,7 @@ pub enum CalibError {
 }
 
 /// The points of one experiment and posture, in file order.
-pub fn select(
-    data: &[Measurement],
-    experiment: Experiment,
-    posture: Posture,
-) -> Vec<&Measurement> {
+pub fn select(data: &[Measurement], experiment: Experiment, posture: Posture) -> Vec<&Measurement> {
     data.iter()
         .filter(|m| m.experiment == experiment && m.posture == posture)
         .collect()

@@ -101,7 +101,11 @@ impl Problem<'_> {
 fn machine_with(nominal: &Machine, dalpha: &[Real]) -> Option<Machine> {
     let mut d = [0.0; 6];
     d.copy_from_slice(dalpha);
-    nominal.with_dalpha_rad(d).ok()?.with_base(Pose::IDENTITY).ok()
+    nominal
+        .with_dalpha_rad(d)
+        .ok()?
+        .with_base(Pose::IDENTITY)
+        .ok()
 }
 
 impl Model for Problem<'_> {
@@ -140,7 +144,10 @@ impl Model for Problem<'_> {
 }
 
 /// The rigid motion `(R, t)` that best maps points `a` onto points `b` (Kabsch, by SVD).
-pub fn rigid_alignment(a: &[Vector3<Real>], b: &[Vector3<Real>]) -> Option<(Matrix3<Real>, Vector3<Real>)> {
+pub fn rigid_alignment(
+    a: &[Vector3<Real>],
+    b: &[Vector3<Real>],
+) -> Option<(Matrix3<Real>, Vector3<Real>)> {
     if a.len() != b.len() || a.len() < 3 {
         return None;
     }
@@ -168,17 +175,16 @@ pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate
     let start = nominal.dalpha_rad();
     let m0 = nominal.with_base(Pose::IDENTITY)?;
     let c0 = Chain::new(&m0);
-    let a: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(c0.fk(&d.joints_rad))).collect();
+    let a: Vec<Vector3<Real>> = data
+        .iter()
+        .map(|d| Vector3::from(c0.fk(&d.joints_rad)))
+        .collect();
     let b: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(d.point_mm)).collect();
     let (r0, t0) = rigid_alignment(&a, &b).ok_or_else(|| CalibError::Unidentifiable {
         condition_number: Real::INFINITY,
         detail: "the points do not fix the instrument's frame (rigid alignment failed)".into(),
     })?;
-    let problem = Problem {
-        nominal,
-        data,
-        r0,
-    };
+    let problem = Problem { nominal, data, r0 };
     let mut x0 = DVector::zeros(N_UNKNOWNS);
     x0.as_mut_slice()[0..6].copy_from_slice(&start);
     x0[6] = t0.x;
@@ -215,14 +221,10 @@ pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate
     let xs = sol.x.as_slice();
     let mut delta_alpha_rad = [0.0; 6];
     delta_alpha_rad.copy_from_slice(&xs[0..6]);
-    let mut std = [0.0; 6];
-    let mut corr = [[0.0; 6]; 6];
-    for i in 0..6 {
-        std[i] = st.std(i);
-        for j in 0..6 {
-            corr[i][j] = if i == j { 1.0 } else { st.correlation(i, j) };
-        }
-    }
+    let std: [Real; 6] = std::array::from_fn(|i| st.std(i));
+    let corr: [[Real; 6]; 6] = std::array::from_fn(|i| {
+        std::array::from_fn(|j| if i == j { 1.0 } else { st.correlation(i, j) })
+    });
     let mut warnings = Vec::new();
     if st.condition_number > tol::ILL_CONDITIONED {
         warnings.push(format!(
@@ -230,14 +232,13 @@ pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate
             st.condition_number
         ));
     }
-    for i in 0..6 {
-        for j in (i + 1)..6 {
-            if corr[i][j].abs() > CORRELATION_WARNING {
+    for (i, row) in corr.iter().enumerate() {
+        for (j, c) in row.iter().enumerate().skip(i + 1) {
+            if c.abs() > CORRELATION_WARNING {
                 warnings.push(format!(
-                    "da{} and da{} are correlated ({:+.3}): the data barely separate them",
+                    "da{} and da{} are correlated ({c:+.3}): the data barely separate them",
                     i + 1,
-                    j + 1,
-                    corr[i][j]
+                    j + 1
                 ));
             }
         }
@@ -272,15 +273,24 @@ pub fn residual_rms_with(
     dalpha_rad: [Real; 6],
     data: &[Measurement],
 ) -> Result<(Real, Pose), CalibError> {
-    let m = nominal.with_dalpha_rad(dalpha_rad)?.with_base(Pose::IDENTITY)?;
+    let m = nominal
+        .with_dalpha_rad(dalpha_rad)?
+        .with_base(Pose::IDENTITY)?;
     let c = Chain::new(&m);
-    let a: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(c.fk(&d.joints_rad))).collect();
+    let a: Vec<Vector3<Real>> = data
+        .iter()
+        .map(|d| Vector3::from(c.fk(&d.joints_rad)))
+        .collect();
     let b: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(d.point_mm)).collect();
     let (r, t) = rigid_alignment(&a, &b).ok_or_else(|| CalibError::Unidentifiable {
         condition_number: Real::INFINITY,
         detail: "the points do not fix the instrument's frame (rigid alignment failed)".into(),
     })?;
-    let ss: Real = a.iter().zip(&b).map(|(p, q)| (r * p + t - q).norm_squared()).sum();
+    let ss: Real = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (r * p + t - q).norm_squared())
+        .sum();
     let rms = (ss / (3 * data.len()).max(1) as Real).sqrt();
     Ok((rms, Pose::from_matrix(&r, &t)))
 }
@@ -331,11 +341,16 @@ mod tests {
         // drop a whole posture: a clear count error naming it
         let cut: Vec<_> = data
             .iter()
-            .filter(|m| !(m.experiment == super::super::Experiment::Da3 && m.posture == super::super::Posture::B))
+            .filter(|m| {
+                !(m.experiment == super::super::Experiment::Da3
+                    && m.posture == super::super::Posture::B)
+            })
             .cloned()
             .collect();
         match estimate(&nominal, &cut) {
-            Err(CalibError::TooFewPoints { experiment, got: 0, .. }) => {
+            Err(CalibError::TooFewPoints {
+                experiment, got: 0, ..
+            }) => {
                 assert_eq!(experiment, super::super::Experiment::Da3)
             }
             other => panic!("{other:?}"),

@@ -137,7 +137,9 @@ fn sweep(m: &Machine, joint: usize, n: usize, margin_deg: Real) -> Result<Vec<Re
 /// ```
 pub fn plan(m: &Machine, opts: &PlanOptions) -> Result<Plan, CalibError> {
     if opts.repeats == 0 {
-        return Err(CalibError::InvalidOption("repeats must be at least 1".into()));
+        return Err(CalibError::InvalidOption(
+            "repeats must be at least 1".into(),
+        ));
     }
     if opts.sweep_points < 3 {
         return Err(CalibError::InvalidOption(
@@ -254,8 +256,14 @@ mod tests {
         let m = romer_like();
         let p = plan(&m, &PlanOptions::default()).unwrap();
         let get = |e: Experiment| p.experiments.iter().find(|x| x.experiment == e).unwrap();
-        assert_eq!(get(Experiment::Da4).postures[1].joints_deg[0], [0., 90., 180., 0., 180., 0.]);
-        assert_eq!(get(Experiment::Da2).postures[1].joints_deg[0], [180., 0., 0., 0., 180., 0.]);
+        assert_eq!(
+            get(Experiment::Da4).postures[1].joints_deg[0],
+            [0., 90., 180., 0., 180., 0.]
+        );
+        assert_eq!(
+            get(Experiment::Da2).postures[1].joints_deg[0],
+            [180., 0., 0., 0., 180., 0.]
+        );
         assert_eq!(get(Experiment::Da6).postures[1].joints_deg[0][4], 180.0);
         let da1 = get(Experiment::Da1);
         assert_eq!(da1.postures[0].swept_joint, Some(2));
@@ -278,7 +286,12 @@ mod tests {
             }
             let a = Vector3::from(c.fk_deg(&e.postures[0].joints_deg[0]));
             let b = Vector3::from(c.fk_deg(&e.postures[1].joints_deg[0]));
-            assert!((a - b).norm() < 1e-9, "{}: {}", e.experiment, (a - b).norm());
+            assert!(
+                (a - b).norm() < 1e-9,
+                "{}: {}",
+                e.experiment,
+                (a - b).norm()
+            );
         }
     }
 

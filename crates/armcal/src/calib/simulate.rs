@@ -78,7 +78,10 @@ impl Noise {
 }
 
 /// The truth machine placed in the instrument's frame: `T = T_instrument * T_truth_base`.
-pub fn truth_in_instrument(truth: &Machine, instrument_pose: &Pose) -> Result<Machine, super::CalibError> {
+pub fn truth_in_instrument(
+    truth: &Machine,
+    instrument_pose: &Pose,
+) -> Result<Machine, super::CalibError> {
     let t: Isometry3<Real> = instrument_pose.isometry() * truth.base().isometry();
     let r = t.rotation.to_rotation_matrix();
     let pose = Pose::from_matrix(r.matrix(), &t.translation.vector);
@@ -112,7 +115,11 @@ pub fn simulate(
 ) -> Result<Vec<Measurement>, super::CalibError> {
     let placed = truth_in_instrument(truth, &opts.instrument_pose)?;
     let chain = Chain::new(&placed);
-    let mut noise = Noise::new(opts.seed, opts.encoder_noise_arcsec, opts.instrument_noise_mm);
+    let mut noise = Noise::new(
+        opts.seed,
+        opts.encoder_noise_arcsec,
+        opts.instrument_noise_mm,
+    );
     Ok(plan
         .poses()
         .map(|(experiment, posture, q_deg)| {
@@ -151,8 +158,26 @@ mod tests {
             let expect = transform_point(&pose, c.fk(&meas.joints_rad));
             assert!((Vector3::from(expect) - Vector3::from(meas.point_mm)).norm() < 1e-9);
         }
-        let n1 = simulate(&p, &m, &SimOptions { instrument_noise_mm: 0.01, seed: 1, ..o }).unwrap();
-        let n2 = simulate(&p, &m, &SimOptions { instrument_noise_mm: 0.01, seed: 2, ..o }).unwrap();
+        let n1 = simulate(
+            &p,
+            &m,
+            &SimOptions {
+                instrument_noise_mm: 0.01,
+                seed: 1,
+                ..o
+            },
+        )
+        .unwrap();
+        let n2 = simulate(
+            &p,
+            &m,
+            &SimOptions {
+                instrument_noise_mm: 0.01,
+                seed: 2,
+                ..o
+            },
+        )
+        .unwrap();
         assert_ne!(n1, n2);
         // the noise has the asked-for size: RMS of 3N deviations within 15% of 0.01 mm
         let dev: Vec<Real> = n1

@@ -76,13 +76,16 @@ pub fn probe_directions(n: usize) -> Vec<[Real; 3]> {
 /// Probe the sphere with the true arm: for each point, inverse kinematics from a random start
 /// (so the arm's postures vary, as a person's would), then the encoder readings (with noise).
 /// Returns the encoder readings, rad.
-pub fn simulate_sphere(truth: &Machine, opts: &SphereSimOptions) -> Result<Vec<[Real; 6]>, CalibError> {
+pub fn simulate_sphere(
+    truth: &Machine,
+    opts: &SphereSimOptions,
+) -> Result<Vec<[Real; 6]>, CalibError> {
     if opts.n_points < 4 {
         return Err(CalibError::InvalidOption(
             "a sphere needs at least 4 points".into(),
         ));
     }
-    if !(opts.diameter_mm > 0.0) || opts.centre_mm.iter().any(|v| !v.is_finite()) {
+    if opts.diameter_mm.is_nan() || opts.diameter_mm <= 0.0 || opts.centre_mm.iter().any(|v| !v.is_finite()) {
         return Err(CalibError::InvalidOption(
             "the sphere needs a finite centre and a positive diameter".into(),
         ));

@@ -31,7 +31,7 @@ use rayon::prelude::*;
 /// library. The tests compare it with `f64::sin_cos` over a dense sweep.
 #[inline]
 pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
-    if !(x.abs() < 1e5) {
+    if x.is_nan() || x.abs() >= 1e5 {
         return x.sin_cos();
     }
     sin_cos_reduced(x)
@@ -53,6 +53,8 @@ pub(crate) fn sin_cos_lanes<const N: usize>(x: &[Real; N]) -> Option<([Real; N],
     Some((s, c))
 }
 
+// the fdlibm coefficients are kept exactly as published
+#[allow(clippy::excessive_precision)]
 #[inline(always)]
 fn sin_cos_reduced(x: Real) -> (Real, Real) {
     const PIO2_1: Real = 1.570_796_326_734_125_614_17e+00;
@@ -80,9 +82,8 @@ fn sin_cos_reduced(x: Real) -> (Real, Real) {
     let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
     let hz = 0.5 * z;
     let w = 1.0 - hz;
-    let c = w
-        + (((1.0 - w) - hz)
-            + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    let c =
+        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
     let (s1, c1) = if q & 1 == 0 { (s, c) } else { (c, s) };
     let sin = if q & 2 == 0 { s1 } else { -s1 };
     let cos = if q.wrapping_add(1) & 2 == 0 { c1 } else { -c1 };
