@@ -21,18 +21,27 @@ fn machine() -> Machine {
         tip_mm: [25.962, 0.0, 176.484],
         ball_diameter_mm: 6.0,
     };
-    Machine::new("bench", Pose::from_deg([1.0, 2.0, 3.0], [4.0, 5.0, 6.0]), links, probe)
-        .expect("valid machine")
+    Machine::new(
+        "bench",
+        Pose::from_deg([1.0, 2.0, 3.0], [4.0, 5.0, 6.0]),
+        links,
+        probe,
+    )
+    .expect("valid machine")
 }
 
 fn poses(n: usize) -> Vec<[f64; 6]> {
     // a deterministic spread of poses (a simple LCG; no RNG dependency in the bench)
     let mut s: u64 = 0x9E3779B97F4A7C15;
     let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 * std::f64::consts::PI - std::f64::consts::PI
     };
-    (0..n).map(|_| [next(), next(), next(), next(), next(), next()]).collect()
+    (0..n)
+        .map(|_| [next(), next(), next(), next(), next(), next()])
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {
@@ -49,7 +58,11 @@ fn bench(c: &mut Criterion) {
         b.iter(|| chain.fk_batch(black_box(&qs), black_box(&mut out)))
     });
     g.bench_function("rayon_100k", |b| {
-        b.iter_batched(|| (), |_| chain.fk_batch_par(black_box(&qs)), BatchSize::SmallInput)
+        b.iter_batched(
+            || (),
+            |_| chain.fk_batch_par(black_box(&qs)),
+            BatchSize::SmallInput,
+        )
     });
     g.finish();
 
