@@ -263,6 +263,10 @@ pub struct SphereArgs {
     /// Encoder noise, arcsec.
     #[arg(long, default_value_t = 0.0, value_parser = parse_nonneg)]
     pub encoder_noise_arcsec: f64,
+    /// How much the arm's posture varies between points: every joint within +- this of a
+    /// reference posture, deg.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_nonneg)]
+    pub posture_spread_deg: f64,
     /// Random seed (postures and noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

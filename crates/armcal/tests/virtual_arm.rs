@@ -189,3 +189,68 @@ fn paper_method_bias_is_measured_and_explained() {
         }
     }
 }
+
+/// The paper's section 4.2 on the simulated paper arm (the paper's reported errors injected):
+/// the sphere-diameter error with the nominal model against the corrected ones, over seeds
+/// (each seed: a new calibration data set and a new set of sphere postures).
+#[test]
+fn standard_sphere_verification_on_the_paper_arm() {
+    use armcal::calib::verify::{
+        simulate_sphere, verify, SphereSimOptions, PAPER_SPHERE_DIAMETER_MM,
+    };
+    let m = machine("romer-infinite-2.0.toml");
+    let truth = m.with_dalpha_rad(paper_errors_rad()).unwrap();
+    let p = default_plan(&m);
+    let seeds = 20;
+    for (label, inst_mm, enc_arcsec) in [("noise-free", 0.0, 0.0), ("5 um, 2 arcsec", 0.005, 2.0)] {
+        for n_points in [4, 25] {
+            // mean |relative error| in percent: nominal, model-corrected, paper-corrected
+            let mut mean = [0.0; 3];
+            for seed in 0..seeds {
+                let data = simulate(
+                    &p,
+                    &truth,
+                    &SimOptions {
+                        instrument_pose: rotated_instrument(),
+                        instrument_noise_mm: inst_mm,
+                        encoder_noise_arcsec: enc_arcsec,
+                        seed,
+                    },
+                )
+                .unwrap();
+                let model_m = model::estimate(&m, &data).unwrap().corrected;
+                let paper_m = m
+                    .with_dalpha_rad(paper::estimate(&m, &data).unwrap().delta_alpha_rad)
+                    .unwrap();
+                let q = simulate_sphere(
+                    &truth,
+                    &SphereSimOptions {
+                        n_points,
+                        encoder_noise_arcsec: enc_arcsec,
+                        seed: 1000 + seed,
+                        ..SphereSimOptions::default()
+                    },
+                )
+                .unwrap();
+                let a = verify(&m, Some(&model_m), &q, PAPER_SPHERE_DIAMETER_MM).unwrap();
+                let b = verify(&m, Some(&paper_m), &q, PAPER_SPHERE_DIAMETER_MM).unwrap();
+                let c = a.corrected.unwrap();
+                let d = b.corrected.unwrap();
+                mean[0] += a.nominal.relative_error_pct / seeds as Real;
+                mean[1] += c.relative_error_pct / seeds as Real;
+                mean[2] += d.relative_error_pct / seeds as Real;
+                if inst_mm == 0.0 {
+                    // noise-free: the model method's correction is exact
+                    assert!(c.error_mm.abs() < 1e-6, "seed {seed}: {} mm", c.error_mm);
+                }
+            }
+            println!(
+                "sphere {PAPER_SPHERE_DIAMETER_MM} mm, {n_points} points, {label}: mean |relative error| \
+                 nominal {:.3} %, corrected (model) {:.3} %, corrected (paper) {:.3} %",
+                mean[0], mean[1], mean[2]
+            );
+            // the correction helps, on average, whatever the noise
+            assert!(mean[1] < 0.5 * mean[0], "{mean:?}");
+        }
+    }
+}

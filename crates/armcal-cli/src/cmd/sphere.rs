@@ -18,6 +18,7 @@ pub fn simulate(a: SphereArgs) -> anyhow::Result<()> {
         diameter_mm: a.diameter_mm,
         n_points: a.points,
         encoder_noise_arcsec: a.encoder_noise_arcsec,
+        posture_spread_deg: a.posture_spread_deg,
         seed: a.seed,
     };
     let q = simulate_sphere(&truth, &opts)?;

@@ -71,7 +71,7 @@ pub struct PaperReadings {
 /// ```
 /// use armcal::calib::paper::plane_angle_rad;
 /// let a = plane_angle_rad([0.0, 0.0, 1.0], [0.0, 1e-3, -1.0]);
-/// assert!((a - 1e-3).abs() < 1e-12);
+/// assert!((a - 1e-3_f64.atan()).abs() < 1e-15);
 /// ```
 pub fn plane_angle_rad(n1: [Real; 3], n2: [Real; 3]) -> Real {
     let a = Vector3::from(n1);

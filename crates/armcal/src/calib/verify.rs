@@ -33,6 +33,10 @@ pub struct SphereSimOptions {
     pub n_points: usize,
     /// Encoder noise, arcsec (one standard deviation).
     pub encoder_noise_arcsec: Real,
+    /// How much the arm's posture varies between points, deg: each point's inverse kinematics
+    /// starts from a reference posture (the arm reaching the sphere's top) with every joint
+    /// moved by a uniform random amount in +-this. Default 30.
+    pub posture_spread_deg: Real,
     /// Seed.
     pub seed: u64,
 }
@@ -44,6 +48,7 @@ impl Default for SphereSimOptions {
             diameter_mm: PAPER_SPHERE_DIAMETER_MM,
             n_points: 4,
             encoder_noise_arcsec: 0.0,
+            posture_spread_deg: 30.0,
             seed: 1,
         }
     }
@@ -85,7 +90,10 @@ pub fn simulate_sphere(
             "a sphere needs at least 4 points".into(),
         ));
     }
-    if opts.diameter_mm.is_nan() || opts.diameter_mm <= 0.0 || opts.centre_mm.iter().any(|v| !v.is_finite()) {
+    if opts.diameter_mm.is_nan()
+        || opts.diameter_mm <= 0.0
+        || opts.centre_mm.iter().any(|v| !v.is_finite())
+    {
         return Err(CalibError::InvalidOption(
             "the sphere needs a finite centre and a positive diameter".into(),
         ));
@@ -95,6 +103,24 @@ pub fn simulate_sphere(
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let mut noise = Noise::new(opts.seed ^ 0x5eed, opts.encoder_noise_arcsec, 0.0);
     let ik = IkOptions::default();
+    if !(opts.posture_spread_deg.is_finite() && opts.posture_spread_deg >= 0.0) {
+        return Err(CalibError::InvalidOption(
+            "the posture spread must be a finite number >= 0 deg".into(),
+        ));
+    }
+    let spread = deg_to_rad(opts.posture_spread_deg);
+    let links = placed.links();
+    // the reference posture: the arm reaching the top of the sphere, from mid-range
+    let top = [
+        opts.centre_mm[0],
+        opts.centre_mm[1],
+        opts.centre_mm[2] + radius,
+    ];
+    let mid: [Real; 6] = std::array::from_fn(|k| {
+        let l = &links[k];
+        0.5 * (l.min_rad.max(-3.0) + l.max_rad.min(3.0))
+    });
+    let reference = solve_position(&placed, top, mid, &ik)?.joints_rad;
     let mut out = Vec::with_capacity(opts.n_points);
     for d in probe_directions(opts.n_points) {
         let target = [
@@ -106,9 +132,12 @@ pub fn simulate_sphere(
         let mut found = None;
         for _ in 0..50 {
             let start: [Real; 6] = std::array::from_fn(|k| {
-                let l = &placed.links()[k];
-                let (lo, hi) = (l.min_rad.max(-3.0), l.max_rad.min(3.0));
-                rng.random_range(lo..=hi)
+                let dq = if spread > 0.0 {
+                    rng.random_range(-spread..=spread)
+                } else {
+                    0.0
+                };
+                (reference[k] + dq).clamp(links[k].min_rad, links[k].max_rad)
             });
             match solve_position(&placed, target, start, &ik) {
                 Ok(s) => {
