@@ -333,6 +333,25 @@ mod tests {
         assert!((Vector3::from(t) - Vector3::from(pose.translation_mm)).norm() < 1e-6);
     }
 
+    /// A probe ball at the origin of frame 7 does not move when the probe axis tilts, so no
+    /// data can give dalpha_6: the estimator must say so, naming it, rather than return a number.
+    #[test]
+    fn an_error_without_effect_is_reported_unidentifiable() {
+        let nominal = romer_like()
+            .modified(|_, probe| probe.tip_mm = [0.0, 0.0, 0.0])
+            .unwrap();
+        let p = plan(&nominal, &PlanOptions::default()).unwrap();
+        let t = nominal.with_dalpha_rad([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        let data = simulate(&p, &t, &SimOptions::default()).unwrap();
+        match estimate(&nominal, &data) {
+            Err(CalibError::Unidentifiable { detail, condition_number }) => {
+                assert!(detail.contains("dalpha_6_rad"), "{detail}");
+                assert!(condition_number > 1e10);
+            }
+            other => panic!("expected Unidentifiable, got {other:?}"),
+        }
+    }
+
     #[test]
     fn too_little_data_is_unidentifiable_or_an_error() {
         let nominal = romer_like();
