@@ -7,24 +7,13 @@ use armcal::calib::plan::{plan, PlanOptions};
 use armcal::calib::simulate::{simulate, SimOptions};
 use armcal::calib::{model, paper};
 use armcal::fit;
-use armcal::machine::{Link, Machine, Pose, Probe};
+use armcal::machine::{Machine, Pose};
+
+mod common;
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
 fn romer() -> Machine {
-    // the geometry of machines/romer-infinite-2.0.toml (benches do no IO)
-    let links = [
-        Link::from_deg(0.0, 150.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0),
-        Link::from_deg(180.0, 0.0, 747.489, 0.0, -90.0, 0.0, -71.46, 95.0),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0),
-        Link::from_deg(186.2918862122354, 0.0, 531.88, 78.312, -90.0, 0.0, -70.92, 72.54),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0),
-        Link::from_deg(188.3685778807178, 0.0, 0.0, 0.0, -90.0, 0.0, -88.02, 124.38),
-    ];
-    let probe = Probe {
-        tip_mm: [25.962, 0.0, 176.484],
-        ball_diameter_mm: 6.0,
-    };
-    Machine::new("bench", Pose::IDENTITY, links, probe).expect("valid machine")
+    common::romer([0.0; 6], Pose::IDENTITY)
 }
 
 fn bench(c: &mut Criterion) {
@@ -55,11 +44,19 @@ fn bench(c: &mut Criterion) {
             let t = i as f64 * 0.37;
             let z = (i as f64 / 100.0) * 1.6 - 0.8;
             let r = (1.0 - z * z).sqrt();
-            [10.0 * r * t.cos() + 500.0, 10.0 * r * t.sin() - 200.0, 10.0 * z + 30.0]
+            [
+                10.0 * r * t.cos() + 500.0,
+                10.0 * r * t.sin() - 200.0,
+                10.0 * z + 30.0,
+            ]
         })
         .collect();
-    c.bench_function("sphere_fit_100_points", |b| b.iter(|| fit::sphere(black_box(&pts))));
-    c.bench_function("plane_fit_100_points", |b| b.iter(|| fit::plane(black_box(&pts))));
+    c.bench_function("sphere_fit_100_points", |b| {
+        b.iter(|| fit::sphere(black_box(&pts)))
+    });
+    c.bench_function("plane_fit_100_points", |b| {
+        b.iter(|| fit::plane(black_box(&pts)))
+    });
 }
 
 criterion_group!(benches, bench);

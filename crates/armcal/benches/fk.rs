@@ -4,30 +4,16 @@
 //! second on one core for the batch API.
 
 use armcal::kinematics::Chain;
-use armcal::machine::{Link, Machine, Pose, Probe};
+use armcal::machine::{Machine, Pose};
+
+mod common;
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 
 fn machine() -> Machine {
-    // the ROMER geometry of machines/romer-infinite-2.0.toml (values inlined: benches do no IO)
-    let links = [
-        Link::from_deg(0.0, 150.0, 0.0, 0.0, -90.0, 0.01, -180.0, 180.0),
-        Link::from_deg(180.0, 0.0, 747.489, 0.0, -90.0, 0.02, -71.46, 95.0),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.03, -180.0, 180.0),
-        Link::from_deg(186.29, 0.0, 531.88, 78.312, -90.0, 0.04, -70.92, 72.54),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.05, -180.0, 180.0),
-        Link::from_deg(188.37, 0.0, 0.0, 0.0, -90.0, 0.06, -88.02, 124.38),
-    ];
-    let probe = Probe {
-        tip_mm: [25.962, 0.0, 176.484],
-        ball_diameter_mm: 6.0,
-    };
-    Machine::new(
-        "bench",
+    common::romer(
+        [0.01, 0.02, 0.03, 0.04, 0.05, 0.06],
         Pose::from_deg([1.0, 2.0, 3.0], [4.0, 5.0, 6.0]),
-        links,
-        probe,
     )
-    .expect("valid machine")
 }
 
 fn poses(n: usize) -> Vec<[f64; 6]> {

@@ -107,17 +107,9 @@ pub fn run(a: PlanArgs) -> anyhow::Result<()> {
         eprintln!("armcal plan: procedure written to {}", out.display());
     }
     if let Some(out) = &a.poses {
-        let mut w = CsvOut::new(&[
-            "experiment",
-            "posture",
-            "step",
-            "theta1_deg",
-            "theta2_deg",
-            "theta3_deg",
-            "theta4_deg",
-            "theta5_deg",
-            "theta6_deg",
-        ]);
+        let mut header = vec!["experiment", "posture", "step"];
+        header.extend(armcal_io::poses::ANGLE_COLUMNS);
+        let mut w = CsvOut::new(&header);
         let mut last = None;
         let mut k = 0;
         for (e, post, q) in p.poses() {

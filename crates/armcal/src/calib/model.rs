@@ -173,17 +173,7 @@ pub fn rigid_alignment(
 pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate, CalibError> {
     super::check_counts(data)?;
     let start = nominal.dalpha_rad();
-    let m0 = nominal.with_base(Pose::IDENTITY)?;
-    let c0 = Chain::new(&m0);
-    let a: Vec<Vector3<Real>> = data
-        .iter()
-        .map(|d| Vector3::from(c0.fk(&d.joints_rad)))
-        .collect();
-    let b: Vec<Vector3<Real>> = data.iter().map(|d| Vector3::from(d.point_mm)).collect();
-    let (r0, t0) = rigid_alignment(&a, &b).ok_or_else(|| CalibError::Unidentifiable {
-        condition_number: Real::INFINITY,
-        detail: "the points do not fix the instrument's frame (rigid alignment failed)".into(),
-    })?;
+    let (r0, t0, _) = align(nominal, start, data)?;
     let problem = Problem { nominal, data, r0 };
     let mut x0 = DVector::zeros(N_UNKNOWNS);
     x0.as_mut_slice()[0..6].copy_from_slice(&start);
@@ -264,15 +254,13 @@ pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate
     })
 }
 
-/// How well given errors explain a measurement set: the RMS per coordinate (mm) of measured
-/// minus predicted points after the best rigid alignment of the predictions (errors fixed,
-/// instrument pose fitted by [`rigid_alignment`], which is the exact least-squares pose), and
-/// that pose. Used to judge the paper's estimate by the same yardstick as the model's.
-pub fn residual_rms_with(
+/// The best rigid placement `(R, t)` of the model's points (the nominal machine with errors
+/// `dalpha_rad`, base at the identity) onto the measured ones, and the RMS per coordinate left.
+fn align(
     nominal: &Machine,
     dalpha_rad: [Real; 6],
     data: &[Measurement],
-) -> Result<(Real, Pose), CalibError> {
+) -> Result<(Matrix3<Real>, Vector3<Real>, Real), CalibError> {
     let m = nominal
         .with_dalpha_rad(dalpha_rad)?
         .with_base(Pose::IDENTITY)?;
@@ -291,7 +279,19 @@ pub fn residual_rms_with(
         .zip(&b)
         .map(|(p, q)| (r * p + t - q).norm_squared())
         .sum();
-    let rms = (ss / (3 * data.len()).max(1) as Real).sqrt();
+    Ok((r, t, (ss / (3 * data.len()).max(1) as Real).sqrt()))
+}
+
+/// How well given errors explain a measurement set: the RMS per coordinate (mm) of measured
+/// minus predicted points after the best rigid alignment of the predictions (errors fixed,
+/// instrument pose fitted by [`rigid_alignment`], which is the exact least-squares pose), and
+/// that pose. Used to judge the paper's estimate by the same yardstick as the model's.
+pub fn residual_rms_with(
+    nominal: &Machine,
+    dalpha_rad: [Real; 6],
+    data: &[Measurement],
+) -> Result<(Real, Pose), CalibError> {
+    let (r, t, rms) = align(nominal, dalpha_rad, data)?;
     Ok((rms, Pose::from_matrix(&r, &t)))
 }
 
@@ -341,10 +341,15 @@ mod tests {
             .modified(|_, probe| probe.tip_mm = [0.0, 0.0, 0.0])
             .unwrap();
         let p = plan(&nominal, &PlanOptions::default()).unwrap();
-        let t = nominal.with_dalpha_rad([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+        let t = nominal
+            .with_dalpha_rad([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .unwrap();
         let data = simulate(&p, &t, &SimOptions::default()).unwrap();
         match estimate(&nominal, &data) {
-            Err(CalibError::Unidentifiable { detail, condition_number }) => {
+            Err(CalibError::Unidentifiable {
+                detail,
+                condition_number,
+            }) => {
                 assert!(detail.contains("dalpha_6_rad"), "{detail}");
                 assert!(condition_number > 1e10);
             }

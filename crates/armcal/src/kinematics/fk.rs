@@ -149,28 +149,12 @@ impl Chain {
     /// Probe-ball centre (mm, reference frame) for joint angles in radians.
     #[inline]
     pub fn fk(&self, joints_rad: &[Real; 6]) -> [Real; 3] {
-        let [mut x, mut y, mut z] = self.tip;
-        for k in (0..6).rev() {
-            let l = &self.links[k];
-            // RotX(beta)
-            let y1 = l.cos_beta * y - l.sin_beta * z;
-            let z1 = l.sin_beta * y + l.cos_beta * z;
-            // translation (a, b, d)
-            let x2 = x + l.t[0];
-            let y2 = y1 + l.t[1];
-            let z2 = z1 + l.t[2];
-            // RotZ(theta + theta0)
-            let (s, c) = sin_cos(joints_rad[k] + l.theta_offset_rad);
-            x = c * x2 - s * y2;
-            y = s * x2 + c * y2;
-            z = z2;
+        let mut s = [0.0; 6];
+        let mut c = [0.0; 6];
+        for k in 0..6 {
+            (s[k], c[k]) = sin_cos(joints_rad[k] + self.links[k].theta_offset_rad);
         }
-        let r = &self.base_r;
-        [
-            r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + self.base_t.x,
-            r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + self.base_t.y,
-            r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + self.base_t.z,
-        ]
+        self.fk_with_sincos(&s, &c)
     }
 
     /// Probe-ball centre for joint angles in degrees.

@@ -1,0 +1,41 @@
+//! What the benches share: the ROMER geometry of `machines/romer-infinite-2.0.toml`, inlined
+//! because benches do no IO.
+
+use armcal::machine::{Link, Machine, Pose, Probe};
+
+/// The ROMER Infinite 2.0 file's geometry with perpendicularity errors `dalpha_deg`, placed at
+/// `base`.
+pub fn romer(dalpha_deg: [f64; 6], base: Pose) -> Machine {
+    let d = dalpha_deg;
+    let links = [
+        Link::from_deg(0.0, 150.0, 0.0, 0.0, -90.0, d[0], -180.0, 180.0),
+        Link::from_deg(180.0, 0.0, 747.489, 0.0, -90.0, d[1], -71.46, 95.0),
+        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, d[2], -180.0, 180.0),
+        Link::from_deg(
+            186.2918862122354,
+            0.0,
+            531.88,
+            78.312,
+            -90.0,
+            d[3],
+            -70.92,
+            72.54,
+        ),
+        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, d[4], -180.0, 180.0),
+        Link::from_deg(
+            188.3685778807178,
+            0.0,
+            0.0,
+            0.0,
+            -90.0,
+            d[5],
+            -88.02,
+            124.38,
+        ),
+    ];
+    let probe = Probe {
+        tip_mm: [25.962, 0.0, 176.484],
+        ball_diameter_mm: 6.0,
+    };
+    Machine::new("bench", base, links, probe).expect("valid machine")
+}
