@@ -69,7 +69,6 @@ pub struct PlannedExperiment {
 impl PlannedExperiment {
     /// A sentence for the operator.
     pub fn summary(&self) -> String {
-        let e = self.experiment;
         let turned = self
             .turned_joints
             .iter()
@@ -78,14 +77,10 @@ impl PlannedExperiment {
             .join(" and ");
         match self.postures[0].swept_joint {
             Some(j) => format!(
-                "section {}: sweep joint {j}, turn {turned} by 180 deg, sweep joint {j} again; \
-                 fit a plane to each sweep",
-                e.section()
+                "sweep joint {j}, turn {turned} by 180 deg, sweep joint {j} again; fit a plane \
+                 to each sweep"
             ),
-            None => format!(
-                "section {}: read the point, turn {turned} by 180 deg, read it again",
-                e.section()
-            ),
+            None => format!("read the point, turn {turned} by 180 deg, read it again"),
         }
     }
 }
