@@ -39,6 +39,8 @@ pub enum Command {
     SimulateSphere(SphereArgs),
     /// Standard-sphere verification: the sphere with the nominal and the corrected model.
     Verify(VerifyArgs),
+    /// Recompute the paper's printed results from its printed inputs (its unit slip shown).
+    PaperCheck,
 }
 
 /// Parse "x,y,z" as three finite numbers.

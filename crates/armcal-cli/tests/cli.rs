@@ -386,3 +386,17 @@ fn bad_machine_file_and_bad_points_exit_2_with_location() {
     assert!(err.contains("six comma-separated numbers"), "{err}");
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn paper_check_shows_the_unit_slip() {
+    let out = ok(&["paper-check"]);
+    // da6: printed 0.0874 "deg" is 100 x the radian value of Eq. (4); in SI it is 0.0501 deg
+    let row = out
+        .lines()
+        .find(|l| l.starts_with("da6"))
+        .expect("a da6 row");
+    let cells: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(cells[1], "0.0874");
+    assert_eq!(cells[2], "0.08744");
+    assert_eq!(cells[5], "0.05010");
+}

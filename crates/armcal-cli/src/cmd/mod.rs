@@ -3,6 +3,7 @@
 mod calibrate;
 mod fit;
 mod fk;
+mod paper_check;
 mod plan;
 mod simulate;
 mod sphere;
@@ -19,5 +20,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Calibrate(a) => calibrate::run(a),
         Command::SimulateSphere(a) => sphere::simulate(a),
         Command::Verify(a) => sphere::verify(a),
+        Command::PaperCheck => paper_check::run(),
     }
 }
