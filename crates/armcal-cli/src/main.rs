@@ -40,9 +40,14 @@ fn main() -> ExitCode {
     match cmd::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("armcal: error: {e}");
+            let top = e.to_string();
+            eprintln!("armcal: error: {top}");
+            // causes whose text the message already carries are not repeated
             for cause in e.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+                let c = cause.to_string();
+                if !top.contains(&c) {
+                    eprintln!("  caused by: {c}");
+                }
             }
             ExitCode::from(exit_code(&e))
         }
