@@ -5,12 +5,14 @@
 //! cargo run -p armcal --example frames_svg -- MACHINE.toml OUT.svg [t1 t2 t3 t4 t5 t6]
 //! ```
 //!
-//! The joint angles (degrees, default 0 60 0 -50 0 40) must lie inside the machine's ranges.
+//! The joint angles (degrees, default 0 70 0 -60 0 45) must lie inside the machine's ranges.
 //! Every frame comes from [`Chain::frames`]; the figure is an orthographic 3/4 view, to scale.
-//! X_k and Y_k are drawn after joint k has turned (`Frames::rot_theta`), the frame that moves
-//! with link k: that is the Y_k the error `dalpha_k` is measured from. Axes of different frames
-//! that coincide in the nominal arm (X4 = X3, Z4 = Y3, ...) are drawn once, with both names.
-//! The dashed arrows show Z_(k+1) turned by a positive `dalpha_k`, exaggerated to 15 deg.
+//! X_k and Y_k are drawn after joint k has turned (`Frames::rot_theta`, primed: X_k', Y_k'),
+//! the frame that moves with link k: Y_k' is the axis the error `dalpha_k` tilts Z_(k+1) away
+//! from, about X_k' = X_(k+1). Axes of different frames that coincide in the nominal arm
+//! (Z4 = Y3', X6' = X7, ...) are drawn once, with all their names. The dashed arrows show
+//! Z_(k+1) turned by a positive `dalpha_k`, exaggerated to 15 deg. Labels are placed greedily
+//! where they cover the fewest lines and other labels. See `docs/conventions.md`.
 //! The SVG is written by hand: no dependencies beyond armcal's own.
 
 use armcal::conventions::{deg_to_rad, Real};
@@ -23,12 +25,14 @@ use std::path::Path;
 use std::process::ExitCode;
 
 type V3 = Vector3<Real>;
+/// One line of a label: text, font size (px), font weight, colour.
+type Line = (String, Real, &'static str, &'static str);
 
 /// Joint angles of the figure when none are given, degrees.
-const DEFAULT_POSTURE_DEG: [Real; 6] = [0.0, 60.0, 0.0, -50.0, 0.0, 40.0];
+const DEFAULT_POSTURE_DEG: [Real; 6] = [0.0, 70.0, 0.0, -60.0, 0.0, 45.0];
 /// View: azimuth and elevation of the viewer, degrees (the viewer is on the -Y side for 0).
-const VIEW_AZ_DEG: Real = -35.0;
-const VIEW_EL_DEG: Real = 22.0;
+const VIEW_AZ_DEG: Real = -25.0;
+const VIEW_EL_DEG: Real = 28.0;
 /// Axis arrow lengths, mm.
 const Z_LEN_MM: Real = 250.0;
 const XY_LEN_MM: Real = 105.0;
@@ -36,13 +40,13 @@ const XY_LEN_MM: Real = 105.0;
 const GHOST_DEG: Real = 15.0;
 
 const W: Real = 1400.0;
-const H: Real = 1180.0;
+const H: Real = 1140.0;
 /// The drawing area (the arm), px.
 const AREA: Rect = Rect {
     x0: 20.0,
     y0: 78.0,
     x1: 1380.0,
-    y1: 800.0,
+    y1: 760.0,
 };
 
 const FONT: &str = "DejaVu Sans, Helvetica, Arial, sans-serif";
@@ -65,11 +69,11 @@ const JOINT_NAMES: [&str; 6] = [
 const SECTIONS: [&str; 6] = ["3.6", "3.5", "3.4", "3.3", "3.2", "3.1"];
 /// What the section does.
 const METHODS: [&str; 6] = [
-    "sweep joint 2, joint 1 at 0 / 180 deg; angle of plane normals",
+    "sweep joint 2, joint 1 at 0 / 180 deg; angle of the plane normals (= 2 |da1|)",
     "all joints 0, then joints 1 and 5 at 180 deg; Eq. 6",
-    "sweep joint 4, joint 3 at 0 / 180 deg; angle of plane normals",
+    "sweep joint 4, joint 3 at 0 / 180 deg; angle of the plane normals (= 2 |da3|)",
     "(0, 90, 0, 0, 0, 0), then joints 3 and 5 at 180 deg; Eq. 5",
-    "sweep joint 6, joint 5 at 0 / 180 deg; angle of plane normals",
+    "sweep joint 6, joint 5 at 0 / 180 deg; angle of the plane normals (= 2 |da5|)",
     "joints 5, 6 at 0, then joint 5 at 180 deg; Eq. 4",
 ];
 
@@ -221,7 +225,8 @@ struct Placer {
 
 impl Placer {
     fn hits(&self, r: &Rect) -> Real {
-        let r = r.grow(2.0);
+        // lines are registered by their centre line; links are 11 px wide
+        let r = r.grow(8.0);
         let mut n = 0.0;
         for (a, b) in &self.segs {
             let len = b.sub(*a).norm();
@@ -243,9 +248,51 @@ impl Placer {
         }
         c + 20.0 * self.hits(r)
     }
+    /// The middle of the widest angular gap between the lines that meet at `p`.
+    fn free_direction(&self, p: P2) -> P2 {
+        let mut angles: Vec<Real> = Vec::new();
+        for (a, b) in &self.segs {
+            for (u, v) in [(a, b), (b, a)] {
+                if u.sub(p).norm() < 1.0 && v.sub(p).norm() > 1.0 {
+                    let d = v.sub(p);
+                    angles.push(d.y.atan2(d.x));
+                }
+            }
+        }
+        if angles.is_empty() {
+            return P2::new(-1.0, 0.6);
+        }
+        angles.sort_by(Real::total_cmp);
+        let mut best = (0.0, 0.0);
+        for i in 0..angles.len() {
+            let a = angles[i];
+            let b = if i + 1 < angles.len() {
+                angles[i + 1]
+            } else {
+                angles[0] + std::f64::consts::TAU
+            };
+            if b - a > best.0 {
+                best = (b - a, 0.5 * (a + b));
+            }
+        }
+        P2::new(best.1.cos(), best.1.sin())
+    }
     /// Place a `w` x `h` box near `anchor`, preferably in direction `pref`, its nearest edge
     /// at one of `dists` px.
     fn place(&mut self, anchor: P2, pref: P2, w: Real, h: Real, dists: &[Real]) -> Rect {
+        self.place_with(anchor, pref, w, h, dists, false)
+    }
+    /// Like [`Placer::place`]; with `leader`, the box is joined to `anchor` by a line, which
+    /// should be short and cross nothing.
+    fn place_with(
+        &mut self,
+        anchor: P2,
+        pref: P2,
+        w: Real,
+        h: Real,
+        dists: &[Real],
+        leader: bool,
+    ) -> Rect {
         let pref = pref.unit();
         let mut best = (Real::MAX, Rect::around(anchor, w, h));
         for (di, d) in dists.iter().enumerate() {
@@ -256,7 +303,11 @@ impl Placer {
                 let dir = pref.rot(off);
                 let half = dir.x.abs() * w / 2.0 + dir.y.abs() * h / 2.0;
                 let r = Rect::around(anchor.add(dir.mul(d + half)), w, h);
-                let c = self.cost(&r) + 0.12 * Real::abs(off) + 6.0 * di as Real;
+                let mut c = self.cost(&r) + 0.12 * Real::abs(off) + 6.0 * di as Real;
+                if leader {
+                    let end = r.grow(3.0).nearest(anchor);
+                    c += 0.8 * end.sub(anchor).norm() + self.leader_cost(anchor, end);
+                }
                 if c < best.0 {
                     best = (c, r);
                 }
@@ -265,6 +316,34 @@ impl Placer {
         self.boxes.push(best.1);
         best.1
     }
+    /// How badly a leader line from `a` to `b` crosses labels and lines.
+    fn leader_cost(&self, a: P2, b: P2) -> Real {
+        let len = b.sub(a).norm();
+        let steps = (len / 3.0).ceil().max(1.0) as usize;
+        let mut c = 0.0;
+        for i in 1..steps {
+            let p = a.add(b.sub(a).mul(i as Real / steps as Real));
+            if self.boxes.iter().any(|r| r.grow(2.0).contains(p)) {
+                c += 40.0;
+            }
+        }
+        for (p, q) in &self.segs {
+            if crosses(a, b, *p, *q) {
+                c += 60.0;
+            }
+        }
+        c
+    }
+}
+
+/// Whether segments ab and pq cross (properly, away from their ends).
+fn crosses(a: P2, b: P2, p: P2, q: P2) -> bool {
+    let cross = |o: P2, u: P2, v: P2| (u.x - o.x) * (v.y - o.y) - (u.y - o.y) * (v.x - o.x);
+    let d1 = cross(p, q, a);
+    let d2 = cross(p, q, b);
+    let d3 = cross(a, b, p);
+    let d4 = cross(a, b, q);
+    d1 * d2 < 0.0 && d3 * d4 < 0.0
 }
 
 /// The SVG document being written.
@@ -410,7 +489,7 @@ impl Svg {
     }
     /// Lines of text with the top-left corner of their box at `r`; a white halo keeps them
     /// readable over lines.
-    fn text_box(&mut self, r: &Rect, lines: &[(String, Real, &str, &str)], anchor: &str) {
+    fn text_box(&mut self, r: &Rect, lines: &[Line], anchor: &str) {
         let mut y = r.y0;
         for (s, size, weight, color) in lines {
             y += size * 1.0;
@@ -456,13 +535,13 @@ impl Svg {
     }
 }
 
-/// Approximate width of a line of text, px (DejaVu Sans is about 0.6 em per character).
+/// Approximate width of a line of text, px (DejaVu Sans averages about 0.5 em a character).
 fn text_w(s: &str, size: Real, bold: bool) -> Real {
-    s.chars().count() as Real * size * if bold { 0.64 } else { 0.58 }
+    s.chars().count() as Real * size * if bold { 0.6 } else { 0.55 }
 }
 
 /// The box size of some lines of text.
-fn lines_size(lines: &[(String, Real, &str, &str)]) -> (Real, Real) {
+fn lines_size(lines: &[Line]) -> (Real, Real) {
     let w = lines
         .iter()
         .map(|(s, size, weight, _)| text_w(s, *size, *weight == "bold"))
@@ -602,10 +681,10 @@ fn draw(m: &Machine, q_deg: &[Real; 6], machine_file: &str) -> String {
         &pts,
         AREA,
         Rect {
-            x0: 150.0,
-            y0: 40.0,
-            x1: 230.0,
-            y1: 70.0,
+            x0: 130.0,
+            y0: 30.0,
+            x1: 200.0,
+            y1: 45.0,
         },
     );
     let px = |p: &V3| view.pt(p);
@@ -631,7 +710,7 @@ fn draw(m: &Machine, q_deg: &[Real; 6], machine_file: &str) -> String {
         &format!(
             "{machine_file} at θ = ({}) deg; orthographic 3/4 view, to scale; drawn by \
              crates/armcal/examples/frames_svg.rs from Chain::frames",
-            q_deg.map(|v| fmt_mm(v)).join(", ")
+            q_deg.map(fmt_mm).join(", ")
         ),
         13.5,
         "normal",
@@ -723,21 +802,36 @@ fn draw(m: &Machine, q_deg: &[Real; 6], machine_file: &str) -> String {
 
     // block the joint discs and the ball for labels
     for (o, _) in &origins {
-        placer.boxes.push(Rect::around(px(o), 16.0, 16.0));
+        placer.boxes.push(Rect::around(px(o), 24.0, 24.0));
     }
     placer
         .boxes
         .push(Rect::around(tip_px, 2.0 * ball_r + 4.0, 2.0 * ball_r + 4.0));
 
-    let mut labels: Vec<(Rect, Vec<(String, Real, &str, &str)>, &str)> = Vec::new();
+    let mut labels: Vec<(Rect, Vec<Line>, &str)> = Vec::new();
     let mut leaders: Vec<(P2, P2, &str)> = Vec::new();
+
+    // frame-origin labels
+    for (o, ks) in &origins {
+        let s = if ks.len() == 1 {
+            format!("frame {}", ks[0])
+        } else {
+            let v: Vec<String> = ks.iter().map(|k| k.to_string()).collect();
+            format!("frames {}", v.join(", "))
+        };
+        let lines = vec![(s, 12.0, "bold", C_TEXT)];
+        let (w, h) = lines_size(&lines);
+        let pref = placer.free_direction(px(o));
+        let r = placer.place(px(o), pref, w, h, &[8.0, 16.0, 28.0]);
+        labels.push((r, lines, "start"));
+    }
 
     // joint-axis labels, then X / Y labels
     for a in &order.iter().rev().copied().collect::<Vec<_>>() {
         let o = px(&a.origin);
         let b = px(&(a.origin + a.dir * axis_len(a)));
         let name = a.names.join(" = ");
-        let mut lines: Vec<(String, Real, &str, &str)> = Vec::new();
+        let mut lines: Vec<Line> = Vec::new();
         match a.kind {
             'Z' => {
                 lines.push((name, 15.0, "bold", C_Z));
@@ -756,50 +850,26 @@ fn draw(m: &Machine, q_deg: &[Real; 6], machine_file: &str) -> String {
             _ => lines.push((name, 12.0, "normal", C_Y)),
         }
         let (w, h) = lines_size(&lines);
-        let r = placer.place(b, b.sub(o), w, h, &[4.0, 12.0, 24.0]);
+        let r = placer.place(b, b.sub(o), w, h, &[4.0, 12.0, 24.0, 40.0]);
         labels.push((r, lines, "start"));
     }
 
-    // link labels (d, b, a) and the probe
+    // labels of the link parts (d, b, a) long enough to carry them; short ones come last
+    let mut short_parts = Vec::new();
     for (p, q, s) in &link_parts {
         let (a, b) = (px(p), px(q));
         let mid = a.add(b).mul(0.5);
+        // prefer the side above the link
         let n = P2::new(-(b.y - a.y), b.x - a.x);
+        let n = if n.y > 0.0 { n.mul(-1.0) } else { n };
         let lines = vec![(s.clone(), 12.0, "normal", C_MUTED)];
         let (w, h) = lines_size(&lines);
-        let r = placer.place(mid, n, w, h, &[8.0, 16.0, 30.0]);
-        labels.push((r, lines, "start"));
-    }
-    let lines = vec![
-        ("probe-ball centre p".to_string(), 12.0, "bold", "#a04000"),
-        (
-            format!(
-                "[{}, {}, {}] mm in frame 7",
-                fmt_mm(t[0]),
-                fmt_mm(t[1]),
-                fmt_mm(t[2])
-            ),
-            12.0,
-            "normal",
-            "#a04000",
-        ),
-    ];
-    let (w, h) = lines_size(&lines);
-    let r = placer.place(tip_px, tip_px.sub(wrist), w, h, &[8.0, 20.0, 40.0]);
-    labels.push((r, lines, "start"));
-
-    // frame-origin labels
-    for (o, ks) in &origins {
-        let s = if ks.len() == 1 {
-            format!("frame {}", ks[0])
+        if b.sub(a).norm() > w {
+            let r = placer.place(mid, n, w, h, &[8.0, 16.0, 30.0]);
+            labels.push((r, lines, "start"));
         } else {
-            let v: Vec<String> = ks.iter().map(|k| k.to_string()).collect();
-            format!("frames {}", v.join(", "))
-        };
-        let lines = vec![(s, 12.0, "bold", C_TEXT)];
-        let (w, h) = lines_size(&lines);
-        let r = placer.place(px(o), P2::new(-1.0, 0.6), w, h, &[10.0, 20.0, 34.0]);
-        labels.push((r, lines, "start"));
+            short_parts.push((mid, n, lines));
+        }
     }
 
     // error callouts, with leader lines to the arcs
@@ -834,11 +904,54 @@ fn draw(m: &Machine, q_deg: &[Real; 6], machine_file: &str) -> String {
         ];
         let (w, h) = lines_size(&lines);
         let away = mid.sub(px(&f.origin[0])).unit().add(P2::new(0.0, -0.3));
-        let r = placer.place(*mid, away, w, h, &[30.0, 50.0, 75.0, 105.0, 140.0]);
+        let r = placer.place_with(*mid, away, w, h, &[20.0, 35.0, 55.0, 80.0, 110.0], true);
         leaders.push((*mid, r.grow(3.0).nearest(*mid), C_ERR));
         placer.segs.push((*mid, r.grow(3.0).nearest(*mid)));
         labels.push((r, lines, "start"));
     }
+
+    // the labels of short link parts (offsets), with leaders, now that the rest is placed
+    for (mid, n, lines) in short_parts {
+        let (w, h) = lines_size(&lines);
+        let r = placer.place_with(mid, n, w, h, &[10.0, 22.0, 36.0, 54.0], true);
+        let end = r.grow(3.0).nearest(mid);
+        leaders.push((mid, end, C_MUTED));
+        placer.segs.push((mid, end));
+        labels.push((r, lines, "start"));
+    }
+    // the probe
+    let lines = vec![
+        ("probe-ball centre p".to_string(), 12.0, "bold", "#a04000"),
+        (
+            format!(
+                "[{}, {}, {}] mm in frame 7",
+                fmt_mm(t[0]),
+                fmt_mm(t[1]),
+                fmt_mm(t[2])
+            ),
+            12.0,
+            "normal",
+            "#a04000",
+        ),
+    ];
+    let (w, h) = lines_size(&lines);
+    let r = placer.place_with(
+        tip_px,
+        tip_px.sub(wrist),
+        w,
+        h,
+        &[ball_r + 4.0, ball_r + 16.0, ball_r + 32.0, ball_r + 50.0],
+        true,
+    );
+    let end = r.grow(3.0).nearest(tip_px);
+    if end.sub(tip_px).norm() > ball_r + 8.0 {
+        leaders.push((
+            tip_px.add(end.sub(tip_px).unit().mul(ball_r)),
+            end,
+            "#a04000",
+        ));
+    }
+    labels.push((r, lines, "start"));
 
     for (a, b, c) in &leaders {
         svg.line(*a, *b, c, 1.0, "");
@@ -941,7 +1054,7 @@ fn legend(svg: &mut Svg, m: &Machine) {
 
     // the error table
     y += 30.0;
-    let cols = [x, x + 58.0, x + 126.0, x + 222.0, x + 282.0];
+    let cols = [x, x + 58.0, x + 126.0, x + 222.0, x + 312.0];
     let head = [
         "error",
         "joints",
@@ -963,9 +1076,9 @@ fn legend(svg: &mut Svg, m: &Machine) {
         y += 19.0;
         let twist = m.links()[k - 1].alpha_rad.to_degrees();
         let from = if (twist + 90.0).abs() < 1e-9 {
-            format!("Z{} vs Y{k}", k + 1)
+            format!("Z{} vs Y{k}′", k + 1)
         } else if (twist - 90.0).abs() < 1e-9 {
-            format!("Z{} vs −Y{k}", k + 1)
+            format!("Z{} vs −Y{k}′", k + 1)
         } else {
             format!("Z{} (α{k} = {}°)", k + 1, fmt_mm(twist))
         };
@@ -977,7 +1090,7 @@ fn legend(svg: &mut Svg, m: &Machine) {
                 "6 - probe".into()
             },
             from,
-            format!("X{}", k + 1),
+            format!("X{} = X{k}′", k + 1),
             format!("§{}: {}", SECTIONS[k - 1], METHODS[k - 1]),
         ];
         for (i, (c, s)) in cols.iter().zip(cells).enumerate() {
@@ -991,8 +1104,12 @@ fn legend(svg: &mut Svg, m: &Machine) {
     let rows: [&[(&str, &str, &str)]; 2] = [
         &[
             (C_Z, "solid", "Z_k: axis of joint k (Z_7: the probe axis)"),
-            (C_X, "solid", "X_k"),
-            (C_Y, "solid", "Y_k (frame k after joint k turns)"),
+            (C_X, "solid", "X_k′"),
+            (
+                C_Y,
+                "solid",
+                "Y_k′      (′: frame k turned by joint k, as it moves with link k)",
+            ),
         ],
         &[
             (
@@ -1003,7 +1120,7 @@ fn legend(svg: &mut Svg, m: &Machine) {
             (
                 C_LINK,
                 "link",
-                "link k: d_k along Z_k, b_k along Y_k, a_k along X_k",
+                "link k: d_k along Z_k, b_k along Y_k′, a_k along X_k′",
             ),
         ],
     ];
@@ -1046,39 +1163,32 @@ fn sign_inset(svg: &mut Svg, top: Real) {
         C_TEXT,
         "start",
     );
-    let o = P2::new(x0 + 70.0, top + 200.0);
-    let len = 170.0;
-    // Z_k up, Y_k right, X_(k+1) = X_k out of the page
-    svg.arrow(o, o.add(P2::new(0.0, -0.75 * len)), C_Z, 2.5, 12.0, "");
+    let o = P2::new(x0 + 118.0, top + 196.0);
+    let len = 190.0;
+    // Z_k up, Y_k' right, X_(k+1) = X_k' out of the page
+    svg.arrow(o, o.add(P2::new(0.0, -0.72 * len)), C_Z, 2.5, 12.0, "");
     svg.text(
-        o.add(P2::new(10.0, -0.75 * len + 6.0)),
+        o.add(P2::new(10.0, -0.72 * len + 6.0)),
         "Z_k (axis of joint k)",
         12.5,
         "normal",
         C_Z,
         "start",
     );
-    svg.arrow(
-        o,
-        o.add(P2::new(len, 0.0)),
-        C_Y,
-        2.0,
-        11.0,
-        "stroke-dasharray=\"none\"",
-    );
+    svg.arrow(o, o.add(P2::new(len, 0.0)), C_Y, 2.0, 11.0, "");
     svg.text(
-        o.add(P2::new(len - 90.0, 20.0)),
-        "Y_k = nominal Z_{k+1}",
+        o.add(P2::new(len, 20.0)),
+        "Y_k′ = nominal Z_{k+1}",
         12.5,
         "normal",
         C_Y,
-        "start",
+        "end",
     );
     let a = deg_to_rad(GHOST_DEG + 7.0);
     let g = o.add(P2::new(len * a.cos(), -len * a.sin()));
     svg.arrow(o, g, C_ERR, 2.2, 11.0, "");
     svg.text(
-        g.add(P2::new(6.0, 2.0)),
+        g.add(P2::new(-20.0, -10.0)),
         "Z_{k+1}",
         13.0,
         "bold",
@@ -1088,12 +1198,12 @@ fn sign_inset(svg: &mut Svg, top: Real) {
     let arc: Vec<P2> = (0..=10)
         .map(|i| {
             let t = a * i as Real / 10.0;
-            o.add(P2::new(0.7 * len * t.cos(), -0.7 * len * t.sin()))
+            o.add(P2::new(0.62 * len * t.cos(), -0.62 * len * t.sin()))
         })
         .collect();
     svg.polyline(&arc, C_ERR, 2.0, "");
     svg.text(
-        o.add(P2::new(0.7 * len + 6.0, -10.0)),
+        o.add(P2::new(0.62 * len + 6.0, -9.0)),
         "+Δα_k",
         12.5,
         "bold",
@@ -1103,17 +1213,25 @@ fn sign_inset(svg: &mut Svg, top: Real) {
     svg.circle(o, 7.0, "#ffffff", C_X, 1.8);
     svg.circle(o, 2.2, C_X, C_X, 1.0);
     svg.text(
-        o.add(P2::new(-48.0, 26.0)),
-        "X_{k+1} = X_k (out of the page)",
+        o.add(P2::new(-14.0, 4.0)),
+        "X_{k+1} = X_k′",
         12.5,
         "normal",
         C_X,
-        "start",
+        "end",
+    );
+    svg.text(
+        o.add(P2::new(-14.0, 20.0)),
+        "(out of the page)",
+        11.0,
+        "normal",
+        C_X,
+        "end",
     );
     let lines = [
-        "In frame k after joint k turns:",
-        "Z_{k+1} = RotX(Δα_k) Y_k = (0, cos Δα_k, sin Δα_k).",
-        "A positive Δα_k turns Z_{k+1} from Y_k towards Z_k",
+        "In frame k turned by joint k (axes X_k′, Y_k′, Z_k):",
+        "Z_{k+1} = RotX(Δα_k) Y_k′ = (0, cos Δα_k, sin Δα_k).",
+        "A positive Δα_k turns Z_{k+1} from Y_k′ towards Z_k",
         "(right-hand rule about X_{k+1}). With α_k = +90°",
         "(demo arm, links 3 and 5) Z_{k+1} = −(0, cos, sin).",
     ];

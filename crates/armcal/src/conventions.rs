@@ -17,38 +17,56 @@
 //! ```
 //!
 //! * joint *k* turns about Z_k through the origin of frame *k* (the first factor of L_k);
+//!   `d_k, b_k, a_k` are then applied along the axes of frame *k* turned by that rotation
+//!   (written X_k', Y_k', Z_k below; `Frames::rot_theta` in [`crate::kinematics`]);
 //! * `p` (`[probe] tip_mm`) is the probe-ball centre in frame 7, the frame of the probe;
 //! * `T_base` is the pose of frame 1 in the reference (instrument) frame.
 //!
 //! The paper writes its transform `T(i -> i+1)` with `theta_i` and the structure parameters
 //! `d_(i+1), b_(i+1), a_(i+1), alpha_(i+1)`; armcal indexes all of them by the joint, so the
-//! paper's `b3, b5, b7, a5, a7` are armcal's `b_2, b_4, b_6, a_4, a_6` (see
+//! paper's `b3, b5, a5` are armcal's `b_2, b_4, a_4`, and the probe's `b7, a7` are the tip
+//! `[probe] tip_mm = [a7, 0, b7]` in frame 7 (link 6 has no translation; see
 //! `machines/romer-infinite-2.0.toml` for the line-by-line mapping).
 //!
 //! # The six perpendicularity errors
 //! `dalpha_k` is the perpendicularity error between the axis of joint *k* and the next axis
-//! (joint *k+1*; for k = 6 the probe axis Z7): the tilt, **about X_(k+1)**, of Z_(k+1) away
-//! from Y_k. With the nominal `alpha_k = -90 deg`, `Z_(k+1) = Y_k` exactly; a positive
-//! `dalpha_k` turns Z_(k+1) from Y_k towards Z_k (right-hand rule about X_(k+1)).
+//! (joint *k+1*; for k = 6 the probe axis Z7): the tilt, **about X_(k+1)** (= X_k'), of
+//! Z_(k+1) away from Y_k'. With the nominal `alpha_k = -90 deg`, `Z_(k+1) = Y_k'` exactly; a
+//! positive `dalpha_k` turns Z_(k+1) from Y_k' towards Z_k (right-hand rule about X_(k+1)):
+//! in frame *k* turned by its joint, `Z_(k+1) = (0, cos dalpha_k, sin dalpha_k)`. (With
+//! `alpha_k = +90 deg` the nominal Z_(k+1) is -Y_k' and the same positive rotation about
+//! X_(k+1) turns it towards -Z_k.)
 //!
 //! ```text
-//!            Z1 (joint 1)                                 probe axis Z7
-//!             ^                                             ^  * probe-ball centre p
-//!             |                    Z5 (joint 5)    frame 7  | /
-//!             |          frame 4    ^   frame 5  __________ |/   (p = [a7, 0, b7] in frame 7
-//!             |       Z4 (elbow) o--+-----------o  wrist Z6 o     for the ROMER file)
-//!             |         (x)     /   arm 2 (b_4 along Y_4)   (x)  joint 6 turns about Z6
-//!             |                /
-//!             |    arm 1 (b_2 along Y_2), joint 3 turns about Z3 = arm 1 axis
-//!             |  /
-//!   frame 2   o----> Z2 (shoulder hinge), tilted from Y1 by dalpha_1 about X2
-//!             |
-//!   ==========+========== base (frame 1)
+//!  Schematic side view, not to scale (joints 3 and 5 at 0, so the arm lies in the page):
+//!  X1 to the right, Z1 up, Y1 into the page.   o frame origin   (x) axis into the page
+//!  (.) axis out of the page   ' axis of frame k turned by joint k (it moves with link k)
 //!
-//!   dalpha_1: Z2 vs Y1   (joints 1-2)      dalpha_4: Z5 vs Y4  (joints 4-5)
-//!   dalpha_2: Z3 vs Y2   (joints 2-3)      dalpha_5: Z6 vs Y5  (joints 5-6)
-//!   dalpha_3: Z4 vs Y3   (joints 3-4)      dalpha_6: Z7 vs Y6  (joint 6 - probe axis)
+//!                     Z3 = Y2': joint 3 turns about arm 1's axis
+//!                      ^
+//!                     /            arm 2: b_4 along Y4'
+//!       frames 3, 4  o--------------------------------+
+//!          (elbow)  /(.) Z4 = Y3': the elbow hinge    | a_4 along X4' (elbow offset)
+//!                  /                                  |
+//!                 /                   frames 5, 6, 7  o-----> Z5 = Y4': joint 5 turns
+//!        arm 1:  /                       (wrist)     (x) \     about arm 2's axis
+//!     b_2 along /                   Z6 = Y5': the         \
+//!          Y2' /                    wrist hinge            \  probe axis Z7 = Y6'
+//!             /                                             *  p = probe-ball centre
+//!    frame 2 o (x) Z2 = Y1': the shoulder hinge                ([a7, 0, b7] in frame 7)
+//!            |
+//!            | d_1 along Z1: joint 1 (the base swivel) turns about this vertical
+//!    frame 1 o----> X1'
+//!   =========+========= base
+//!
+//!   dalpha_1: Z2 vs Y1'  (joints 1-2, about X2)   dalpha_4: Z5 vs Y4'  (joints 4-5, about X5)
+//!   dalpha_2: Z3 vs Y2'  (joints 2-3, about X3)   dalpha_5: Z6 vs Y5'  (joints 5-6, about X6)
+//!   dalpha_3: Z4 vs Y3'  (joints 3-4, about X4)   dalpha_6: Z7 vs Y6'  (joint 6 - probe axis,
+//!                                                                       about X7)
 //! ```
+//!
+//! The tilt `RotX(dalpha_k)` comes after `TransY(b_k)`: it turns everything beyond the origin
+//! of frame *k+1* (the next joint, or the probe), not link *k* itself.
 //!
 //! The figure `docs/frames.svg` draws the same thing to scale for the ROMER file;
 //! `docs/conventions.md` derives the signs. The test `conventions_pin` in
