@@ -338,6 +338,24 @@ mod tests {
         assert!(Machine::new("x", Pose::IDENTITY, [link(); 6], p).is_err());
     }
 
+    /// `rotation_deg = [rx, ry, rz]` means R = RotZ(rz) RotY(ry) RotX(rx): checked against the
+    /// three elementary matrices written out by hand.
+    #[test]
+    fn base_rotation_order_is_z_y_x() {
+        let (rx, ry, rz) = (0.3_f64, -0.5_f64, 1.2_f64);
+        let (cx, sx, cy, sy, cz, sz) = (rx.cos(), rx.sin(), ry.cos(), ry.sin(), rz.cos(), rz.sin());
+        let mx = Matrix3::new(1.0, 0.0, 0.0, 0.0, cx, -sx, 0.0, sx, cx);
+        let my = Matrix3::new(cy, 0.0, sy, 0.0, 1.0, 0.0, -sy, 0.0, cy);
+        let mz = Matrix3::new(cz, -sz, 0.0, sz, cz, 0.0, 0.0, 0.0, 1.0);
+        let p = Pose {
+            translation_mm: [0.0; 3],
+            rotation_rad: [rx, ry, rz],
+        };
+        assert!((p.rotation() - mz * my * mx).norm() < 1e-15);
+        // and not another order
+        assert!((p.rotation() - mx * my * mz).norm() > 0.1);
+    }
+
     #[test]
     fn pose_matrix_round_trip() {
         let p = Pose::from_deg([1.0, 2.0, 3.0], [10.0, -35.0, 120.0]);

@@ -356,6 +356,39 @@ mod tests {
         assert!(dz7.dot(&z6) > 0.9 * eps);
     }
 
+    /// The sign of every dalpha_k (k = 1..6): with alpha_k = -90 deg, a small positive dalpha_k
+    /// turns Z_(k+1) from Y_k' towards Z_k by dalpha_k, about X_(k+1) (docs/conventions.md).
+    #[test]
+    fn every_dalpha_turns_the_next_axis_towards_z_k() {
+        let m = romer_like();
+        let q = [0.4, -0.7, 1.1, 0.3, -0.9, 0.6];
+        let eps = 1e-7;
+        let f0 = Chain::new(&m).frames(&q);
+        for k in 0..6 {
+            assert!((m.links()[k].alpha_rad + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+            let mut d = [0.0; 6];
+            d[k] = eps;
+            let f1 = Chain::new(&m.with_dalpha_rad(d).unwrap()).frames(&q);
+            let dz = f1.rot[k + 1].column(2) - f0.rot[k + 1].column(2);
+            let z_k = f0.rot_theta[k].column(2);
+            let y_k = f0.rot_theta[k].column(1);
+            // Z_(k+1) = Y_k' before the tilt, and it moves along Z_k by eps (first order)
+            assert!(
+                (f0.rot[k + 1].column(2) - y_k).norm() < 1e-12,
+                "k = {}",
+                k + 1
+            );
+            assert!(
+                (dz.dot(&z_k) - eps).abs() < 1e-12,
+                "k = {}: {}",
+                k + 1,
+                dz.dot(&z_k)
+            );
+            // X_(k+1), the tilt axis, does not move
+            assert!((f1.rot[k + 1].column(0) - f0.rot[k + 1].column(0)).norm() < 1e-15);
+        }
+    }
+
     #[test]
     fn joint_turns_about_its_axis() {
         // turning joint k by 180 deg maps the tip to its mirror through the axis of joint k
