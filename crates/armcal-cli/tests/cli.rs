@@ -309,8 +309,7 @@ fn bad_measurement_file_names_line_and_column_and_exits_2() {
     );
 
     // a non-finite number
-    let nan = good.replacen(",da6,A,", ",da6,A,", 1);
-    let mut l: Vec<String> = nan.lines().map(String::from).collect();
+    let mut l: Vec<String> = good.lines().map(String::from).collect();
     let mut f: Vec<String> = l[3].split(',').map(String::from).collect();
     f[9] = "NaN".into();
     l[3] = f.join(",");
