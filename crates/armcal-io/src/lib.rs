@@ -8,15 +8,15 @@
 //! * [`points`]: point files (`x_mm,y_mm,z_mm`) and NIST `.ds` files.
 //! * [`poses`]: pose files (`theta1_deg..theta6_deg`).
 //! * [`measurements`]: calibration measurement files.
-//! * [`result`]: calibration results (JSON).
+//! * [`calib_result`]: calibration results (JSON).
 #![deny(missing_docs)]
 
+pub mod calib_result;
 pub mod error;
 pub mod machine_toml;
 pub mod measurements;
 pub mod points;
 pub mod poses;
-pub mod result;
 pub mod table;
 
 pub use error::{FormatError, Location};

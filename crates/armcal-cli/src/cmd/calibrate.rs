@@ -4,9 +4,9 @@ use crate::args::{CalibrateArgs, Method};
 use crate::report::{e, f, TextTable};
 use armcal::calib::{model, paper, Experiment};
 use armcal::conventions::{rad_to_arcsec, rad_to_deg};
+use armcal_io::calib_result::{write_result, CalibrationResult, PoseJson};
 use armcal_io::machine_toml::{machine_to_toml, read_machine, write_machine};
 use armcal_io::measurements::read_measurements;
-use armcal_io::result::{write_result, CalibrationResult, PoseJson};
 
 pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
     let nominal = read_machine(&a.machine)?;

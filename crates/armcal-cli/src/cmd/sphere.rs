@@ -5,10 +5,10 @@ use crate::report::{f, TextTable};
 use armcal::calib::verify::{
     simulate_sphere, verify as verify_sphere, SphereResult, SphereSimOptions,
 };
+use armcal_io::calib_result::read_result;
 use armcal_io::error::write_atomic;
 use armcal_io::machine_toml::read_machine;
 use armcal_io::poses::{poses_to_csv, read_poses, PoseFile};
-use armcal_io::result::read_result;
 use serde_json::json;
 
 pub fn simulate(a: SphereArgs) -> anyhow::Result<()> {
