@@ -149,11 +149,15 @@ impl Chain {
     /// Probe-ball centre (mm, reference frame) for joint angles in radians.
     #[inline]
     pub fn fk(&self, joints_rad: &[Real; 6]) -> [Real; 3] {
-        let mut s = [0.0; 6];
-        let mut c = [0.0; 6];
-        for k in 0..6 {
-            (s[k], c[k]) = sin_cos(joints_rad[k] + self.links[k].theta_offset_rad);
-        }
+        let x: [Real; 6] = std::array::from_fn(|k| joints_rad[k] + self.links[k].theta_offset_rad);
+        let (s, c) = sin_cos_lanes(&x).unwrap_or_else(|| {
+            let mut s = [0.0; 6];
+            let mut c = [0.0; 6];
+            for k in 0..6 {
+                (s[k], c[k]) = sin_cos(x[k]);
+            }
+            (s, c)
+        });
         self.fk_with_sincos(&s, &c)
     }
 
