@@ -33,6 +33,15 @@ fn default_plan(m: &Machine) -> Plan {
     plan(m, &PlanOptions::default()).expect("the default plan fits both machines")
 }
 
+/// The plan run noise-free on `truth`, seen from an instrument at `pose`.
+fn noise_free(p: &Plan, truth: &Machine, pose: Pose) -> Vec<armcal::calib::Measurement> {
+    let o = SimOptions {
+        instrument_pose: pose,
+        ..SimOptions::default()
+    };
+    simulate(p, truth, &o).expect("simulation of a valid plan")
+}
+
 #[test]
 fn model_method_recovers_every_error_noise_free() {
     // mixed signs and sizes, so that nothing relies on all errors being positive
@@ -46,15 +55,7 @@ fn model_method_recovers_every_error_noise_free() {
         for da in injected {
             let truth = m.with_dalpha_rad(da).unwrap();
             for pose in [Pose::IDENTITY, rotated_instrument()] {
-                let data = simulate(
-                    &p,
-                    &truth,
-                    &SimOptions {
-                        instrument_pose: pose,
-                        ..SimOptions::default()
-                    },
-                )
-                .unwrap();
+                let data = noise_free(&p, &truth, pose);
                 let est = model::estimate(&m, &data).unwrap();
                 let worst = (0..6)
                     .map(|k| (est.delta_alpha_rad[k] - da[k]).abs())
@@ -144,15 +145,7 @@ fn paper_method_bias_is_measured_and_explained() {
         let da = paper_errors_rad();
         let truth = m.with_dalpha_rad(da).unwrap();
         for pose in [Pose::IDENTITY, rotated_instrument()] {
-            let data = simulate(
-                &p,
-                &truth,
-                &SimOptions {
-                    instrument_pose: pose,
-                    ..SimOptions::default()
-                },
-            )
-            .unwrap();
+            let data = noise_free(&p, &truth, pose);
             let est = paper::estimate(&m, &data).unwrap().delta_alpha_rad;
             println!("{file} instrument t = {:?} mm:", pose.translation_mm);
             for k in 0..6 {
