@@ -32,8 +32,9 @@ step "calibrate with the paper's formulas, as published"
 "$armcal" calibrate --machine "$M" --data "$out/cal.csv" --method paper --truth "$T" \
   --output "$out/paper.json"
 
-step "calibrate with the exact model"
+step "calibrate with the exact model (points weighted by the noise model)"
 "$armcal" calibrate --machine "$M" --data "$out/cal.csv" --method model --truth "$T" \
+  --instrument-noise-mm 0.005 --encoder-noise-arcsec 2 \
   --output "$out/model.json" --write-machine "$out/corrected.toml"
 
 step "probe the 15.8754 mm standard sphere at 4 points with the virtual arm"

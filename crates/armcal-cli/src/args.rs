@@ -245,6 +245,12 @@ pub struct CalibrateArgs {
     /// A virtual arm's true machine: also print each estimate's error against it.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+    /// Model method: weight the points by this reference-instrument noise (per axis, mm)...
+    #[arg(long, value_parser = parse_nonneg)]
+    pub instrument_noise_mm: Option<f64>,
+    /// ... and this encoder noise (per joint, arcsec). Give either or both.
+    #[arg(long, value_parser = parse_nonneg)]
+    pub encoder_noise_arcsec: Option<f64>,
 }
 
 /// `armcal simulate-sphere`.

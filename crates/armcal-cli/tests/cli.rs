@@ -399,3 +399,58 @@ fn paper_check_shows_the_unit_slip() {
     assert_eq!(cells[2], "0.08744");
     assert_eq!(cells[5], "0.05010");
 }
+
+#[test]
+fn weighted_calibration_reports_chi2_and_refuses_weights_for_the_paper_method() {
+    let d = tmp("weighted");
+    let cal = d.join("cal.csv");
+    let res = d.join("r.json");
+    ok(&[
+        "simulate",
+        "--machine",
+        ROMER,
+        "--truth",
+        TRUTH,
+        "--seed",
+        "5",
+        "--instrument-noise-mm",
+        "0.005",
+        "--encoder-noise-arcsec",
+        "2",
+        "--output",
+        s(&cal),
+    ]);
+    let out = ok(&[
+        "calibrate",
+        "--machine",
+        ROMER,
+        "--data",
+        s(&cal),
+        "--instrument-noise-mm",
+        "0.005",
+        "--encoder-noise-arcsec",
+        "2",
+        "--output",
+        s(&res),
+    ]);
+    assert!(out.contains("chi2/dof"), "{out}");
+    let chi2 = json(&std::fs::read_to_string(&res).unwrap())["chi2_per_dof"]
+        .as_f64()
+        .unwrap();
+    // one data set of ~350 degrees of freedom: chi2/dof within 0.6..1.4 of a true noise model
+    assert!((0.6..1.4).contains(&chi2), "{chi2}");
+    let (code, err) = fails(&[
+        "calibrate",
+        "--machine",
+        ROMER,
+        "--data",
+        s(&cal),
+        "--method",
+        "paper",
+        "--encoder-noise-arcsec",
+        "2",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("model only"), "{err}");
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -46,6 +46,9 @@ pub struct CalibrationResult {
     pub base_in_instrument: PoseJson,
     /// Warnings for the person.
     pub warnings: Vec<String>,
+    /// Weighted model method: whitened sum of squares per degree of freedom.
+    #[serde(default)]
+    pub chi2_per_dof: Option<f64>,
     /// The corrected machine file (TOML text).
     pub corrected_machine: String,
 }
@@ -93,6 +96,7 @@ mod tests {
                 rotation_deg: [0.0, 0.0, 90.0],
             },
             warnings: vec![],
+            chi2_per_dof: Some(1.02),
             corrected_machine: "name = \"m\"\n".into(),
         };
         let dir = std::env::temp_dir().join(format!("armcal-res-{}", std::process::id()));

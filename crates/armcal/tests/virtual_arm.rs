@@ -74,52 +74,71 @@ fn model_method_recovers_every_error_noise_free() {
 
 /// With noise the model method's errors must be consistent with its reported uncertainties:
 /// over many seeds, the mean of z^2 = ((estimate - truth) / std)^2 is 1 for an honest std.
+/// Checked unweighted and weighted by the (true) noise model.
 #[test]
 fn model_uncertainties_are_consistent_over_seeds() {
     let seeds = 120;
+    let noise = model::NoiseModel {
+        instrument_mm: 0.005,
+        encoder_arcsec: 2.0,
+    };
     for file in MACHINES {
         let m = machine(file);
         let truth = m.with_dalpha_rad(paper_errors_rad()).unwrap();
         let p = default_plan(&m);
-        let mut z2 = [0.0; 6];
-        let mut spread = [0.0; 6];
-        let mut reported = [0.0; 6];
-        for seed in 0..seeds {
-            let data = simulate(
-                &p,
-                &truth,
-                &SimOptions {
-                    instrument_pose: rotated_instrument(),
-                    instrument_noise_mm: 0.005,
-                    encoder_noise_arcsec: 2.0,
-                    seed,
-                },
-            )
-            .unwrap();
-            let est = model::estimate(&m, &data).unwrap();
-            for k in 0..6 {
-                let e = est.delta_alpha_rad[k] - truth.dalpha_rad()[k];
-                z2[k] += (e / est.delta_alpha_std_rad[k]).powi(2) / seeds as Real;
-                spread[k] += e * e / seeds as Real;
-                reported[k] += est.delta_alpha_std_rad[k] / seeds as Real;
+        for weights in [None, Some(&noise)] {
+            let mut z2 = [0.0; 6];
+            let mut spread = [0.0; 6];
+            let mut reported = [0.0; 6];
+            let mut chi2 = 0.0;
+            for seed in 0..seeds {
+                let data = simulate(
+                    &p,
+                    &truth,
+                    &SimOptions {
+                        instrument_pose: rotated_instrument(),
+                        instrument_noise_mm: noise.instrument_mm,
+                        encoder_noise_arcsec: noise.encoder_arcsec,
+                        seed,
+                    },
+                )
+                .unwrap();
+                let est = model::estimate_weighted(&m, &data, weights).unwrap();
+                chi2 += est.chi2_per_dof.unwrap_or(Real::NAN) / seeds as Real;
+                for k in 0..6 {
+                    let e = est.delta_alpha_rad[k] - truth.dalpha_rad()[k];
+                    z2[k] += (e / est.delta_alpha_std_rad[k]).powi(2) / seeds as Real;
+                    spread[k] += e * e / seeds as Real;
+                    reported[k] += est.delta_alpha_std_rad[k] / seeds as Real;
+                }
             }
-        }
-        for k in 0..6 {
-            println!(
-                "{file} da{}: observed spread {:.2} arcsec, mean reported std {:.2} arcsec, mean z^2 {:.2}",
-                k + 1,
-                armcal::conventions::rad_to_arcsec(spread[k].sqrt()),
-                armcal::conventions::rad_to_arcsec(reported[k]),
-                z2[k]
-            );
-            // mean of 120 chi^2(1) values has standard deviation sqrt(2/120) = 0.13; the band
-            // [0.5, 1.6] is about 4 of them either way, yet rejects a std off by 40 %.
-            assert!(
-                z2[k] > 0.5 && z2[k] < 1.6,
-                "{file} da{}: mean z^2 = {}",
-                k + 1,
-                z2[k]
-            );
+            let label = if weights.is_some() {
+                "weighted"
+            } else {
+                "unweighted"
+            };
+            println!("{file}, {label} (mean chi2/dof {chi2:.3}):");
+            for k in 0..6 {
+                println!(
+                    "  da{}: observed spread {:.2} arcsec, mean reported std {:.2} arcsec, mean z^2 {:.2}",
+                    k + 1,
+                    armcal::conventions::rad_to_arcsec(spread[k].sqrt()),
+                    armcal::conventions::rad_to_arcsec(reported[k]),
+                    z2[k]
+                );
+                // mean of 120 chi^2(1) values has standard deviation sqrt(2/120) = 0.13; the
+                // band [0.5, 1.6] is about 4 of them either way, yet rejects a std off by 40 %.
+                assert!(
+                    z2[k] > 0.5 && z2[k] < 1.6,
+                    "{file} {label} da{}: {}",
+                    k + 1,
+                    z2[k]
+                );
+            }
+            if weights.is_some() {
+                // the true noise model describes the data: chi2/dof ~ 1 (120 x ~350 dof)
+                assert!((chi2 - 1.0).abs() < 0.05, "{file}: chi2/dof {chi2}");
+            }
         }
     }
 }

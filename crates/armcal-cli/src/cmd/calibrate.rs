@@ -12,9 +12,23 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
     let nominal = read_machine(&a.machine)?;
     let truth = a.truth.as_ref().map(|t| read_machine(t)).transpose()?;
     let data = read_measurements(&a.data)?;
+    let noise = match (a.instrument_noise_mm, a.encoder_noise_arcsec) {
+        (None, None) => None,
+        (i, e) => Some(model::NoiseModel {
+            instrument_mm: i.unwrap_or(0.0),
+            encoder_arcsec: e.unwrap_or(0.0),
+        }),
+    };
+    if noise.is_some() && a.method == Method::Paper {
+        return Err(
+            crate::args::UsageError("noise weights apply to --method model only".into()).into(),
+        );
+    }
+    let mut chi2 = None;
     let (method, da, std, cond, corr, pose, rms, warnings) = match a.method {
         Method::Model => {
-            let r = model::estimate(&nominal, &data)?;
+            let r = model::estimate_weighted(&nominal, &data, noise.as_ref())?;
+            chi2 = r.chi2_per_dof;
             (
                 "model",
                 r.delta_alpha_rad,
@@ -96,9 +110,13 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
     }
     print!("{}", t.render());
     println!(
-        "residual RMS {} mm per coordinate{}",
+        "residual RMS {} mm per coordinate{}{}",
         f(rms, 5),
-        cond.map_or(String::new(), |c| format!(", condition number {}", e(c, 2)))
+        cond.map_or(String::new(), |c| format!(", condition number {}", e(c, 2))),
+        chi2.map_or(String::new(), |c| format!(
+            ", weighted: chi2/dof {} (about 1 if the noise model fits)",
+            f(c, 3)
+        ))
     );
     for w in &warnings {
         println!("warning: {w}");
@@ -120,6 +138,7 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
                 rotation_deg: pose.rotation_deg(),
             },
             warnings: warnings.clone(),
+            chi2_per_dof: chi2,
             corrected_machine: toml,
         };
         write_result(out, &r)?;

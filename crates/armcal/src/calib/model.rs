@@ -64,6 +64,9 @@ pub struct ModelEstimate {
     pub residual_rms_mm: Real,
     /// Largest distance between a measured and a predicted point, mm.
     pub residual_max_mm: Real,
+    /// With a noise model: the whitened residuals' sum of squares per degree of freedom
+    /// (about 1 when the noise model describes the data; the uncertainties are scaled by it).
+    pub chi2_per_dof: Option<Real>,
     /// Points used.
     pub n_points: usize,
     /// Degrees of freedom `3 n_points - 12`.
@@ -78,10 +81,24 @@ pub struct ModelEstimate {
     pub corrected: Machine,
 }
 
+/// What is known of the measurement noise, for weighting the points (one standard deviation
+/// each). Each point's residual is whitened by `Sigma_i^(-1/2)` with
+/// `Sigma_i = s_inst^2 I + J_theta,i diag(s_enc^2) J_theta,i^T`: the encoders' noise moves a
+/// point most where the arm reaches farthest, which unweighted least squares ignores.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseModel {
+    /// Reference-instrument noise per axis, mm.
+    pub instrument_mm: Real,
+    /// Encoder noise per joint, arcsec.
+    pub encoder_arcsec: Real,
+}
+
 struct Problem<'a> {
     nominal: &'a Machine,
     data: &'a [Measurement],
     r0: Matrix3<Real>,
+    /// Per-point whitening matrices `L_i^-1` (`Sigma_i = L_i L_i^T`), if weighted.
+    weights: Option<Vec<Matrix3<Real>>>,
 }
 
 impl Problem<'_> {
@@ -127,16 +144,19 @@ impl Model for Problem<'_> {
                 return None;
             }
             let row = 3 * i;
-            res.fixed_rows_mut::<3>(row).copy_from(&e);
+            let w = match &self.weights {
+                Some(ws) => ws[i],
+                None => Matrix3::identity(),
+            };
+            res.fixed_rows_mut::<3>(row).copy_from(&(w * e));
             for (k, c) in cols.iter().enumerate() {
-                jac.fixed_view_mut::<3, 1>(row, k).copy_from(&(r * c));
+                jac.fixed_view_mut::<3, 1>(row, k).copy_from(&(w * (r * c)));
             }
-            jac.fixed_view_mut::<3, 3>(row, 6)
-                .copy_from(&Matrix3::identity());
+            jac.fixed_view_mut::<3, 3>(row, 6).copy_from(&w);
             let lever = p - t;
             for (k, a) in axes.iter().enumerate() {
                 jac.fixed_view_mut::<3, 1>(row, 9 + k)
-                    .copy_from(&a.cross(&lever));
+                    .copy_from(&(w * a.cross(&lever)));
             }
         }
         Some((res, jac))
@@ -171,10 +191,70 @@ pub fn rigid_alignment(
 /// The nominal machine's own `dalpha_deg` values are the starting guess; its other parameters
 /// are taken as true.
 pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate, CalibError> {
+    estimate_weighted(nominal, data, None)
+}
+
+/// The whitening matrices of every point under a noise model (see [`NoiseModel`]), with the
+/// joint Jacobians of the nominal machine turned into the instrument's frame by `r0`.
+fn whitening(
+    nominal: &Machine,
+    data: &[Measurement],
+    r0: &Matrix3<Real>,
+    noise: &NoiseModel,
+) -> Result<Vec<Matrix3<Real>>, CalibError> {
+    let ok = |v: Real| v.is_finite() && v >= 0.0;
+    if !ok(noise.instrument_mm) || !ok(noise.encoder_arcsec) {
+        return Err(CalibError::InvalidOption(
+            "noise levels must be finite numbers >= 0".into(),
+        ));
+    }
+    if noise.instrument_mm == 0.0 && noise.encoder_arcsec == 0.0 {
+        return Err(CalibError::InvalidOption(
+            "a noise model needs a non-zero instrument or encoder noise".into(),
+        ));
+    }
+    let chain = Chain::new(&nominal.with_base(Pose::IDENTITY)?);
+    let s_enc = crate::conventions::arcsec_to_rad(noise.encoder_arcsec);
+    data.iter()
+        .map(|d| {
+            let (_, j) = chain.joint_jacobian(&d.joints_rad);
+            let jr = r0 * j;
+            let cov = Matrix3::identity() * noise.instrument_mm.powi(2)
+                + jr * jr.transpose() * (s_enc * s_enc);
+            cov.cholesky()
+                .and_then(|c| c.l().try_inverse())
+                .ok_or_else(|| {
+                    CalibError::InvalidOption(
+                        "the noise model gives a singular point covariance (encoder noise \
+                         alone at a singular posture): give an instrument noise too"
+                            .into(),
+                    )
+                })
+        })
+        .collect()
+}
+
+/// [`estimate`] with each point weighted by a noise model (`None`: unweighted). With
+/// weights, the residuals the solver sees are whitened; `residual_rms_mm` stays in mm, and
+/// `chi2_per_dof` says whether the noise model fits the data (about 1 if it does).
+pub fn estimate_weighted(
+    nominal: &Machine,
+    data: &[Measurement],
+    noise: Option<&NoiseModel>,
+) -> Result<ModelEstimate, CalibError> {
     super::check_counts(data)?;
     let start = nominal.dalpha_rad();
     let (r0, t0, _) = align(nominal, start, data)?;
-    let problem = Problem { nominal, data, r0 };
+    let weights = noise
+        .map(|n| whitening(nominal, data, &r0, n))
+        .transpose()?;
+    let weighted = weights.is_some();
+    let problem = Problem {
+        nominal,
+        data,
+        r0,
+        weights,
+    };
     let mut x0 = DVector::zeros(N_UNKNOWNS);
     x0.as_mut_slice()[0..6].copy_from_slice(&start);
     x0[6] = t0.x;
@@ -235,16 +315,28 @@ pub fn estimate(nominal: &Machine, data: &[Measurement]) -> Result<ModelEstimate
     }
     let (r, _) = problem.rotation(&xs[9..12]);
     let base = Pose::from_matrix(&r, &Vector3::new(xs[6], xs[7], xs[8]));
+    // residuals in mm, whatever the weighting
+    let plain = Problem {
+        weights: None,
+        ..problem
+    };
+    let (res_mm, _) = plain.eval(&sol.x).ok_or_else(|| CalibError::NotConverged {
+        evaluations: sol.evaluations,
+        residual_rms_mm: Real::NAN,
+        reason: "the model could not be evaluated at the solution".into(),
+    })?;
+    let residual_rms_mm = (res_mm.norm_squared() / res_mm.len().max(1) as Real).sqrt();
     let residual_max_mm = (0..data.len())
-        .map(|i| sol.residuals.fixed_rows::<3>(3 * i).norm())
+        .map(|i| res_mm.fixed_rows::<3>(3 * i).norm())
         .fold(0.0, Real::max);
     Ok(ModelEstimate {
         delta_alpha_rad,
         delta_alpha_std_rad: std,
         delta_alpha_correlation: corr,
         base_in_instrument: base,
-        residual_rms_mm: st.rms,
+        residual_rms_mm,
         residual_max_mm,
+        chi2_per_dof: weighted.then_some(st.sigma * st.sigma),
         n_points: data.len(),
         dof: 3 * data.len() - N_UNKNOWNS,
         condition_number: st.condition_number,
