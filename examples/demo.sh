@@ -46,4 +46,10 @@ step "verify: nominal model vs the model method's correction"
 step "verify: nominal model vs the paper method's correction"
 "$armcal" verify --machine "$M" --calibration "$out/paper.json" --points "$out/sphere.csv"
 
+step "the same with 25 points: redundancy gives form error and uncertainty (4 points have none)"
+"$armcal" simulate-sphere --truth "$T" --seed 1 --encoder-noise-arcsec 2 --points 25 \
+  --output "$out/sphere25.csv"
+"$armcal" verify --machine "$M" --calibration "$out/model.json" --points "$out/sphere25.csv"
+"$armcal" verify --machine "$M" --calibration "$out/paper.json" --points "$out/sphere25.csv"
+
 printf '\nall outputs in %s\n' "$out"
