@@ -157,7 +157,8 @@ fn csv_error(path: &Path, e: csv::Error) -> FormatError {
 /// ```
 /// use armcal_io::table::fmt_f64;
 /// let x = 0.1 + 0.2;
-/// assert_eq!(fmt_f64(x).parse::<f64>().unwrap(), x);
+/// assert_eq!(fmt_f64(x).parse::<f64>()?, x);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn fmt_f64(v: f64) -> String {
     // Rust's Debug for f64 is the shortest string that parses back to the same value, and it

@@ -125,10 +125,11 @@ fn sweep(m: &Machine, joint: usize, n: usize, margin_deg: Real) -> Result<Vec<Re
 /// use armcal::calib::plan::{plan, PlanOptions};
 /// # let l = Link::from_deg(0.0, 0.0, 300.0, 0.0, -90.0, 0.0, -180.0, 180.0);
 /// # let m = Machine::new("x", Pose::IDENTITY, [l; 6],
-/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 }).unwrap();
-/// let p = plan(&m, &PlanOptions::default()).unwrap();
+/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 })?;
+/// let p = plan(&m, &PlanOptions::default())?;
 /// assert_eq!(p.experiments.len(), 6);
 /// assert_eq!(p.poses().count(), 3 * 2 * 5 + 3 * 2 * 15);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn plan(m: &Machine, opts: &PlanOptions) -> Result<Plan, CalibError> {
     if opts.repeats == 0 {

@@ -101,12 +101,13 @@ pub fn transform_point(pose: &Pose, p: [Real; 3]) -> [Real; 3] {
 /// use armcal::calib::{plan::{plan, PlanOptions}, simulate::{simulate, SimOptions}};
 /// # let l = Link::from_deg(0.0, 0.0, 300.0, 0.0, -90.0, 0.0, -180.0, 180.0);
 /// # let m = Machine::new("x", Pose::IDENTITY, [l; 6],
-/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 }).unwrap();
-/// let p = plan(&m, &PlanOptions::default()).unwrap();
+/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 })?;
+/// let p = plan(&m, &PlanOptions::default())?;
 /// let o = SimOptions { instrument_noise_mm: 0.005, seed: 7, ..SimOptions::default() };
-/// let a = simulate(&p, &m, &o).unwrap();
-/// let b = simulate(&p, &m, &o).unwrap();
+/// let a = simulate(&p, &m, &o)?;
+/// let b = simulate(&p, &m, &o)?;
 /// assert_eq!(a, b); // same seed, same data
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn simulate(
     plan: &Plan,

@@ -54,7 +54,7 @@ impl PlaneFit {
 /// assert_eq!(f.point_mm, [5.0, 5.0, 5.0]);
 /// assert!((f.normal[2] - 1.0).abs() < 1e-15);
 /// assert!(f.stats.rms_mm < 1e-14);
-/// assert!(f.std_offset_mm.unwrap() < 1e-14);
+/// assert!(f.std_offset_mm.is_some_and(|s| s < 1e-14));
 /// # Ok::<(), armcal::fit::FitError>(())
 /// ```
 pub fn plane(points: &[Point3]) -> Result<PlaneFit, FitError> {

@@ -69,7 +69,7 @@ impl SphereFit {
 /// assert!((f.diameter_mm - 25.4).abs() < 1e-12);
 /// assert!((f.centre_mm[2] - 300.0).abs() < 1e-12);
 /// assert!(f.stats.rms_mm < 1e-12);
-/// assert!(f.std_diameter_mm.unwrap() < 1e-12);
+/// assert!(f.std_diameter_mm.is_some_and(|s| s < 1e-12));
 /// # Ok::<(), armcal::fit::FitError>(())
 /// ```
 pub fn sphere(points: &[Point3]) -> Result<SphereFit, FitError> {

@@ -12,9 +12,10 @@
 //! // a straight vertical arm: every alpha = 0, links 100 mm along Z
 //! let link = Link::from_deg(0.0, 100.0, 0.0, 0.0, 0.0, 0.0, -180.0, 180.0);
 //! let probe = Probe { tip_mm: [0.0, 0.0, 50.0], ball_diameter_mm: 6.0 };
-//! let m = Machine::new("stick", Pose::IDENTITY, [link; 6], probe).unwrap();
+//! let m = Machine::new("stick", Pose::IDENTITY, [link; 6], probe)?;
 //! let p = Chain::new(&m).fk(&[0.0; 6]);
 //! assert!((p[2] - 650.0).abs() < 1e-12);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::conventions::Real;

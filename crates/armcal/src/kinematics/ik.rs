@@ -75,11 +75,12 @@ pub struct IkSolution {
 /// # use armcal::machine::{Link, Machine, Pose, Probe};
 /// # let mut links = [Link::from_deg(0.0, 0.0, 300.0, 0.0, -90.0, 0.0, -180.0, 180.0); 6];
 /// # let m = Machine::new("demo", Pose::IDENTITY, links,
-/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 }).unwrap();
+/// #     Probe { tip_mm: [0.0, 0.0, 100.0], ball_diameter_mm: 6.0 })?;
 /// let start = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
 /// let target = Chain::new(&m).fk(&[0.2, 0.1, 0.4, 0.3, 0.6, 0.5]);
-/// let s = solve_position(&m, target, start, &IkOptions::default()).unwrap();
+/// let s = solve_position(&m, target, start, &IkOptions::default())?;
 /// assert!(s.residual_mm < 1e-9);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn solve_position(
     machine: &Machine,
