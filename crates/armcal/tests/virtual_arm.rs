@@ -266,3 +266,47 @@ fn standard_sphere_verification_on_the_paper_arm() {
         }
     }
 }
+
+/// Geometry errors outside the six-error model (here arm 1 0.2 mm long and a 0.01 deg zero
+/// offset on joint 3) cannot be absorbed: with a noise model the estimator says so through
+/// chi2/dof and a warning, while the same noise with only perpendicularity errors does not.
+#[test]
+fn unmodelled_errors_are_flagged_by_the_noise_model() {
+    let m = machine("romer-infinite-2.0.toml");
+    let p = default_plan(&m);
+    let noise = model::NoiseModel {
+        instrument_mm: 0.005,
+        encoder_arcsec: 2.0,
+    };
+    let sim = SimOptions {
+        instrument_pose: rotated_instrument(),
+        instrument_noise_mm: noise.instrument_mm,
+        encoder_noise_arcsec: noise.encoder_arcsec,
+        seed: 11,
+    };
+    let clean = m.with_dalpha_rad(paper_errors_rad()).unwrap();
+    let dirty = clean
+        .modified(|links, _| {
+            links[1].b_mm += 0.2;
+            links[2].theta_offset_rad += 0.01_f64.to_radians();
+        })
+        .unwrap();
+    let ok =
+        model::estimate_weighted(&m, &simulate(&p, &clean, &sim).unwrap(), Some(&noise)).unwrap();
+    let bad =
+        model::estimate_weighted(&m, &simulate(&p, &dirty, &sim).unwrap(), Some(&noise)).unwrap();
+    println!(
+        "chi2/dof: six errors only {:.2}, with unmodelled errors {:.2} (residual RMS {:.4} vs {:.4} mm)",
+        ok.chi2_per_dof.unwrap(),
+        bad.chi2_per_dof.unwrap(),
+        ok.residual_rms_mm,
+        bad.residual_rms_mm
+    );
+    assert!(ok.warnings.is_empty(), "{:?}", ok.warnings);
+    assert!(bad.chi2_per_dof.unwrap() > model::CHI2_WARNING);
+    assert!(
+        bad.warnings.iter().any(|w| w.contains("chi2/dof")),
+        "{:?}",
+        bad.warnings
+    );
+}

@@ -49,6 +49,12 @@ pub const UNKNOWN_NAMES: [&str; N_UNKNOWNS] = [
 /// Correlation above which two errors are reported as not separated by the data.
 pub const CORRELATION_WARNING: Real = 0.95;
 
+/// With a noise model, a chi2/dof above this says the residuals are larger than the noise
+/// explains: most likely geometry errors the six-error model does not contain (lengths, zero
+/// offsets), or a noise model that is too optimistic. For a few hundred degrees of freedom
+/// chi2/dof of a true noise model stays within about 1 +- 0.2; 2 is far outside.
+pub const CHI2_WARNING: Real = 2.0;
+
 /// The result of the model-based estimator.
 #[derive(Debug, Clone)]
 pub struct ModelEstimate {
@@ -326,6 +332,14 @@ pub fn estimate_weighted(
         reason: "the model could not be evaluated at the solution".into(),
     })?;
     let residual_rms_mm = (res_mm.norm_squared() / res_mm.len().max(1) as Real).sqrt();
+    let chi2_per_dof = weighted.then_some(st.sigma * st.sigma);
+    if let Some(c) = chi2_per_dof.filter(|c| *c > CHI2_WARNING) {
+        warnings.push(format!(
+            "chi2/dof = {c:.2}: the residuals ({residual_rms_mm:.4} mm RMS) are larger than the \
+             noise model explains; the arm may have geometry errors beyond the six \
+             perpendicularity errors (lengths, zero offsets), or the noise is larger than given"
+        ));
+    }
     let residual_max_mm = (0..data.len())
         .map(|i| res_mm.fixed_rows::<3>(3 * i).norm())
         .fold(0.0, Real::max);
@@ -336,7 +350,7 @@ pub fn estimate_weighted(
         base_in_instrument: base,
         residual_rms_mm,
         residual_max_mm,
-        chi2_per_dof: weighted.then_some(st.sigma * st.sigma),
+        chi2_per_dof,
         n_points: data.len(),
         dof: 3 * data.len() - N_UNKNOWNS,
         condition_number: st.condition_number,
