@@ -153,6 +153,11 @@ mod tests {
     }
 
     #[test]
+    fn header_angle_names_are_the_pose_files() {
+        assert_eq!(&HEADER[2..8], &crate::poses::ANGLE_COLUMNS[..]);
+    }
+
+    #[test]
     fn round_trip() {
         let m = Measurement {
             experiment: Experiment::Da4,

@@ -1015,42 +1015,17 @@ fn legend(svg: &mut Svg, m: &Machine) {
         C_TEXT,
         "start",
     );
-    y += 27.0;
-    svg.text(
-        P2::new(x, y),
-        "L_k = RotZ(θ_k + θ0_k) · TransZ(d_k) · TransY(b_k) · TransX(a_k) · RotX(α_k + Δα_k)    (frame k → frame k+1)",
-        15.0,
-        "normal",
-        C_TEXT,
-        "start",
-    );
-    y += 25.0;
-    svg.text(
-        P2::new(x, y),
-        "P = T_{base} · L_1 · L_2 · … · L_6 · [p; 1]    (the paper's Eq. 1, 3, 7; p = probe-ball centre in frame 7)",
-        15.0,
-        "normal",
-        C_TEXT,
-        "start",
-    );
-    y += 23.0;
-    svg.text(
-        P2::new(x, y),
-        "Joint k turns about Z_k through the origin of frame k.   T_{base}: R = RotZ(rz) · RotY(ry) · RotX(rx), then the translation.",
-        13.0,
-        "normal",
-        C_TEXT,
-        "start",
-    );
-    y += 20.0;
-    svg.text(
-        P2::new(x, y),
-        "Units: mm; angles in rad inside the library, deg in machine files, CSV files and the CLI, arcsec in reports.   Δα_k = dalpha_k = da_k.",
-        13.0,
-        "normal",
-        C_TEXT,
-        "start",
-    );
+    // the legend's formula lines: (gap above, text, font size)
+    let legend = [
+        (27.0, "L_k = RotZ(θ_k + θ0_k) · TransZ(d_k) · TransY(b_k) · TransX(a_k) · RotX(α_k + Δα_k)    (frame k → frame k+1)", 15.0),
+        (25.0, "P = T_{base} · L_1 · L_2 · … · L_6 · [p; 1]    (the paper's Eq. 1, 3, 7; p = probe-ball centre in frame 7)", 15.0),
+        (23.0, "Joint k turns about Z_k through the origin of frame k.   T_{base}: R = RotZ(rz) · RotY(ry) · RotX(rx), then the translation.", 13.0),
+        (20.0, "Units: mm; angles in rad inside the library, deg in machine files, CSV files and the CLI, arcsec in reports.   Δα_k = dalpha_k = da_k.", 13.0),
+    ];
+    for (gap, text, size) in legend {
+        y += gap;
+        svg.text(P2::new(x, y), text, size, "normal", C_TEXT, "start");
+    }
 
     // the error table
     y += 30.0;
