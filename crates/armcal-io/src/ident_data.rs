@@ -32,7 +32,7 @@ use crate::artefacts::{kind_word, ArtefactsFile};
 use crate::error::{echo, escape_path, FormatError, Location};
 use crate::limits::MAX_ROWS;
 use crate::poses::{angle_columns, angle_indices, check_joint_ranges};
-use crate::table::{fmt_f64, CsvOut, Table};
+use crate::table::{fmt_f64, Columns, CsvOut, Record, Table, TableReader};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::{Artefacts, ObsKind, Observation, TargetKind};
 use armcal::machine::Machine;
@@ -166,10 +166,52 @@ pub fn read_ident_data(
 ) -> Result<IdentData, FormatError> {
     let mut data = IdentData::default();
     for p in paths {
-        let t = Table::read(p)?;
-        add_table(&mut data, &t, m, a)?;
+        let mut reader = TableReader::open(p)?;
+        if is_measurement_file(reader.columns()) {
+            // a calibration measurement file: small, and parsed as a whole
+            add_table(&mut data, &Table::read(p)?, m, a)?;
+            continue;
+        }
+        // the identification format, a row at a time: memory for the rows, not the text
+        let cols = IdentColumns::of(reader.columns(), m)?;
+        let file = data.files.len();
+        let before = data.observations.len();
+        while let Some(r) = reader.next_record()? {
+            let (o, line, label) = ident_row(reader.columns(), &cols, &r, m, a)?;
+            if data.observations.len() == MAX_ROWS {
+                return Err(too_many_rows(p));
+            }
+            data.observations.push(o);
+            data.sources.push(RowSource { file, line, label });
+        }
+        if data.observations.len() == before {
+            return Err(no_rows(p));
+        }
+        data.files.push(p.clone());
+        data.formats.push(DataFormat::Identification);
     }
     Ok(data)
+}
+
+/// Whether a header is that of a calibration measurement file ([`crate::measurements`]).
+fn is_measurement_file(t: &Columns) -> bool {
+    t.optional_column("kind").is_none()
+        && t.optional_column("experiment").is_some()
+        && t.optional_column("posture").is_some()
+}
+
+fn no_rows(path: &Path) -> FormatError {
+    FormatError::invalid(Location::file(path), "the file has a header but no rows")
+}
+
+fn too_many_rows(path: &Path) -> FormatError {
+    FormatError::invalid(
+        Location::file(path),
+        format!(
+            "more than {MAX_ROWS} rows over all the data files, the most armcal reads for one \
+             identification"
+        ),
+    )
 }
 
 /// Add the rows of one parsed table (a file of either format) to `data`.
@@ -182,28 +224,16 @@ pub fn add_table(
     m: &Machine,
     a: &ArtefactsFile,
 ) -> Result<(), FormatError> {
-    let is_measurements = t.optional_column("kind").is_none()
-        && t.optional_column("experiment").is_some()
-        && t.optional_column("posture").is_some();
-    let (format, rows) = if is_measurements {
+    let (format, rows) = if is_measurement_file(t) {
         (DataFormat::Measurements, measurement_rows(t, m)?)
     } else {
         (DataFormat::Identification, ident_rows(t, m, a)?)
     };
     if rows.is_empty() {
-        return Err(FormatError::invalid(
-            Location::file(t.path()),
-            "the file has a header but no rows",
-        ));
+        return Err(no_rows(t.path()));
     }
     if data.observations.len() + rows.len() > MAX_ROWS {
-        return Err(FormatError::invalid(
-            Location::file(t.path()),
-            format!(
-                "more than {MAX_ROWS} rows over all the data files, the most armcal reads for \
-                 one identification"
-            ),
-        ));
+        return Err(too_many_rows(t.path()));
     }
     let file = data.files.len();
     data.files.push(t.path().to_path_buf());
@@ -257,30 +287,70 @@ fn measurement_rows(t: &Table, m: &Machine) -> Result<Vec<Row>, FormatError> {
 
 /// The rows of a file in the identification format.
 fn ident_rows(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<Vec<Row>, FormatError> {
-    let ck = t.column("kind")?;
-    let ct = t.column("target")?;
-    let angles = angle_indices(t, m.dof())?;
-    let present: Vec<Option<usize>> = XYZ_COLUMNS.iter().map(|c| t.optional_column(c)).collect();
-    let xyz: Option<[usize; 3]> = if present.iter().all(Option::is_some) {
-        Some([
-            present[0].unwrap_or(0),
-            present[1].unwrap_or(0),
-            present[2].unwrap_or(0),
-        ])
-    } else if present.iter().any(Option::is_some) {
-        // one or two of them: say which is missing
-        let missing = XYZ_COLUMNS
-            .iter()
-            .zip(&present)
-            .find(|(_, p)| p.is_none())
-            .map_or("x_mm", |(c, _)| *c);
-        return Err(t.column(missing).unwrap_err());
-    } else {
-        None
-    };
+    let cols = IdentColumns::of(t, m)?;
+    t.records()
+        .iter()
+        .map(|r| ident_row(t, &cols, r, m, a))
+        .collect()
+}
+
+/// Where the columns of the identification format are in one file.
+struct IdentColumns {
+    ck: usize,
+    ct: usize,
+    angles: Vec<usize>,
+    xyz: Option<[usize; 3]>,
+}
+
+impl IdentColumns {
+    fn of(t: &Columns, m: &Machine) -> Result<Self, FormatError> {
+        let ck = t.column("kind")?;
+        let ct = t.column("target")?;
+        let angles = angle_indices(t, m.dof())?;
+        let present: Vec<Option<usize>> =
+            XYZ_COLUMNS.iter().map(|c| t.optional_column(c)).collect();
+        let xyz: Option<[usize; 3]> = if present.iter().all(Option::is_some) {
+            Some([
+                present[0].unwrap_or(0),
+                present[1].unwrap_or(0),
+                present[2].unwrap_or(0),
+            ])
+        } else if present.iter().any(Option::is_some) {
+            // one or two of them: say which is missing
+            let missing = XYZ_COLUMNS
+                .iter()
+                .zip(&present)
+                .find(|(_, p)| p.is_none())
+                .map_or("x_mm", |(c, _)| *c);
+            return Err(t.column(missing).unwrap_err());
+        } else {
+            None
+        };
+        Ok(IdentColumns {
+            ck,
+            ct,
+            angles,
+            xyz,
+        })
+    }
+}
+
+/// One row of a file in the identification format.
+fn ident_row(
+    t: &Columns,
+    cols: &IdentColumns,
+    r: &Record,
+    m: &Machine,
+    a: &ArtefactsFile,
+) -> Result<Row, FormatError> {
+    let IdentColumns {
+        ck,
+        ct,
+        ref angles,
+        xyz,
+    } = *cols;
     let art = &a.artefacts;
-    let mut rows = Vec::with_capacity(t.records().len());
-    for r in t.records() {
+    {
         let kind = t.text(r, ck);
         let target = t.text(r, ct);
         let deg: Vec<Real> = angles
@@ -376,16 +446,15 @@ fn ident_rows(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<Vec<Row>, For
                 ))
             }
         };
-        rows.push((
+        Ok((
             Observation {
                 kind: obs,
                 joints_rad: deg.iter().map(|d| deg_to_rad(*d)).collect(),
             },
             r.line,
             target.to_string(),
-        ));
+        ))
     }
-    Ok(rows)
 }
 
 fn wanted_kind(nest: bool) -> TargetKind {

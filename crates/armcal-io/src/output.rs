@@ -4,6 +4,10 @@
 //! conflicts and unwritable targets are refused at once, before any work. When the results
 //! are ready, [`Outputs::set`] gives each output its bytes and [`Outputs::commit`] writes
 //! them all, or none.
+//! A large output is streamed instead ([`Outputs::stream`]): written as it is computed into
+//! an unnamed temporary file on the target's file system, which has no name to leave behind,
+//! and copied into place by the same commit (so the rules below hold for it too; the signals
+//! are then held for the time of the copy).
 //!
 //! The rules (the README's "Safety rules"):
 //!
@@ -225,7 +229,45 @@ struct Named {
 struct Planned {
     flag: String,
     path: PathBuf,
-    bytes: Option<Vec<u8>>,
+    bytes: Option<Content>,
+}
+
+/// What an output will hold: bytes in memory, or a streamed file ([`Outputs::stream`]).
+#[derive(Debug)]
+enum Content {
+    Bytes(Vec<u8>),
+    File(File),
+}
+
+/// An output's content written as it is computed, into an unnamed temporary file (on the
+/// target's file system, or the system's temporary directory for a device or FIFO), so that
+/// a large output costs no memory. Hand it back with [`Outputs::set_stream`]; the file only
+/// gets a name, under the rules of [`Outputs::commit`], when every output is ready, and it
+/// vanishes without a trace if the run fails or is interrupted before that.
+#[derive(Debug)]
+pub struct Stream {
+    slot: Slot,
+    path: PathBuf,
+    file: io::BufWriter<File>,
+}
+
+impl Stream {
+    /// The output's path (for messages).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Write for Stream {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        self.file.write_all(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.file.flush()
+    }
 }
 
 /// An output declared with [`Outputs::output`].
@@ -347,8 +389,46 @@ impl Outputs {
     /// Give an output its content.
     pub fn set(&mut self, slot: Slot, bytes: Vec<u8>) {
         if let Some(p) = self.outputs.get_mut(slot.0) {
-            p.bytes = Some(bytes);
+            p.bytes = Some(Content::Bytes(bytes));
         }
+    }
+
+    /// Start writing an output's content as it is computed (see [`Stream`]).
+    ///
+    /// # Errors
+    /// [`FormatError::Io`] if no temporary file can be made beside the target.
+    pub fn stream(&self, slot: Slot) -> Result<Stream, FormatError> {
+        let Some(o) = self.outputs.get(slot.0) else {
+            return Err(FormatError::refused(
+                "(unknown output)",
+                "an output that was never declared",
+            ));
+        };
+        let dir = match classify(&o.path)? {
+            Target::Replace { resolved, .. } => parent_dir(&resolved),
+            Target::WriteThrough => std::env::temp_dir(),
+        };
+        let file = tempfile::tempfile_in(&dir).map_err(|e| FormatError::io(&o.path, e))?;
+        Ok(Stream {
+            slot,
+            path: o.path.clone(),
+            file: io::BufWriter::with_capacity(1 << 16, file),
+        })
+    }
+
+    /// Give an output the content streamed into `s`.
+    ///
+    /// # Errors
+    /// [`FormatError::Io`] if the buffered rest cannot be written.
+    pub fn set_stream(&mut self, s: Stream) -> Result<(), FormatError> {
+        let Stream { slot, path, file } = s;
+        let file = file
+            .into_inner()
+            .map_err(|e| FormatError::io(&path, e.into_error()))?;
+        if let Some(p) = self.outputs.get_mut(slot.0) {
+            p.bytes = Some(Content::File(file));
+        }
+        Ok(())
     }
 
     /// Give an output its content if it was declared.
@@ -448,16 +528,33 @@ impl Outputs {
     }
 }
 
+/// Copy an output's content into `w`.
+fn copy_content(content: &Content, w: &mut impl Write) -> io::Result<()> {
+    match content {
+        Content::Bytes(b) => w.write_all(b),
+        Content::File(f) => {
+            use std::io::{Seek, SeekFrom};
+            let mut f = f;
+            f.seek(SeekFrom::Start(0))?;
+            io::copy(&mut f, w).map(|_| ())
+        }
+    }
+}
+
 /// Write into an existing device or FIFO (opened without creating or truncating).
-fn write_through(path: &Path, bytes: &[u8]) -> io::Result<()> {
+fn write_through(path: &Path, content: &Content) -> io::Result<()> {
     let mut f = fs::OpenOptions::new().write(true).open(path)?;
-    f.write_all(bytes)?;
+    copy_content(content, &mut f)?;
     f.flush()
 }
 
-/// A temporary file beside `target` holding `bytes`, flushed to disk, with the permissions
+/// A temporary file beside `target` holding `content`, flushed to disk, with the permissions
 /// (and owner, where allowed) of the file it will replace.
-fn stage(target: &Path, bytes: &[u8], existing: Option<&Metadata>) -> io::Result<NamedTempFile> {
+fn stage(
+    target: &Path,
+    content: &Content,
+    existing: Option<&Metadata>,
+) -> io::Result<NamedTempFile> {
     let mut b = tempfile::Builder::new();
     b.prefix(TEMP_PREFIX).suffix(TEMP_SUFFIX);
     #[cfg(unix)]
@@ -476,7 +573,7 @@ fn stage(target: &Path, bytes: &[u8], existing: Option<&Metadata>) -> io::Result
             let _ = std::os::unix::fs::fchown(tmp.as_file(), Some(m.uid()), Some(m.gid()));
         }
     }
-    tmp.write_all(bytes)?;
+    copy_content(content, &mut tmp)?;
     tmp.as_file().sync_all()?;
     Ok(tmp)
 }

@@ -12,9 +12,10 @@
 
 use crate::error::{escape, FormatError, Location};
 use crate::limits::JOINT_RANGE_TOLERANCE_DEG;
-use crate::table::{fmt_f64, CsvOut, Table};
+use crate::table::{fmt_f64, Columns, CsvOut, Table, TableReader};
 use armcal::conventions::{Real, MAX_JOINTS};
 use armcal::machine::Machine;
+use std::io::Read;
 use std::path::Path;
 
 /// The six angle columns of the paper's arm, in order.
@@ -61,7 +62,7 @@ pub struct PoseFile {
 
 /// The indices of the angle columns `theta1_deg..theta<dof>_deg` of a table, checking that
 /// the table has exactly the machine's joint count of them.
-pub fn angle_indices(t: &Table, dof: usize) -> Result<Vec<usize>, FormatError> {
+pub fn angle_indices(t: &Columns, dof: usize) -> Result<Vec<usize>, FormatError> {
     let found: Vec<(usize, usize)> = t
         .headers()
         .iter()
@@ -101,29 +102,134 @@ pub fn angles_of(t: &Table, dof: usize) -> Result<Vec<(Vec<Real>, usize)>, Forma
         .collect()
 }
 
-/// Read a pose file for a `dof`-joint machine.
+/// Read a pose file for a `dof`-joint machine into memory (at most
+/// [`MAX_ROWS`](crate::limits::MAX_ROWS) poses); [`PoseReader`] reads one of any length a
+/// pose at a time.
 pub fn read_poses(path: &Path, dof: usize) -> Result<PoseFile, FormatError> {
-    let t = Table::read(path)?;
-    let rows = angles_of(&t, dof)?;
-    if rows.is_empty() {
+    let mut r = PoseReader::open(path, dof)?;
+    let mut file = PoseFile {
+        joints_deg: Vec::new(),
+        extra_headers: r.extra_headers(),
+        extra_values: Vec::new(),
+        lines: Vec::new(),
+    };
+    while let Some(row) = r.next_pose()? {
+        if file.lines.len() == crate::limits::MAX_ROWS {
+            return Err(FormatError::invalid(
+                Location::file(path).at_line(row.line),
+                format!(
+                    "more than {} poses, the most armcal holds in memory from one file (split \
+                     the file, or give --output, which streams)",
+                    crate::limits::MAX_ROWS
+                ),
+            ));
+        }
+        file.joints_deg.push(row.joints_deg);
+        file.extra_values.push(row.extra);
+        file.lines.push(row.line);
+    }
+    if file.lines.is_empty() {
         return Err(FormatError::invalid(
             Location::file(path),
             "the file has a header but no poses",
         ));
     }
-    let extra: Vec<usize> = (0..t.headers().len())
-        .filter(|i| angle_column_joint(&t.headers()[*i]).is_none())
-        .collect();
-    Ok(PoseFile {
-        lines: rows.iter().map(|r| r.1).collect(),
-        joints_deg: rows.into_iter().map(|r| r.0).collect(),
-        extra_headers: extra.iter().map(|i| t.headers()[*i].clone()).collect(),
-        extra_values: t
-            .records()
+    Ok(file)
+}
+
+/// One pose of a pose file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseRow {
+    /// Joint angles, deg, one per joint.
+    pub joints_deg: Vec<Real>,
+    /// The values of the columns that are not angles ([`PoseReader::extra_headers`]).
+    pub extra: Vec<String>,
+    /// 1-based line in the file.
+    pub line: usize,
+}
+
+/// A pose file read one pose at a time, in memory bounded by the longest line (issue 10:
+/// joint-angle logs of millions of rows). Same rules and messages as [`read_poses`].
+///
+/// ```
+/// use armcal_io::poses::PoseReader;
+/// let text = "id,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n\
+///             a,1,2,3,4,5,6\n";
+/// let mut r = PoseReader::new(std::path::Path::new("p.csv"), text.as_bytes(), 6)?;
+/// assert_eq!(r.extra_headers(), ["id"]);
+/// let p = r.next_pose()?.ok_or("no pose")?;
+/// assert_eq!((p.joints_deg[5], p.extra[0].as_str(), p.line), (6.0, "a", 2));
+/// assert!(r.next_pose()?.is_none());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub struct PoseReader<R: Read> {
+    table: TableReader<R>,
+    angles: Vec<usize>,
+    extra: Vec<usize>,
+}
+
+impl PoseReader<std::io::BufReader<std::fs::File>> {
+    /// Open a pose file for a `dof`-joint machine and check its header.
+    pub fn open(path: &Path, dof: usize) -> Result<Self, FormatError> {
+        PoseReader::from_table(TableReader::open(path)?, dof)
+    }
+}
+
+impl<R: Read> PoseReader<R> {
+    /// Read a pose file's header from `reader`; `path` is used only in messages.
+    pub fn new(path: &Path, reader: R, dof: usize) -> Result<Self, FormatError> {
+        PoseReader::from_table(TableReader::new(path, reader)?, dof)
+    }
+
+    fn from_table(table: TableReader<R>, dof: usize) -> Result<Self, FormatError> {
+        let c = table.columns();
+        let angles = angle_indices(c, dof)?;
+        let extra = (0..c.headers().len())
+            .filter(|i| angle_column_joint(&c.headers()[*i]).is_none())
+            .collect();
+        Ok(PoseReader {
+            table,
+            angles,
+            extra,
+        })
+    }
+
+    /// The file's header.
+    pub fn columns(&self) -> &Columns {
+        self.table.columns()
+    }
+
+    /// Names of the columns that are not angles, in file order.
+    pub fn extra_headers(&self) -> Vec<String> {
+        let h = self.table.columns().headers();
+        self.extra.iter().map(|i| h[*i].clone()).collect()
+    }
+
+    /// The next pose, or `None` at the end of the file.
+    ///
+    /// # Errors
+    /// A field that is not a finite number, or a malformed row, located.
+    pub fn next_pose(&mut self) -> Result<Option<PoseRow>, FormatError> {
+        let Some(r) = self.table.next_record()? else {
+            return Ok(None);
+        };
+        let c = self.table.columns();
+        let joints_deg = self
+            .angles
             .iter()
-            .map(|r| extra.iter().map(|i| t.text(r, *i).to_string()).collect())
-            .collect(),
-    })
+            .map(|k| c.number(&r, *k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let extra = self
+            .extra
+            .iter()
+            .map(|i| c.text(&r, *i).to_string())
+            .collect();
+        Ok(Some(PoseRow {
+            joints_deg,
+            extra,
+            line: r.line,
+        }))
+    }
 }
 
 /// The joint-angle rule (see the module documentation): every row of angles (deg, with
@@ -206,6 +312,24 @@ impl PoseFile {
     }
 }
 
+/// The header of a pose file written by armcal: the pass-through columns, the angle
+/// columns of a `dof`-joint machine, then `appended` (e.g. `x_mm,y_mm,z_mm`).
+pub fn pose_csv_header(extra_headers: &[String], dof: usize, appended: &[&str]) -> CsvOut {
+    let angles = angle_columns(dof);
+    let mut header: Vec<&str> = extra_headers.iter().map(String::as_str).collect();
+    header.extend(angles.iter().map(String::as_str));
+    header.extend_from_slice(appended);
+    CsvOut::new(&header)
+}
+
+/// One row of the layout of [`pose_csv_header`], every number in shortest round-trip form.
+pub fn pose_csv_row(w: &mut CsvOut, extra: &[String], joints_deg: &[Real], appended: &[Real]) {
+    let mut row: Vec<String> = extra.to_vec();
+    row.extend(joints_deg.iter().map(|v| fmt_f64(*v)));
+    row.extend(appended.iter().map(|v| fmt_f64(*v)));
+    w.row_str(row.iter().map(String::as_str));
+}
+
 /// Write poses (deg) with the extra columns and appended named value columns
 /// (e.g. `x_mm,y_mm,z_mm`), every number in shortest round-trip form.
 pub fn poses_to_csv(
@@ -214,18 +338,11 @@ pub fn poses_to_csv(
     appended: &[Vec<Real>],
 ) -> Vec<u8> {
     let dof = poses.joints_deg.first().map_or(0, Vec::len);
-    let angles = angle_columns(dof);
-    let mut header: Vec<&str> = poses.extra_headers.iter().map(String::as_str).collect();
-    header.extend(angles.iter().map(String::as_str));
-    header.extend_from_slice(appended_headers);
-    let mut w = CsvOut::new(&header);
+    let mut w = pose_csv_header(&poses.extra_headers, dof, appended_headers);
     for (i, q) in poses.joints_deg.iter().enumerate() {
-        let mut row: Vec<String> = poses.extra_values.get(i).cloned().unwrap_or_default();
-        row.extend(q.iter().map(|v| fmt_f64(*v)));
-        if let Some(a) = appended.get(i) {
-            row.extend(a.iter().map(|v| fmt_f64(*v)));
-        }
-        w.row_str(row.iter().map(String::as_str));
+        let extra = poses.extra_values.get(i).map_or(&[][..], Vec::as_slice);
+        let app = appended.get(i).map_or(&[][..], Vec::as_slice);
+        pose_csv_row(&mut w, extra, q, app);
     }
     w.into_bytes()
 }

@@ -5,14 +5,19 @@
 //! Line numbers count line breaks in the text itself (`\n`, `\r\n` or a lone `\r`), so
 //! they are right for CRLF files, after comments and blank lines, and after quoted fields
 //! that hold line breaks; a record's line is the line it starts on. A UTF-8 byte-order mark
-//! at the start is accepted. At most [`MAX_ROWS`] data rows are read.
+//! at the start is accepted. A [`Table`] holds at most [`MAX_ROWS`] data rows in memory; a
+//! [`TableReader`] gives the records of a file of any length one at a time, in bounded
+//! memory (issue 10: logs of millions of poses).
 //!
 //! Numbers written by armcal use Rust's shortest round-trip formatting ([`fmt_f64`]), so a
 //! value read back is bit-for-bit the value written.
 
 use crate::error::{echo, FormatError, Location};
 use crate::limits::{MAX_COORDINATE_MM, MAX_ROWS};
+use std::cell::RefCell;
+use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 /// One data record with its 1-based line number in the file.
 #[derive(Debug, Clone)]
@@ -23,28 +28,68 @@ pub struct Record {
     pub fields: Vec<String>,
 }
 
-/// A parsed CSV file.
+/// The header of a CSV file: where it came from and its column names; the lookups and
+/// number parsing that every reader of records shares ([`Table`] and [`TableReader`]).
 #[derive(Debug, Clone)]
-pub struct Table {
+pub struct Columns {
     path: PathBuf,
     header_line: usize,
     headers: Vec<String>,
+}
+
+/// A parsed CSV file, held in memory (at most [`MAX_ROWS`] records). Its column lookups are
+/// those of [`Columns`] (through `Deref`).
+#[derive(Debug, Clone)]
+pub struct Table {
+    columns: Columns,
     records: Vec<Record>,
+}
+
+impl std::ops::Deref for Table {
+    type Target = Columns;
+    fn deref(&self) -> &Columns {
+        &self.columns
+    }
+}
+
+/// The bytes the csv reader has read and the line counter has not yet passed: a window that
+/// starts at absolute offset `base` (kept small by [`Lines::trim`]).
+#[derive(Debug, Default)]
+struct Window {
+    base: usize,
+    bytes: Vec<u8>,
+}
+
+/// A reader that keeps a copy of what passes through it in the shared [`Window`].
+struct Tee<R> {
+    inner: R,
+    window: Rc<RefCell<Window>>,
+}
+
+impl<R: Read> Read for Tee<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.window.borrow_mut().bytes.extend_from_slice(&buf[..n]);
+        Ok(n)
+    }
 }
 
 /// Turns the byte offsets the csv reader gives into 1-based line numbers, counting line
 /// breaks in the text; offsets must come in increasing order (then the whole file costs one
-/// pass).
-struct Lines<'a> {
-    text: &'a [u8],
+/// pass, and only the bytes not yet counted are kept).
+struct Lines {
+    window: Rc<RefCell<Window>>,
     pos: usize,
     line: usize,
 }
 
-impl<'a> Lines<'a> {
-    fn new(text: &'a [u8]) -> Self {
+/// Bytes already counted that are dropped from the window at once.
+const TRIM_BYTES: usize = 1 << 16;
+
+impl Lines {
+    fn new(window: Rc<RefCell<Window>>) -> Self {
         Lines {
-            text,
+            window,
             pos: 0,
             line: 1,
         }
@@ -53,67 +98,117 @@ impl<'a> Lines<'a> {
     /// The line of the record the reader says starts at byte `start`: the reader's start
     /// is before the comment and empty lines it skipped, so skip them here too.
     fn record_line(&mut self, start: usize) -> usize {
-        let t = self.text;
-        let mut p = start.min(t.len());
-        if p == 0 && t.starts_with(b"\xEF\xBB\xBF") {
-            p = 3;
-        }
-        loop {
-            match t.get(p) {
-                Some(b'#') => {
-                    while let Some(&c) = t.get(p) {
-                        p += 1;
-                        if c == b'\n' {
-                            break;
-                        }
-                        if c == b'\r' {
-                            if t.get(p) == Some(&b'\n') {
-                                p += 1;
+        let p = {
+            let w = self.window.borrow();
+            let at = |p: usize| p.checked_sub(w.base).and_then(|i| w.bytes.get(i)).copied();
+            let mut p = start.max(self.pos);
+            if p == 0 && w.base == 0 && w.bytes.starts_with(b"\xEF\xBB\xBF") {
+                p = 3;
+            }
+            loop {
+                match at(p) {
+                    Some(b'#') => {
+                        while let Some(c) = at(p) {
+                            p += 1;
+                            if c == b'\n' {
+                                break;
                             }
-                            break;
+                            if c == b'\r' {
+                                if at(p) == Some(b'\n') {
+                                    p += 1;
+                                }
+                                break;
+                            }
                         }
                     }
+                    Some(b'\n' | b'\r') => p += 1,
+                    _ => break,
                 }
-                Some(b'\n' | b'\r') => p += 1,
-                _ => break,
             }
-        }
+            p
+        };
         self.line_at(p)
     }
 
     /// The 1-based line of byte `p` (not before the last one asked).
     fn line_at(&mut self, p: usize) -> usize {
-        let t = self.text;
-        let p = p.min(t.len());
+        let w = self.window.borrow();
+        let at = |p: usize| p.checked_sub(w.base).and_then(|i| w.bytes.get(i)).copied();
         while self.pos < p {
-            match t[self.pos] {
-                b'\n' => self.line += 1,
+            match at(self.pos) {
+                Some(b'\n') => self.line += 1,
                 // a lone CR ends a line too; CRLF is counted at its LF
-                b'\r' if t.get(self.pos + 1) != Some(&b'\n') => self.line += 1,
-                _ => {}
+                Some(b'\r') if at(self.pos + 1) != Some(b'\n') => self.line += 1,
+                Some(_) => {}
+                None => break,
             }
             self.pos += 1;
         }
         self.line
     }
+
+    /// Forget the bytes before the last position asked.
+    fn trim(&mut self) {
+        let mut w = self.window.borrow_mut();
+        let done = self.pos.saturating_sub(w.base).min(w.bytes.len());
+        if done >= TRIM_BYTES {
+            w.bytes.drain(..done);
+            w.base += done;
+        }
+    }
 }
 
-impl Table {
-    /// Read and parse a file.
-    pub fn read(path: &Path) -> Result<Table, FormatError> {
-        let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
-        Table::parse(path, &text)
-    }
+/// A CSV file read one record at a time, in memory bounded by the longest record (not the
+/// file): for logs of millions of rows. The rules are those of [`Table`] (the same header
+/// checks, comments, line numbers and errors), without its row limit.
+///
+/// ```
+/// use armcal_io::table::TableReader;
+/// let text = "# a log\nx_mm,y_mm\n1,2\n\n3,4\n";
+/// let mut r = TableReader::new(std::path::Path::new("log.csv"), text.as_bytes())?;
+/// let y = r.columns().column("y_mm")?;
+/// let mut lines = Vec::new();
+/// while let Some(rec) = r.next_record()? {
+///     lines.push((rec.line, r.columns().number(&rec, y)?));
+/// }
+/// assert_eq!(lines, [(3, 2.0), (5, 4.0)]);
+/// # Ok::<(), armcal_io::FormatError>(())
+/// ```
+pub struct TableReader<R: Read> {
+    columns: Columns,
+    rdr: csv::Reader<Tee<R>>,
+    lines: Lines,
+    record: csv::StringRecord,
+}
 
-    /// Parse text; `path` is used only in messages.
-    pub fn parse(path: &Path, text: &str) -> Result<Table, FormatError> {
+impl TableReader<std::io::BufReader<std::fs::File>> {
+    /// Open a file and read its header.
+    ///
+    /// # Errors
+    /// [`FormatError::Io`] if it cannot be opened; the header errors of [`TableReader::new`].
+    pub fn open(path: &Path) -> Result<Self, FormatError> {
+        let f = std::fs::File::open(path).map_err(|e| FormatError::io(path, e))?;
+        TableReader::new(path, std::io::BufReader::new(f))
+    }
+}
+
+impl<R: Read> TableReader<R> {
+    /// Read the header from `reader`; `path` is used only in messages.
+    ///
+    /// # Errors
+    /// No header row, a column named twice, or unreadable text, located.
+    pub fn new(path: &Path, reader: R) -> Result<Self, FormatError> {
+        let window = Rc::new(RefCell::new(Window::default()));
+        let mut lines = Lines::new(window.clone());
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
             .comment(Some(b'#'))
             .trim(csv::Trim::All)
-            .from_reader(text.as_bytes());
+            .from_reader(Tee {
+                inner: reader,
+                window,
+            });
         let loc = || Location::file(path);
-        let mut lines = Lines::new(text.as_bytes());
         let header_record = rdr
             .headers()
             .map_err(|e| csv_error(path, e, &mut lines))?
@@ -133,34 +228,84 @@ impl Table {
                 ));
             }
         }
+        Ok(TableReader {
+            columns: Columns {
+                path: path.to_path_buf(),
+                header_line,
+                headers,
+            },
+            rdr,
+            lines,
+            record: csv::StringRecord::new(),
+        })
+    }
+
+    /// The file's header.
+    pub fn columns(&self) -> &Columns {
+        &self.columns
+    }
+
+    /// The next data record, or `None` at the end of the file.
+    ///
+    /// # Errors
+    /// A row with the wrong number of fields, text that is not UTF-8, or a read error,
+    /// located.
+    pub fn next_record(&mut self) -> Result<Option<Record>, FormatError> {
+        let more = self
+            .rdr
+            .read_record(&mut self.record)
+            .map_err(|e| csv_error(&self.columns.path, e, &mut self.lines))?;
+        if !more {
+            return Ok(None);
+        }
+        let line = self
+            .record
+            .position()
+            .map_or(0, |p| self.lines.record_line(p.byte() as usize));
+        self.lines.trim();
+        Ok(Some(Record {
+            line,
+            fields: self.record.iter().map(str::to_owned).collect(),
+        }))
+    }
+}
+
+impl Table {
+    /// Read and parse a file.
+    pub fn read(path: &Path) -> Result<Table, FormatError> {
+        let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
+        Table::parse(path, &text)
+    }
+
+    /// Parse text; `path` is used only in messages.
+    pub fn parse(path: &Path, text: &str) -> Result<Table, FormatError> {
+        let mut rdr = TableReader::new(path, text.as_bytes())?;
         let mut records = Vec::new();
-        for r in rdr.records() {
-            let r = r.map_err(|e| csv_error(path, e, &mut lines))?;
-            let line = r
-                .position()
-                .map_or(0, |p| lines.record_line(p.byte() as usize));
+        while let Some(r) = rdr.next_record()? {
             if records.len() == MAX_ROWS {
                 return Err(FormatError::invalid(
-                    loc().at_line(line),
+                    Location::file(path).at_line(r.line),
                     format!(
                         "more than {MAX_ROWS} data rows, the most armcal reads from one file \
                          (split the file)"
                     ),
                 ));
             }
-            records.push(Record {
-                line,
-                fields: r.iter().map(str::to_owned).collect(),
-            });
+            records.push(r);
         }
         Ok(Table {
-            path: path.to_path_buf(),
-            header_line,
-            headers,
+            columns: rdr.columns,
             records,
         })
     }
 
+    /// The data records.
+    pub fn records(&self) -> &[Record] {
+        &self.records
+    }
+}
+
+impl Columns {
     /// The file this table came from.
     pub fn path(&self) -> &Path {
         &self.path
@@ -168,10 +313,6 @@ impl Table {
     /// Column names in file order.
     pub fn headers(&self) -> &[String] {
         &self.headers
-    }
-    /// The data records.
-    pub fn records(&self) -> &[Record] {
-        &self.records
     }
 
     /// 1-based line of the header row.
@@ -247,7 +388,7 @@ impl Table {
     }
 }
 
-fn csv_error(path: &Path, e: csv::Error, lines: &mut Lines<'_>) -> FormatError {
+fn csv_error(path: &Path, e: csv::Error, lines: &mut Lines) -> FormatError {
     let line = e.position().map(|p| lines.record_line(p.byte() as usize));
     let message = match e.kind() {
         csv::ErrorKind::UnequalLengths {
@@ -382,6 +523,79 @@ mod tests {
         assert_eq!(e, "t.csv, line 4, column b: `x` is not a number");
         let e = t.column("c").unwrap_err().to_string();
         assert!(e.starts_with("t.csv, line 2: missing column `c`"), "{e}");
+    }
+
+    /// Issue 10: the streaming reader drops the text it has counted; over a file many times
+    /// the window's size, with CRLF, lone CR, comments, blank lines and quoted line breaks
+    /// at every offset, its lines and fields stay exactly those of a whole-text parse (which
+    /// the test above checks by hand), and an error far into the file is still located.
+    #[test]
+    fn streaming_reader_keeps_lines_past_the_window() {
+        let mut text = String::from("\u{feff}# log\r\na,b\r\n");
+        let mut want = Vec::new();
+        let mut line = 3;
+        for i in 0..100_000 {
+            match i % 5 {
+                0 => {
+                    text.push_str(&format!("{i},x\r\n"));
+                    want.push(line);
+                    line += 1;
+                }
+                1 => {
+                    text.push_str(&format!("# c{i}\n{i},y\n"));
+                    want.push(line + 1);
+                    line += 2;
+                }
+                2 => {
+                    text.push_str(&format!("\r\n{i},\"q\r\nr\"\r\n"));
+                    want.push(line + 1);
+                    line += 3;
+                }
+                3 => {
+                    text.push_str(&format!("{i},z\r"));
+                    want.push(line);
+                    line += 1;
+                }
+                _ => {
+                    text.push_str(&format!("\r\n\r\n{i},w\n"));
+                    want.push(line + 2);
+                    line += 3;
+                }
+            }
+        }
+        assert!(
+            text.len() > 8 * TRIM_BYTES,
+            "the test must cross the window"
+        );
+        let p = Path::new("big.csv");
+        let whole = Table::parse(p, &text).unwrap();
+        let mut r = TableReader::new(p, text.as_bytes()).unwrap();
+        let mut got = Vec::new();
+        while let Some(rec) = r.next_record().unwrap() {
+            got.push(rec);
+        }
+        assert_eq!(got.len(), 100_000);
+        let lines: Vec<usize> = got.iter().map(|r| r.line).collect();
+        let first_diff = lines.iter().zip(&want).position(|(a, b)| a != b);
+        assert_eq!(first_diff, None, "the first record whose line differs");
+        for (a, b) in got.iter().zip(whole.records()) {
+            assert_eq!((a.line, &a.fields), (b.line, &b.fields));
+        }
+        assert!(r.lines.window.borrow().bytes.len() < 4 * TRIM_BYTES);
+        // an error at the end of the file names its line
+        let bad = format!("{text}1,2,3\n");
+        let mut r = TableReader::new(p, bad.as_bytes()).unwrap();
+        let e = loop {
+            match r.next_record() {
+                Ok(Some(_)) => continue,
+                Ok(None) => panic!("the bad row was read"),
+                Err(e) => break e.to_string(),
+            }
+        };
+        assert!(
+            e.contains(&format!("line {line}")) && e.contains("3 fields"),
+            "{e}"
+        );
     }
 
     #[test]

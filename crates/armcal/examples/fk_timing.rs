@@ -32,9 +32,20 @@ fn main() {
             .fold(f64::INFINITY, f64::min)
     };
     let one = best(&mut || chain.fk_batch(&q, &mut out));
+    let portable = best(&mut || chain.fk_batch_portable(&q, &mut out));
+    let single = best(&mut || {
+        for (p, o) in q.chunks_exact(dof).zip(out.iter_mut()) {
+            *o = chain.fk(p);
+        }
+    });
     let par = best(&mut || {
         std::hint::black_box(chain.fk_batch_par(&q));
     });
     println!("fk_batch     1e6 poses: {:.1} ms (one core)", one * 1e3);
     println!("fk_batch_par 1e6 poses: {:.1} ms (rayon)", par * 1e3);
+    println!(
+        "fk_batch_portable (baseline SSE2 kernel) 1e6 poses: {:.1} ms",
+        portable * 1e3
+    );
+    println!("fk one pose at a time, 1e6 poses: {:.1} ms", single * 1e3);
 }

@@ -146,6 +146,10 @@ impl Frames {
 /// data, and NaN cannot pass the finiteness checks downstream.
 const BAD_LENGTH: [Real; 3] = [Real::NAN; 3];
 
+/// Poses per block of the batch kernel: two AVX2 vectors of four `f64` per step, so that two
+/// independent chains of operations hide each other's latency.
+pub const BATCH_LANES: usize = 8;
+
 impl Chain {
     /// Prepare a machine.
     pub fn new(m: &Machine) -> Self {
@@ -222,46 +226,61 @@ impl Chain {
     /// `joints_rad` holds the poses one after another, `dof()` angles each (row-major, as a
     /// numpy `(n, dof)` array); pose `i` goes to `out[i]`. Extra poses or outputs on either
     /// side are ignored (the shorter count wins); a trailing partial pose is ignored.
+    ///
+    /// The poses are taken [`BATCH_LANES`] at a time, transposed so that each arithmetic step
+    /// of the kernel is one loop over the block's poses, which the compiler turns into vector
+    /// instructions. On x86-64 the kernel is compiled twice, for the baseline (SSE2, two lanes)
+    /// and for AVX2 (four lanes), and the CPU is asked once per call which one to run. The
+    /// kernel uses no fused multiply-add and the same operations in the same order as
+    /// [`Chain::fk`], so every pose gets the same bits as a single `fk` call on every CPU.
     pub fn fk_batch(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
-        // T = N * LANES angles per chunk of LANES = 4 poses, in one flat array so that the
-        // branch-free sine/cosine loop vectorises over all of them
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `fk_batch_avx2` only needs AVX2, which the CPU was just seen to have.
+            unsafe { self.fk_batch_avx2(joints_rad, out) };
+            return;
+        }
+        self.fk_batch_any(joints_rad, out);
+    }
+
+    /// The batch kernel compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn fk_batch_avx2(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
+        self.fk_batch_any(joints_rad, out);
+    }
+
+    /// The batch kernel for whatever instruction set it is compiled into.
+    #[inline(always)]
+    fn fk_batch_any(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
         match self.n {
-            6 => self.fk_batch_n::<6, 24>(joints_rad, out),
-            7 => self.fk_batch_n::<7, 28>(joints_rad, out),
+            6 => self.fk_batch_n::<6>(joints_rad, out),
+            7 => self.fk_batch_n::<7>(joints_rad, out),
             _ => out.iter_mut().for_each(|o| *o = BAD_LENGTH),
         }
     }
 
-    fn fk_batch_n<const N: usize, const T: usize>(
-        &self,
-        joints_rad: &[Real],
-        out: &mut [[Real; 3]],
-    ) {
-        const LANES: usize = 4;
-        debug_assert_eq!(T, N * LANES);
+    /// [`Chain::fk_batch`] compiled for the baseline instruction set only, whatever the CPU:
+    /// the reference that the dispatched kernel is tested and benchmarked against.
+    #[doc(hidden)]
+    pub fn fk_batch_portable(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
+        self.fk_batch_any(joints_rad, out);
+    }
+
+    #[inline(always)]
+    fn fk_batch_n<const N: usize>(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
         let n = (joints_rad.len() / N).min(out.len());
         let (qs, outs) = (&joints_rad[..n * N], &mut out[..n]);
-        let mut chunks_q = qs.chunks_exact(LANES * N);
-        let mut chunks_o = outs.chunks_exact_mut(LANES);
+        let mut chunks_q = qs.chunks_exact(BATCH_LANES * N);
+        let mut chunks_o = outs.chunks_exact_mut(BATCH_LANES);
         for (cq, co) in (&mut chunks_q).zip(&mut chunks_o) {
-            let Ok(cq) = <&[Real; T]>::try_from(cq) else {
-                continue;
-            };
-            let x: [Real; T] = std::array::from_fn(|i| cq[i] + self.links[i % N].theta_offset_rad);
-            let Some((s, c)) = sin_cos_lanes(&x) else {
+            if !self.fk_block::<N>(cq, co) {
                 for (q, o) in cq.chunks_exact(N).zip(co.iter_mut()) {
                     *o = self.fk_n::<N>(q);
                 }
-                continue;
-            };
-            for (i, o) in co.iter_mut().enumerate() {
-                let (Ok(si), Ok(ci)) = (
-                    <&[Real; N]>::try_from(&s[N * i..N * i + N]),
-                    <&[Real; N]>::try_from(&c[N * i..N * i + N]),
-                ) else {
-                    continue;
-                };
-                *o = self.fk_with_sincos::<N>(si, ci);
             }
         }
         for (q, o) in chunks_q
@@ -271,6 +290,67 @@ impl Chain {
         {
             *o = self.fk_n::<N>(q);
         }
+    }
+
+    /// [`BATCH_LANES`] poses at once, structure of arrays: `x[k][l]` is joint `k` of pose `l`.
+    /// Returns false (and writes nothing) if an angle needs the standard library's reduction
+    /// (|x| >= 1e5 rad, or not finite); the caller then takes the poses one by one.
+    #[inline(always)]
+    fn fk_block<const N: usize>(&self, q: &[Real], out: &mut [[Real; 3]]) -> bool {
+        const L: usize = BATCH_LANES;
+        if q.len() != N * L || out.len() != L {
+            return false;
+        }
+        let mut x = [[0.0; L]; N];
+        for (l, ql) in q.chunks_exact(N).enumerate() {
+            for k in 0..N {
+                x[k][l] = ql[k] + self.links[k].theta_offset_rad;
+            }
+        }
+        // no early exit, so that the test vectorises too; NaN compares false
+        let in_range = x.iter().flatten().fold(true, |ok, v| ok & (v.abs() < 1e5));
+        if !in_range {
+            return false;
+        }
+        let mut s = [[0.0; L]; N];
+        let mut c = [[0.0; L]; N];
+        for k in 0..N {
+            for l in 0..L {
+                (s[k][l], c[k][l]) = sin_cos_reduced(x[k][l]);
+            }
+        }
+        // the chain from the tip backwards, as in `fk_with_sincos`, one lane per pose
+        let mut px = [self.tip[0]; L];
+        let mut py = [self.tip[1]; L];
+        let mut pz = [self.tip[2]; L];
+        for k in (0..N).rev() {
+            let lk = &self.links[k];
+            let (sk, ck) = (&s[k], &c[k]);
+            for l in 0..L {
+                let y1 = lk.cos_beta * py[l] - lk.sin_beta * pz[l];
+                let z1 = lk.sin_beta * py[l] + lk.cos_beta * pz[l];
+                let x2 = px[l] + lk.t[0];
+                let y2 = y1 + lk.t[1];
+                let z2 = z1 + lk.t[2];
+                px[l] = ck[l] * x2 - sk[l] * y2;
+                py[l] = sk[l] * x2 + ck[l] * y2;
+                pz[l] = z2;
+            }
+        }
+        let r = &self.base_r;
+        let (r00, r01, r02) = (r[(0, 0)], r[(0, 1)], r[(0, 2)]);
+        let (r10, r11, r12) = (r[(1, 0)], r[(1, 1)], r[(1, 2)]);
+        let (r20, r21, r22) = (r[(2, 0)], r[(2, 1)], r[(2, 2)]);
+        let t = &self.base_t;
+        for (l, o) in out.iter_mut().enumerate() {
+            let (x, y, z) = (px[l], py[l], pz[l]);
+            *o = [
+                r00 * x + r01 * y + r02 * z + t.x,
+                r10 * x + r11 * y + r12 * z + t.y,
+                r20 * x + r21 * y + r22 * z + t.z,
+            ];
+        }
+        true
     }
 
     /// The chain for one pose whose joint sines and cosines (of `theta + theta0`) are given.
@@ -552,6 +632,37 @@ mod tests {
         for ((q, a), b) in qs.iter().zip(&out).zip(&par) {
             assert_eq!(*a, c.fk(q));
             assert_eq!(a, b);
+        }
+    }
+
+    /// Issue 10: the vectorised batch (dispatched and baseline builds) gives every pose the
+    /// bits of a single `fk` call, for 6 and 7 axes, for counts that leave a partial block,
+    /// and for blocks that hold an angle the fast reduction does not take (NaN, 1e6 rad),
+    /// which fall back to one pose at a time without disturbing their neighbours.
+    #[test]
+    fn vector_batch_is_bit_identical_to_single_poses() {
+        for m in [romer_like(), arm7_like()] {
+            let c = Chain::new(&m);
+            let dof = c.dof();
+            for n in [0, 1, 7, 8, 9, 16, 61] {
+                let mut q: Vec<Real> = (0..n * dof)
+                    .map(|i| ((i as Real) * 0.731).sin() * 3.5 + 0.01 * i as Real)
+                    .collect();
+                if n > 10 {
+                    q[3 * dof + 2] = Real::NAN;
+                    q[9 * dof + 1] = 1e6;
+                }
+                let mut fast = vec![[0.0; 3]; n];
+                let mut base = vec![[0.0; 3]; n];
+                c.fk_batch(&q, &mut fast);
+                c.fk_batch_portable(&q, &mut base);
+                for (i, (a, b)) in fast.iter().zip(&base).enumerate() {
+                    let one = c.fk(&q[i * dof..(i + 1) * dof]);
+                    let bits = |p: &[Real; 3]| p.map(Real::to_bits);
+                    assert_eq!(bits(a), bits(&one), "dof {dof}, n {n}, pose {i}");
+                    assert_eq!(bits(b), bits(&one), "dof {dof}, n {n}, pose {i} (baseline)");
+                }
+            }
         }
     }
 
