@@ -18,24 +18,22 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use super::lanes::{sin_cos_kernel, Lanes};
 use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 /// `(sin x, cos x)` to within about one ulp, several times faster than `f64::sin_cos` for the
-/// angles that joints take.
-///
-/// Cody-Waite reduction by pi/2 (two-part constant, exact for |x| < 2^20 * pi/2) and the
-/// fdlibm minimax kernels on [-pi/4, pi/4] (the public-domain coefficients of `k_sin.c` and
-/// `k_cos.c`). Arguments beyond 1e5 rad, and non-finite ones, fall back to the standard
-/// library. The tests compare it with `f64::sin_cos` over a dense sweep.
+/// angles that joints take: the kernel of [`sin_cos_kernel`]. Arguments beyond 1e5 rad, and
+/// non-finite ones, fall back to the standard library. The tests compare it with
+/// `f64::sin_cos` over a dense sweep.
 #[inline]
 pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
     if x.is_nan() || x.abs() >= 1e5 {
         return x.sin_cos();
     }
-    sin_cos_reduced(x)
+    sin_cos_kernel(x)
 }
 
 /// Sines and cosines of `N` angles with the same kernel, free of branches so that the loop
@@ -49,46 +47,9 @@ pub(crate) fn sin_cos_lanes<const N: usize>(x: &[Real; N]) -> Option<([Real; N],
     let mut s = [0.0; N];
     let mut c = [0.0; N];
     for i in 0..N {
-        (s[i], c[i]) = sin_cos_reduced(x[i]);
+        (s[i], c[i]) = sin_cos_kernel(x[i]);
     }
     Some((s, c))
-}
-
-// the fdlibm coefficients are kept exactly as published
-#[allow(clippy::excessive_precision)]
-#[inline(always)]
-fn sin_cos_reduced(x: Real) -> (Real, Real) {
-    const PIO2_1: Real = 1.570_796_326_734_125_614_17e+00;
-    const PIO2_1T: Real = 6.077_100_506_506_192_249_32e-11;
-    const S1: Real = -1.666_666_666_666_663_243_48e-01;
-    const S2: Real = 8.333_333_333_322_489_461_24e-03;
-    const S3: Real = -1.984_126_982_985_794_931_34e-04;
-    const S4: Real = 2.755_731_370_707_006_767_89e-06;
-    const S5: Real = -2.505_076_025_340_686_341_95e-08;
-    const S6: Real = 1.589_690_995_211_550_102_21e-10;
-    const C1: Real = 4.166_666_666_666_660_190_37e-02;
-    const C2: Real = -1.388_888_888_887_410_957_49e-03;
-    const C3: Real = 2.480_158_728_947_672_941_78e-05;
-    const C4: Real = -2.755_731_435_139_066_330_35e-07;
-    const C5: Real = 2.087_572_321_298_174_827_90e-09;
-    const C6: Real = -1.135_964_755_778_819_482_65e-11;
-    // round to nearest with the 1.5 * 2^52 trick: branch-free, and the quadrant is in the
-    // low bits of the sum
-    const MAGIC: Real = 6_755_399_441_055_744.0;
-    let t = x * std::f64::consts::FRAC_2_PI + MAGIC;
-    let q = t.to_bits();
-    let n = t - MAGIC;
-    let r = (x - n * PIO2_1) - n * PIO2_1T;
-    let z = r * r;
-    let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let c =
-        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
-    let (s1, c1) = if q & 1 == 0 { (s, c) } else { (c, s) };
-    let sin = if q & 2 == 0 { s1 } else { -s1 };
-    let cos = if q.wrapping_add(1) & 2 == 0 { c1 } else { -c1 };
-    (sin, cos)
 }
 
 /// The constant part of one link.
@@ -146,9 +107,8 @@ impl Frames {
 /// data, and NaN cannot pass the finiteness checks downstream.
 const BAD_LENGTH: [Real; 3] = [Real::NAN; 3];
 
-/// Poses per block of the batch kernel: two AVX2 vectors of four `f64` per step, so that two
-/// independent chains of operations hide each other's latency.
-pub const BATCH_LANES: usize = 8;
+/// Poses per block of the vector batch kernel: the four `f64` lanes of an AVX2 register.
+pub const BATCH_LANES: usize = 4;
 
 impl Chain {
     /// Prepare a machine.
@@ -205,7 +165,7 @@ impl Chain {
             }
             (s, c)
         });
-        self.fk_with_sincos::<N>(&s, &c)
+        self.chain::<Real, N>(&s, &c)
     }
 
     /// Probe-ball centre for joint angles in degrees.
@@ -227,12 +187,11 @@ impl Chain {
     /// numpy `(n, dof)` array); pose `i` goes to `out[i]`. Extra poses or outputs on either
     /// side are ignored (the shorter count wins); a trailing partial pose is ignored.
     ///
-    /// The poses are taken [`BATCH_LANES`] at a time, transposed so that each arithmetic step
-    /// of the kernel is one loop over the block's poses, which the compiler turns into vector
-    /// instructions. On x86-64 the kernel is compiled twice, for the baseline (SSE2, two lanes)
-    /// and for AVX2 (four lanes), and the CPU is asked once per call which one to run. The
-    /// kernel uses no fused multiply-add and the same operations in the same order as
-    /// [`Chain::fk`], so every pose gets the same bits as a single `fk` call on every CPU.
+    /// On x86-64 CPUs with AVX2 (asked once per call), the poses are taken [`BATCH_LANES`] at
+    /// a time, one per lane of the vector registers, through the kernel of [`Chain::fk`]
+    /// written once over [`Lanes`](super::lanes); elsewhere one at a time. Both perform the
+    /// same IEEE operations in the same order, so every pose gets the bits of a single `fk`
+    /// call on every CPU.
     pub fn fk_batch(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -240,47 +199,63 @@ impl Chain {
             unsafe { self.fk_batch_avx2(joints_rad, out) };
             return;
         }
-        self.fk_batch_any(joints_rad, out);
+        self.fk_batch_portable(joints_rad, out);
     }
 
-    /// The batch kernel compiled for AVX2.
+    /// [`Chain::fk_batch`] one pose at a time, whatever the CPU: the reference that the
+    /// vector kernel is tested and benchmarked against.
+    pub fn fk_batch_portable(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
+        let n = self.n.max(1);
+        for (q, o) in joints_rad.chunks_exact(n).zip(out.iter_mut()) {
+            *o = self.fk(q);
+        }
+    }
+
+    /// The batch on AVX2.
     ///
     /// # Safety
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn fk_batch_avx2(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
-        self.fk_batch_any(joints_rad, out);
-    }
-
-    /// The batch kernel for whatever instruction set it is compiled into.
-    #[inline(always)]
-    fn fk_batch_any(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
         match self.n {
-            6 => self.fk_batch_n::<6>(joints_rad, out),
-            7 => self.fk_batch_n::<7>(joints_rad, out),
+            6 => self.fk_batch_avx2_n::<6>(joints_rad, out),
+            7 => self.fk_batch_avx2_n::<7>(joints_rad, out),
             _ => out.iter_mut().for_each(|o| *o = BAD_LENGTH),
         }
     }
 
-    /// [`Chain::fk_batch`] compiled for the baseline instruction set only, whatever the CPU:
-    /// the reference that the dispatched kernel is tested and benchmarked against.
-    #[doc(hidden)]
-    pub fn fk_batch_portable(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
-        self.fk_batch_any(joints_rad, out);
-    }
-
+    #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn fk_batch_n<const N: usize>(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
+    fn fk_batch_avx2_n<const N: usize>(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
+        use super::lanes::avx2::F64x4;
+        const L: usize = BATCH_LANES;
         let n = (joints_rad.len() / N).min(out.len());
         let (qs, outs) = (&joints_rad[..n * N], &mut out[..n]);
-        let mut chunks_q = qs.chunks_exact(BATCH_LANES * N);
-        let mut chunks_o = outs.chunks_exact_mut(BATCH_LANES);
+        let mut chunks_q = qs.chunks_exact(L * N);
+        let mut chunks_o = outs.chunks_exact_mut(L);
         for (cq, co) in (&mut chunks_q).zip(&mut chunks_o) {
-            if !self.fk_block::<N>(cq, co) {
+            // joint k of the four poses, one per lane, with its offset
+            let x: [[Real; L]; N] = std::array::from_fn(|k| {
+                let off = self.links[k].theta_offset_rad;
+                std::array::from_fn(|l| cq[l * N + k] + off)
+            });
+            // NaN compares false; no early exit, the test is cheap
+            let in_range = x.iter().flatten().fold(true, |ok, v| ok & (v.abs() < 1e5));
+            if !in_range {
                 for (q, o) in cq.chunks_exact(N).zip(co.iter_mut()) {
                     *o = self.fk_n::<N>(q);
                 }
+                continue;
+            }
+            let mut s = [F64x4::splat(0.0); N];
+            let mut c = [F64x4::splat(0.0); N];
+            for k in 0..N {
+                (s[k], c[k]) = sin_cos_kernel(F64x4::from_array(x[k]));
+            }
+            let p = self.chain::<F64x4, N>(&s, &c).map(F64x4::to_array);
+            for (l, o) in co.iter_mut().enumerate() {
+                *o = [p[0][l], p[1][l], p[2][l]];
             }
         }
         for (q, o) in chunks_q
@@ -292,87 +267,31 @@ impl Chain {
         }
     }
 
-    /// [`BATCH_LANES`] poses at once, structure of arrays: `x[k][l]` is joint `k` of pose `l`.
-    /// Returns false (and writes nothing) if an angle needs the standard library's reduction
-    /// (|x| >= 1e5 rad, or not finite); the caller then takes the poses one by one.
+    /// The chain for one pose (or one per lane) whose joint sines and cosines (of
+    /// `theta + theta0`) are given: the point is carried from the tip backwards
+    /// (`v <- L_k v`), then placed by the base pose.
     #[inline(always)]
-    fn fk_block<const N: usize>(&self, q: &[Real], out: &mut [[Real; 3]]) -> bool {
-        const L: usize = BATCH_LANES;
-        if q.len() != N * L || out.len() != L {
-            return false;
-        }
-        let mut x = [[0.0; L]; N];
-        for (l, ql) in q.chunks_exact(N).enumerate() {
-            for k in 0..N {
-                x[k][l] = ql[k] + self.links[k].theta_offset_rad;
-            }
-        }
-        // no early exit, so that the test vectorises too; NaN compares false
-        let in_range = x.iter().flatten().fold(true, |ok, v| ok & (v.abs() < 1e5));
-        if !in_range {
-            return false;
-        }
-        let mut s = [[0.0; L]; N];
-        let mut c = [[0.0; L]; N];
-        for k in 0..N {
-            for l in 0..L {
-                (s[k][l], c[k][l]) = sin_cos_reduced(x[k][l]);
-            }
-        }
-        // the chain from the tip backwards, as in `fk_with_sincos`, one lane per pose
-        let mut px = [self.tip[0]; L];
-        let mut py = [self.tip[1]; L];
-        let mut pz = [self.tip[2]; L];
-        for k in (0..N).rev() {
-            let lk = &self.links[k];
-            let (sk, ck) = (&s[k], &c[k]);
-            for l in 0..L {
-                let y1 = lk.cos_beta * py[l] - lk.sin_beta * pz[l];
-                let z1 = lk.sin_beta * py[l] + lk.cos_beta * pz[l];
-                let x2 = px[l] + lk.t[0];
-                let y2 = y1 + lk.t[1];
-                let z2 = z1 + lk.t[2];
-                px[l] = ck[l] * x2 - sk[l] * y2;
-                py[l] = sk[l] * x2 + ck[l] * y2;
-                pz[l] = z2;
-            }
-        }
-        let r = &self.base_r;
-        let (r00, r01, r02) = (r[(0, 0)], r[(0, 1)], r[(0, 2)]);
-        let (r10, r11, r12) = (r[(1, 0)], r[(1, 1)], r[(1, 2)]);
-        let (r20, r21, r22) = (r[(2, 0)], r[(2, 1)], r[(2, 2)]);
-        let t = &self.base_t;
-        for (l, o) in out.iter_mut().enumerate() {
-            let (x, y, z) = (px[l], py[l], pz[l]);
-            *o = [
-                r00 * x + r01 * y + r02 * z + t.x,
-                r10 * x + r11 * y + r12 * z + t.y,
-                r20 * x + r21 * y + r22 * z + t.z,
-            ];
-        }
-        true
-    }
-
-    /// The chain for one pose whose joint sines and cosines (of `theta + theta0`) are given.
-    #[inline(always)]
-    fn fk_with_sincos<const N: usize>(&self, s: &[Real; N], c: &[Real; N]) -> [Real; 3] {
-        let [mut x, mut y, mut z] = self.tip;
-        for k in (0..N).rev() {
-            let l = &self.links[k];
-            let y1 = l.cos_beta * y - l.sin_beta * z;
-            let z1 = l.sin_beta * y + l.cos_beta * z;
-            let x2 = x + l.t[0];
-            let y2 = y1 + l.t[1];
-            let z2 = z1 + l.t[2];
-            x = c[k] * x2 - s[k] * y2;
-            y = s[k] * x2 + c[k] * y2;
+    fn chain<V: Lanes, const N: usize>(&self, s: &[V; N], c: &[V; N]) -> [V; 3] {
+        let k = V::splat;
+        let [mut x, mut y, mut z] = self.tip.map(k);
+        for j in (0..N).rev() {
+            let l = &self.links[j];
+            let (cb, sb) = (k(l.cos_beta), k(l.sin_beta));
+            let y1 = cb * y - sb * z;
+            let z1 = sb * y + cb * z;
+            let x2 = x + k(l.t[0]);
+            let y2 = y1 + k(l.t[1]);
+            let z2 = z1 + k(l.t[2]);
+            x = c[j] * x2 - s[j] * y2;
+            y = s[j] * x2 + c[j] * y2;
             z = z2;
         }
         let r = &self.base_r;
+        let t = &self.base_t;
         [
-            r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + self.base_t.x,
-            r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + self.base_t.y,
-            r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + self.base_t.z,
+            k(r[(0, 0)]) * x + k(r[(0, 1)]) * y + k(r[(0, 2)]) * z + k(t.x),
+            k(r[(1, 0)]) * x + k(r[(1, 1)]) * y + k(r[(1, 2)]) * z + k(t.y),
+            k(r[(2, 0)]) * x + k(r[(2, 1)]) * y + k(r[(2, 2)]) * z + k(t.z),
         ]
     }
 

@@ -5,6 +5,7 @@
 mod fk;
 mod ik;
 mod jacobian;
+mod lanes;
 pub mod urdf_chain;
 
 pub use fk::{Chain, Frames};
