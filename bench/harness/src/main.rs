@@ -225,12 +225,13 @@ fn monte_carlo(trials: usize) -> Res<Value> {
     Ok(doc)
 }
 
-/// The core's clock while busy, GHz: a chain of dependent f64 additions (3 cycles each on
-/// AMD Zen 2/3/4 and Intel since Skylake's 4 is not assumed: see `bench/RESULTS.md`).
+/// The core's clock while busy, GHz, from a chain of dependent f64 additions, assumed to take
+/// 3 cycles each (AMD Zen 2, 3 and 4; see `bench/RESULTS.md`). Many short runs, the best kept,
+/// so that a run the scheduler interrupted does not count on a shared machine.
 fn clock_ghz() -> f64 {
-    const ADDS: usize = 200_000_000;
+    const ADDS: usize = 16_000_000;
     const ADD_LATENCY_CYCLES: f64 = 3.0;
-    let (t, _) = best_of(3, || {
+    let (t, _) = best_of(40, || {
         let mut x = black_box(1.0f64);
         let d = black_box(1e-300f64);
         for _ in 0..ADDS / 8 {

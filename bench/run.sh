@@ -1,0 +1,90 @@
+#!/usr/bin/env bash
+# The peers benchmark (issue 10): armcal against Pinocchio (Python and C++),
+# roboticstoolbox-python, pybotics and scipy.optimize.least_squares, on one machine, in one
+# run, on the same arms, poses and rows. Writes bench/results.json, bench/RESULTS.md and the
+# SVG plots beside it. Not run by CI or the tests.
+#
+#   bash bench/run.sh            # everything (about 10 minutes on a fresh machine, most of it builds)
+#   BENCH_QUICK=1 bash bench/run.sh   # fewer identification sizes (a smoke run)
+#
+# Steps: (1) a virtual environment bench/.venv with the peers (PyPI wheels, pinned in
+# bench/requirements.txt); (2) the armcal wheel and the Rust harness bench/harness (its own
+# workspace, built into bench/target); (3) the Pinocchio C++ harness against the pin wheel's
+# headers, g++ -O3 -march=native; (4) the poses, written once, read by everyone; the timings;
+# (5) bench/render.py: results.json, RESULTS.md, plots. Builds are skipped when up to date.
+set -euo pipefail
+
+BENCH="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+ROOT="$(dirname "$BENCH")"
+VENV="$BENCH/.venv"
+PY="$VENV/bin/python"
+OUT="$BENCH/out"
+export CARGO_TARGET_DIR="$BENCH/target"
+HARNESS="$CARGO_TARGET_DIR/release/armcal-bench-harness"
+PIN_FK="$CARGO_TARGET_DIR/pin_fk"
+N_POSES=1000000
+MACHINES=("arm6:$ROOT/machines/romer-infinite-2.0.toml" "arm7:$ROOT/examples/truth/arm7-errors.toml")
+if [[ -n "${BENCH_QUICK:-}" ]]; then ROWS=(300 3000); else ROWS=(300 1000 3000 10000 30000); fi
+MC_TRIALS=1000
+SCIPY_MC_TRIALS=20
+# the peers' own numerics on one thread (armcal's one-core figures are one thread too)
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+
+say() { printf '\n== %s\n' "$*"; }
+mkdir -p "$OUT"
+
+say "1. virtual environment ($VENV)"
+if [[ ! -x "$PY" ]] || ! "$PY" -c "import pinocchio, roboticstoolbox, pybotics, scipy, matplotlib" 2>/dev/null; then
+  python3 -m venv "$VENV"
+  "$PY" -m pip install --quiet --only-binary=:all: -r "$BENCH/requirements.txt"
+  "$PY" -m pip install --quiet --no-deps pybotics==3.1.2
+fi
+
+say "2. the armcal wheel and the Rust harness"
+nice "$VENV/bin/maturin" build --release --quiet -m "$ROOT/crates/armcal-py/Cargo.toml" -i "$PY"
+WHEEL="$(ls -t "$CARGO_TARGET_DIR"/wheels/armcal-*.whl | head -1)"
+"$PY" -m pip install --quiet --force-reinstall --no-deps "$WHEEL"
+nice cargo build --release --quiet --manifest-path "$BENCH/harness/Cargo.toml"
+
+say "3. the Pinocchio C++ harness (headers of the pin wheel)"
+PREFIX="$("$PY" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/cmeel.prefix"
+if [[ ! -x "$PIN_FK" || "$BENCH/pin_fk.cpp" -nt "$PIN_FK" ]]; then
+  # the definitions are those of the pinocchio CMake target in the wheel; header-only (no
+  # PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION), so the whole FK is compiled for this CPU
+  nice g++ -O3 -march=native -DNDEBUG -std=c++17 \
+    -I"$PREFIX/include" -I"$PREFIX/include/eigen3" \
+    -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 \
+    -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \
+    "$BENCH/pin_fk.cpp" -o "$PIN_FK"
+fi
+
+say "4. poses (written once) and timings"
+cd "$BENCH"
+POSE_ARGS=()
+for m in "${MACHINES[@]}"; do POSE_ARGS+=("${m%%:*}" "${m#*:}"); done
+"$PY" poses.py "$OUT" "$N_POSES" "${POSE_ARGS[@]}"
+"$HARNESS" clock > "$OUT/clock.json"
+cat "$OUT/clock.json"
+for m in "${MACHINES[@]}"; do
+  key="${m%%:*}"; toml="${m#*:}"
+  echo "-- FK $key: armcal (Rust harness)"
+  "$HARNESS" fk "$toml" "$OUT/poses_$key.f64" "$OUT/fk_armcal_$key.json"
+  echo "-- FK $key: Pinocchio C++"
+  "$PY" -c "import sys; sys.path.insert(0, '.'); import model; from pathlib import Path; \
+model.write_pinocchio_text(model.load_machine(Path('$toml')), Path('$OUT/pin_$key.txt'))"
+  "$PIN_FK" "$OUT/pin_$key.txt" "$OUT/poses_$key.f64" 100,1000,10000,100000,1000000 "$OUT/fk_pincpp_$key.json"
+  echo "-- FK $key: Python peers"
+  "$PY" fk_peers.py "$key" "$toml" "$OUT/poses_$key.f64" "$OUT/fk_armcal_$key.json" "$OUT/fk_peers_$key.json"
+done
+for rows in "${ROWS[@]}"; do
+  echo "-- identification, $rows rows"
+  "$HARNESS" identify "$rows" "$OUT/identify_armcal_$rows.json"
+  "$PY" identify_scipy.py "$OUT/identify_armcal_$rows.json" "$OUT/identify_scipy_$rows.json"
+done
+echo "-- Monte Carlo, $MC_TRIALS trials (scipy: $SCIPY_MC_TRIALS trials, per trial compared)"
+"$HARNESS" monte-carlo "$MC_TRIALS" "$OUT/mc_armcal.json"
+"$PY" identify_scipy.py "$OUT/mc_armcal.json" "$OUT/mc_scipy.json" --monte-carlo "$SCIPY_MC_TRIALS"
+
+say "5. results.json, RESULTS.md, plots"
+"$PY" render.py "$OUT" "$BENCH"
+echo "wrote $BENCH/results.json, $BENCH/RESULTS.md, $BENCH/fk_cost.svg, $BENCH/identify_cost.svg"
