@@ -86,7 +86,7 @@ def main() -> None:
             qd = np.ascontiguousarray(q_deg[:n])
             t, reps = best_of(lambda: machine.fk(qd), min_reps=3)
             batch.append({"poses": n, "s": t, "reps": reps})
-        single = time_loop(machine.fk, q_deg, [10_000])
+        single = time_loop(machine.fk, q_deg, [100, 1_000, 10_000])
         out["peers"]["armcal_py"] = {"label": "armcal Python `Machine.fk` (n, dof) array",
                                      "batch": batch, "one_pose_per_call": single}
 
@@ -106,7 +106,7 @@ def main() -> None:
 
     def pin_frame_one(q):
         pin.framesForwardKinematics(pmodel, pdata2, q)
-        return pdata2.oMf[fid].translation
+        return pdata2.oMf[fid].translation.copy()  # the data own the vector: copy it out
 
     variants = {}
     for name, fn in [("forwardKinematics + oMi.act", pin_one),

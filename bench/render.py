@@ -91,43 +91,47 @@ def ns(seconds: float, poses: int) -> float:
     return 1e9 * seconds / poses
 
 
+def fk_row(label: str, call: str, kind: str, pts: list[tuple[int, float]]) -> dict:
+    """One implementation: its figure at the largest count timed and at its best count."""
+    largest = max(pts, key=lambda p: p[0])
+    best = min(pts, key=lambda p: p[1])
+    return {"label": label, "call": call, "kind": kind, "largest": largest, "best": best}
+
+
 def fk_rows(out: Path, key: str) -> dict:
-    """Every FK figure of one arm as (label, call, poses, ns per pose), and the plot series."""
+    """Every FK figure of one arm (rows of `fk_row`), and the plot series (poses, ns per pose)."""
     rust = load(out / f"fk_armcal_{key}.json")
     pincpp = load(out / f"fk_pincpp_{key}.json")
     peers = load(out / f"fk_peers_{key}.json") or {"peers": {}, "checks": {}}
     rows, series = [], {}
     if rust:
-        rows.append(("armcal (Rust)", "`Chain::fk`, one pose per call", rust["single"]["calls"],
-                     rust["single"]["ns_per_pose"], "single"))
-        big = rust["batch"][-1]
-        rows.append(("armcal (Rust)", "`Chain::fk_batch`, one core", big["poses"], ns(big["one_core_s"], big["poses"]), "batch"))
-        rows.append(("armcal (Rust)", f"`Chain::fk_batch_par`, {rust['threads']} threads", big["poses"],
-                     ns(big["parallel_s"], big["poses"]), "par"))
+        rows.append(fk_row("armcal (Rust)", "`Chain::fk`, one pose per call", "single",
+                           [(t["calls"], t["ns_per_pose"]) for t in rust["single"]]))
         series["armcal fk_batch, one core"] = [(b["poses"], ns(b["one_core_s"], b["poses"])) for b in rust["batch"]]
-        series[f"armcal fk_batch_par, {rust['threads']} threads"] = [(b["poses"], ns(b["parallel_s"], b["poses"])) for b in rust["batch"]]
+        series[f"armcal fk_batch_par, {rust['threads']} threads"] = [
+            (b["poses"], ns(b["parallel_s"], b["poses"])) for b in rust["batch"]]
+        rows.append(fk_row("armcal (Rust)", "`Chain::fk_batch`, one core", "batch", series["armcal fk_batch, one core"]))
+        rows.append(fk_row("armcal (Rust)", f"`Chain::fk_batch_par`, {rust['threads']} threads", "par",
+                           series[f"armcal fk_batch_par, {rust['threads']} threads"]))
     p = peers["peers"]
     if "armcal_py" in p:
-        big = p["armcal_py"]["batch"][-1]
-        rows.append(("armcal (Python)", "`Machine.fk` on the (n, dof) array (deg)", big["poses"], ns(big["s"], big["poses"]), "py"))
-        one = p["armcal_py"]["one_pose_per_call"][-1]
-        rows.append(("armcal (Python)", "`Machine.fk`, one pose per call", one["poses"], ns(one["s"], one["poses"]), "py1"))
         series["armcal Python Machine.fk"] = [(b["poses"], ns(b["s"], b["poses"])) for b in p["armcal_py"]["batch"]]
+        rows.append(fk_row("armcal (Python)", "`Machine.fk` on the (n, dof) array (deg)", "py",
+                           series["armcal Python Machine.fk"]))
+        rows.append(fk_row("armcal (Python)", "`Machine.fk`, one pose per call", "py1",
+                           [(t["poses"], ns(t["s"], t["poses"])) for t in p["armcal_py"]["one_pose_per_call"]]))
     if pincpp:
-        big = pincpp["batch"][-1]
-        rows.append((f"Pinocchio {pincpp['pinocchio_version']} C++", "`forwardKinematics` + `oMi.act`, g++ -O3 -march=native",
-                     big["poses"], ns(big["one_core_s"], big["poses"]), "peer"))
         series["Pinocchio C++"] = [(b["poses"], ns(b["one_core_s"], b["poses"])) for b in pincpp["batch"]]
+        rows.append(fk_row(f"Pinocchio {pincpp['pinocchio_version']} C++",
+                           "`forwardKinematics` + `oMi.act` in a loop, g++ -O3 -march=native", "peer",
+                           series["Pinocchio C++"]))
     for name, short in [("pinocchio_py", "Pinocchio Python"), ("rtb", "rtb"), ("pybotics", "pybotics")]:
         if name not in p:
             continue
         for variant, timings in p[name]["variants"].items():
-            big = timings[-1]
-            rows.append((p[name]["label"], variant,
-                         big["poses"], ns(big["s"], big["poses"]), "peer"))
             series[f"{short}: {variant}"] = [(t["poses"], ns(t["s"], t["poses"])) for t in timings]
-    return {"rows": rows, "series": series, "checks": peers.get("checks", {}),
-            "rust": rust, "pincpp": pincpp, "pincpp_check": None}
+            rows.append(fk_row(p[name]["label"], variant, "peer", series[f"{short}: {variant}"]))
+    return {"rows": rows, "series": series, "checks": peers.get("checks", {}), "rust": rust}
 
 
 def pin_cpp_check(out: Path, key: str) -> float | None:
@@ -156,7 +160,7 @@ def plot_fk(fk: dict, path: Path) -> None:
     axes[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.suptitle("Forward kinematics: cost per pose against the number of poses", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, format="svg", metadata={"Date": None})
+    fig.savefig(path, format=path.suffix[1:], **({"metadata": {"Date": None}} if path.suffix == ".svg" else {}))
     plt.close(fig)
 
 
@@ -181,7 +185,7 @@ def plot_identify(ident: list[dict], path: Path) -> None:
     ax.legend(fontsize=8)
     ax.set_title("Identification of the 7-axis arm: cost against the number of rows", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, format="svg", metadata={"Date": None})
+    fig.savefig(path, format=path.suffix[1:], **({"metadata": {"Date": None}} if path.suffix == ".svg" else {}))
     plt.close(fig)
 
 
@@ -237,7 +241,7 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out) -> list[str]:
           f"{machine['hypervisor'] or 'no'} hypervisor; AVX2 {'yes' if machine['avx2'] else 'no'}, "
           f"FMA {'yes' if machine['fma'] else 'no'}, AVX-512 {'yes' if machine['avx512f'] else 'no'}.",
           f"* Clock while busy, measured by the harness (`clock`: a chain of dependent f64 additions at "
-          f"3 cycles each, best of 40 runs): **{clock:.2f} GHz**.",
+          f"3 cycles each, best of 400 runs of 10^6 additions): **{clock:.2f} GHz**.",
           f"* **Shared machine**: two cores shared with other engineers' builds (load average "
           f"{load1:.1f} / {load5:.1f} at the end of the run). Every figure is the best of several "
           "repetitions, which removes most but not all of the interference; ratios are taken within "
@@ -257,41 +261,51 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out) -> list[str]:
           "`Chain::fk`, one pose per call).", ""]
     for key, f in fk.items():
         rows = f["rows"]
-        batch = next(r[3] for r in rows if r[4] == "batch")
-        single = next(r[3] for r in rows if r[4] == "single")
+        by_kind = {r["kind"]: r for r in rows if r["kind"] != "peer"}
+        batch, single = by_kind["batch"], by_kind["single"]
         L += [f"### {ARMS[key]}", "",
-              "| implementation | call | poses timed | ns per pose | peer / armcal batch | peer / armcal one pose |",
-              "|---|---|---:|---:|---:|---:|"]
-        for label, call, n, t, kind in rows:
-            L.append(f"| {label} | {call} | {n:,} | {fmt_ns(t)} | {t / batch:,.1f} | {t / single:,.2f} |")
-        peers_ns = [r[3] for r in rows if r[4] == "peer"]
-        fastest = min(peers_ns) if peers_ns else float("nan")
-        fastest_label = next((f"{r[0]} {r[1]}" for r in rows if r[4] == "peer" and r[3] == fastest), "")
+              "| implementation | call | ns per pose, best count (poses per call) | ns per pose, largest count (poses) "
+              "| peer / armcal batch, best | peer / armcal batch, largest | peer / armcal one pose |",
+              "|---|---|---:|---:|---:|---:|---:|"]
+        for r in rows:
+            (nb, tb), (nl, tl) = r["best"], r["largest"]
+            L.append(f"| {r['label']} | {r['call']} | {fmt_ns(tb)} ({nb:,}) | {fmt_ns(tl)} ({nl:,}) | "
+                     f"{tb / batch['best'][1]:,.1f} | {tl / batch['largest'][1]:,.1f} | {tb / single['best'][1]:,.2f} |")
+        peer_rows = [r for r in rows if r["kind"] == "peer"]
         fl = results["floor"][key]
         floor_ns = fl["cycles_per_pose"] / clock if clock else float("nan")
-        py = next((r[3] for r in rows if r[4] == "py"), None)
-        par = next(r[3] for r in rows if r[4] == "par")
-        L += ["",
-              f"* Fastest peer call: {fastest_label}, {fmt_ns(fastest)} ns per pose; armcal's batch on one "
-              f"core is **{fastest / batch:.1f} times faster** per pose (goal {FK_GOAL_RATIO:.0f}: "
-              f"{'met' if fastest / batch >= FK_GOAL_RATIO else 'NOT met'}).",
-              f"* Floor (below): {fl['cycles_per_pose']:.2f} cycles = {floor_ns:.2f} ns per pose at "
-              f"{clock:.2f} GHz; armcal's batch on one core takes **{batch / floor_ns:.2f} x the floor** "
-              f"(goal within {FLOOR_GOAL:.0f}x: {'met' if batch / floor_ns <= FLOOR_GOAL else 'NOT met'}).",
-              ]
-        if py is not None:
-            L.append(f"* armcal's Python call on 10^6 poses takes **{py / par:.2f} x** the Rust batch call it "
-                     f"wraps (`fk_batch_par`, same threads; goal within {PY_GOAL}x: "
-                     f"{'met' if py / par <= PY_GOAL else 'NOT met'}); the degrees-to-radians conversion is "
-                     "inside the Python call.")
+        if peer_rows:
+            fastest = min(peer_rows, key=lambda r: r["best"][1])
+            fastest_l = min(peer_rows, key=lambda r: r["largest"][1])
+            ratio_b = fastest["best"][1] / batch["best"][1]
+            ratio_l = fastest_l["largest"][1] / batch["largest"][1]
+            L += ["", f"* Fastest peer call: {fastest['label']} ({fastest['call']}), {fmt_ns(fastest['best'][1])} ns "
+                      f"per pose; armcal's `fk_batch` on one core is **{ratio_b:.1f} times faster** per pose at the "
+                      f"best counts ({ratio_l:.1f} times at 10^6 poses against the peers' largest counts); goal "
+                      f"{FK_GOAL_RATIO:.0f}: **{'met' if min(ratio_b, ratio_l) >= FK_GOAL_RATIO else 'NOT met'}**."]
+        L.append(f"* Floor (below): {fl['cycles_per_pose']:.2f} cycles = {floor_ns:.2f} ns per pose at {clock:.2f} GHz; "
+                 f"armcal's `fk_batch` on one core takes **{batch['best'][1] / floor_ns:.2f} x the floor** at its best "
+                 f"count ({batch['largest'][1] / floor_ns:.2f} x at 10^6 poses); goal within {FLOOR_GOAL:.0f}x: "
+                 f"**{'met' if batch['best'][1] / floor_ns <= FLOOR_GOAL else 'NOT met'}**.")
+        if "py" in by_kind:
+            py, par = by_kind["py"], by_kind["par"]
+            r_l = py["largest"][1] / par["largest"][1]
+            r_b = py["best"][1] / batch["best"][1]
+            L.append(f"* armcal's Python call on 10^6 poses takes **{r_l:.2f} x** the Rust batch call it wraps "
+                     f"(`fk_batch_par`, same threads, same count); at the best counts Python / Rust one-core batch "
+                     f"= {r_b:.2f}; goal within {PY_GOAL}x: **{'met' if r_l <= PY_GOAL else 'NOT met'}**. The "
+                     "degrees-to-radians conversion is inside the Python call.")
         checks = f["checks"]
-        worst = max((c["max_error_mm"] for c in checks.values()), default=float("nan"))
         cpp = results["fk"][key]["pinocchio_cpp_check_max_mm"]
-        L.append(f"* Checks against armcal before timing (tolerance 1e-9 mm): "
+        L.append("* Checks against armcal before timing (tolerance 1e-9 mm): "
                  + "; ".join(f"{name} {c['max_error_mm']:.1e} mm over {c['poses']} poses"
                              + ("" if c["ok"] else " FAILED") for name, c in checks.items())
                  + (f"; Pinocchio C++ {cpp:.1e} mm over 16 poses." if cpp is not None else "."))
         L.append("")
+    L += ["Why two counts: on this shared machine a call longer than a scheduler time slice (a few ms) "
+          "is interrupted by the other processes, so every implementation's cost per pose rises from about "
+          "10^4 poses per call on (the plot); the short calls, repeated and the best kept, are the "
+          "figures of an undisturbed core. On a quiet machine both columns agree.", ""]
 
     L += ["![FK cost per pose against the number of poses](fk_cost.svg)", "",
           "### The floor", "",

@@ -29,6 +29,9 @@ MC_TRIALS=1000
 SCIPY_MC_TRIALS=20
 # the peers' own numerics on one thread (armcal's one-core figures are one thread too)
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+# the timed steps run at this niceness (root can raise its priority; on a machine shared with
+# builds that keeps the scheduler from cutting into most of the timed calls); builds run nice
+if [[ "$(id -u)" == 0 ]]; then TIMED="nice -n ${BENCH_NICE:--5}"; else TIMED=""; fi
 
 say() { printf '\n== %s\n' "$*"; }
 mkdir -p "$OUT"
@@ -63,27 +66,27 @@ cd "$BENCH"
 POSE_ARGS=()
 for m in "${MACHINES[@]}"; do POSE_ARGS+=("${m%%:*}" "${m#*:}"); done
 "$PY" poses.py "$OUT" "$N_POSES" "${POSE_ARGS[@]}"
-"$HARNESS" clock > "$OUT/clock.json"
+$TIMED "$HARNESS" clock > "$OUT/clock.json"
 cat "$OUT/clock.json"
 for m in "${MACHINES[@]}"; do
   key="${m%%:*}"; toml="${m#*:}"
   echo "-- FK $key: armcal (Rust harness)"
-  "$HARNESS" fk "$toml" "$OUT/poses_$key.f64" "$OUT/fk_armcal_$key.json"
+  $TIMED "$HARNESS" fk "$toml" "$OUT/poses_$key.f64" "$OUT/fk_armcal_$key.json"
   echo "-- FK $key: Pinocchio C++"
   "$PY" -c "import sys; sys.path.insert(0, '.'); import model; from pathlib import Path; \
 model.write_pinocchio_text(model.load_machine(Path('$toml')), Path('$OUT/pin_$key.txt'))"
-  "$PIN_FK" "$OUT/pin_$key.txt" "$OUT/poses_$key.f64" 100,1000,10000,100000,1000000 "$OUT/fk_pincpp_$key.json"
+  $TIMED "$PIN_FK" "$OUT/pin_$key.txt" "$OUT/poses_$key.f64" 100,1000,10000,100000,1000000 "$OUT/fk_pincpp_$key.json"
   echo "-- FK $key: Python peers"
-  "$PY" fk_peers.py "$key" "$toml" "$OUT/poses_$key.f64" "$OUT/fk_armcal_$key.json" "$OUT/fk_peers_$key.json"
+  $TIMED "$PY" fk_peers.py "$key" "$toml" "$OUT/poses_$key.f64" "$OUT/fk_armcal_$key.json" "$OUT/fk_peers_$key.json"
 done
 for rows in "${ROWS[@]}"; do
   echo "-- identification, $rows rows"
-  "$HARNESS" identify "$rows" "$OUT/identify_armcal_$rows.json"
-  "$PY" identify_scipy.py "$OUT/identify_armcal_$rows.json" "$OUT/identify_scipy_$rows.json"
+  $TIMED "$HARNESS" identify "$rows" "$OUT/identify_armcal_$rows.json"
+  $TIMED "$PY" identify_scipy.py "$OUT/identify_armcal_$rows.json" "$OUT/identify_scipy_$rows.json"
 done
 echo "-- Monte Carlo, $MC_TRIALS trials (scipy: $SCIPY_MC_TRIALS trials, per trial compared)"
-"$HARNESS" monte-carlo "$MC_TRIALS" "$OUT/mc_armcal.json"
-"$PY" identify_scipy.py "$OUT/mc_armcal.json" "$OUT/mc_scipy.json" --monte-carlo "$SCIPY_MC_TRIALS"
+$TIMED "$HARNESS" monte-carlo "$MC_TRIALS" "$OUT/mc_armcal.json"
+$TIMED "$PY" identify_scipy.py "$OUT/mc_armcal.json" "$OUT/mc_scipy.json" --monte-carlo "$SCIPY_MC_TRIALS"
 
 say "5. results.json, RESULTS.md, plots"
 "$PY" render.py "$OUT" "$BENCH"

@@ -110,15 +110,20 @@ fn fk(machine: &Path, poses: &Path, sizes: &[usize]) -> Res<Value> {
         return Err(format!("{} holds {n_all} poses, {n_max} wanted", poses.display()).into());
     }
 
-    // one pose per call, over distinct poses (the loop overhead is part of the figure)
-    let n_single = n_all.min(100_000);
-    let mut acc = 0.0;
-    let (t_single, reps_single) = best_of(3, || {
-        for q in q_rad[..n_single * dof].chunks_exact(dof) {
-            acc += black_box(chain.fk(black_box(q)))[0];
-        }
-    });
-    black_box(acc);
+    // one pose per call, over distinct poses (the loop overhead is part of the figure); short
+    // loops as well as a long one, since on a shared machine a long loop is interrupted
+    let mut single = Vec::new();
+    for n_single in [100, 1_000, 100_000].map(|n: usize| n.min(n_all)) {
+        let mut acc = 0.0;
+        let (t, reps) = best_of(3, || {
+            for q in q_rad[..n_single * dof].chunks_exact(dof) {
+                acc += black_box(chain.fk(black_box(q)))[0];
+            }
+        });
+        black_box(acc);
+        single.push(json!({ "calls": n_single, "best_s": t, "reps": reps,
+                            "ns_per_pose": 1e9 * t / n_single as f64 }));
+    }
 
     let mut out = vec![[0.0; 3]; n_max];
     let mut batch = Vec::new();
@@ -146,8 +151,7 @@ fn fk(machine: &Path, poses: &Path, sizes: &[usize]) -> Res<Value> {
         "machine": machine.display().to_string(),
         "dof": dof,
         "threads": rayon::current_num_threads(),
-        "single": { "calls": n_single, "best_s": t_single, "reps": reps_single,
-                    "ns_per_pose": 1e9 * t_single / n_single as f64 },
+        "single": single,
         "batch": batch,
         "check_xyz_mm": check,
         "batch_equals_single": batch_equals_single,
@@ -226,12 +230,12 @@ fn monte_carlo(trials: usize) -> Res<Value> {
 }
 
 /// The core's clock while busy, GHz, from a chain of dependent f64 additions, assumed to take
-/// 3 cycles each (AMD Zen 2, 3 and 4; see `bench/RESULTS.md`). Many short runs, the best kept,
+/// 3 cycles each (AMD Zen 2, 3 and 4; see `bench/RESULTS.md`). Many short runs (about a millisecond, shorter than a time slice), the best kept,
 /// so that a run the scheduler interrupted does not count on a shared machine.
 fn clock_ghz() -> f64 {
-    const ADDS: usize = 16_000_000;
+    const ADDS: usize = 1_000_000;
     const ADD_LATENCY_CYCLES: f64 = 3.0;
-    let (t, _) = best_of(40, || {
+    let (t, _) = best_of(400, || {
         let mut x = black_box(1.0f64);
         let d = black_box(1e-300f64);
         for _ in 0..ADDS / 8 {
