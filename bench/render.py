@@ -212,11 +212,13 @@ def main() -> None:
                 entry[f"{m}_rms_mm"] = s[m]["rms_mm"]
         ident.append(entry)
     mc_a, mc_s = load(out / "mc_armcal.json"), load(out / "mc_scipy.json")
+    pyb = load(out / "points_pybotics.json")
 
     results = {"machine": machine, "fk": {k: {"rows": v["rows"], "series": v["series"], "checks": v["checks"],
                                               "pinocchio_cpp_check_max_mm": pin_cpp_check(out, k)} for k, v in fk.items()},
                "identify": ident,
                "monte_carlo": {"armcal": mc_a and mc_a["timing"], "scipy": mc_s and mc_s.get("monte_carlo")},
+               "pybotics_calibration": pyb,
                "floor": {k: floor_cycles_per_pose(v["rust"]["dof"]) for k, v in fk.items()}}
     (bench / "results.json").write_text(json.dumps(results, indent=1))
     if fk:
@@ -224,11 +226,11 @@ def main() -> None:
     if ident:
         plot_identify(ident, bench / "identify_cost.svg")
 
-    md_lines = render_md(machine, clock, fk, ident, mc_a, mc_s, results, out)
+    md_lines = render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb)
     (bench / "RESULTS.md").write_text("\n".join(md_lines) + "\n")
 
 
-def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out) -> list[str]:
+def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[str]:
     L = []
     v = machine["versions"]
     load1, load5, _ = machine["load_average_1_5_15"]
@@ -383,6 +385,22 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out) -> list[str]:
               "factorisation, up to three solves, covariance and the uncertainty of points and lengths); "
               "scipy's is one solve of the already-chosen unknowns, so the ratio favours scipy."]
     L += ["", "![Identification cost against the number of rows](identify_cost.svg)", ""]
+    if pyb:
+        L += ["### pybotics' calibration, where it fits", "",
+              "pybotics calibrates from tool positions measured in the arm's frame; it has no nests, "
+              "spheres or lengths, so it gets the variant it can take: the same arm and truth, "
+              f"{pyb['rows']} reference-instrument points (harness `identify-points`: 5 um and 2 arcsec "
+              "noise, seed 7), armcal identifying every parameter from them (instrument frame = arm "
+              "frame), pybotics fitting its MDH model of the nominal arm (every MDH parameter, tool "
+              f"position, world frame: {pyb['unknowns']} unknowns) with `optimize_accuracy` through "
+              "`least_squares(method='lm')` and finite differences, as its example does. The models "
+              "differ, so the fit is compared, not the parameters.", "",
+              "| | time | RMS point distance after (mm) |", "|---|---:|---:|",
+              f"| armcal `identify`, one thread | {pyb['armcal_one_thread_s'] * 1e3:.1f} ms | {pyb['armcal_rms_mm']:.4f} |",
+              f"| pybotics `optimize_accuracy` + `least_squares` | {pyb['s']:.1f} s ({pyb['cpu_s']:.1f} s CPU) | {pyb['rms_mm']:.4f} |",
+              "", f"pybotics / armcal: **{pyb['cpu_s'] / pyb['armcal_one_thread_s']:,.0f} times** (pybotics' CPU "
+              f"time, which the shared machine does not inflate, against armcal's best wall time); from "
+              f"{pyb['start_rms_mm']:.3f} mm at the nominal model both reach the same fit.", ""]
 
     L += ["## Monte Carlo", ""]
     if mc_a:
@@ -420,10 +438,9 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out) -> list[str]:
           "(`to_mdh`): an exact MDH model with the same number of links, world frame and tool position. "
           "`Robot.fk(q)` per pose (no batch call). pybotics 3.1.2's metadata asks numpy < 2 while pin needs "
           "numpy 2, so it is installed with `--no-deps`; its FK checks to 1e-12 mm on numpy 2.",
-          "* **pybotics' calibration** does not fit this problem: `pybotics.optimization` fits MDH, tool and "
-          "world parameters to measured tool positions in the world frame (reference-instrument points, "
-          "through `least_squares` with finite differences); it has no nests of unknown position, spheres "
-          "or calibrated lengths. It is not timed.",
+          "* **pybotics' calibration** does not fit the nest/sphere/length problem: `pybotics.optimization` "
+          "fits MDH, tool and world parameters to measured tool positions (reference-instrument points); "
+          "it is timed on that variant (above).",
           "* **armcal Python** (`crates/armcal-py`, built by `maturin build --release`): `Machine.fk` on "
           "the (n, dof) array in degrees; it releases the GIL and runs `fk_batch` in parallel chunks from "
           "10,000 poses.",

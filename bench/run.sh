@@ -27,6 +27,7 @@ MACHINES=("arm6:$ROOT/machines/romer-infinite-2.0.toml" "arm7:$ROOT/examples/tru
 if [[ -n "${BENCH_QUICK:-}" ]]; then ROWS=(300 3000); else ROWS=(300 1000 3000 10000 30000); fi
 MC_TRIALS=1000
 SCIPY_MC_TRIALS=20
+PYBOTICS_ROWS=300  # pybotics' calibration takes about 20 s of CPU for these
 # the peers' own numerics on one thread (armcal's one-core figures are one thread too)
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 # the timed steps run at this niceness (root can raise its priority; on a machine shared with
@@ -84,6 +85,9 @@ for rows in "${ROWS[@]}"; do
   $TIMED "$HARNESS" identify "$rows" "$OUT/identify_armcal_$rows.json"
   $TIMED "$PY" identify_scipy.py "$OUT/identify_armcal_$rows.json" "$OUT/identify_scipy_$rows.json"
 done
+echo "-- pybotics' calibration on the problem it fits: $PYBOTICS_ROWS instrument points"
+$TIMED "$HARNESS" identify-points "$PYBOTICS_ROWS" "$OUT/points_armcal.json"
+$TIMED "$PY" calibrate_pybotics.py "$OUT/points_armcal.json" "$OUT/points_pybotics.json"
 echo "-- Monte Carlo, $MC_TRIALS trials (scipy: $SCIPY_MC_TRIALS trials, per trial compared)"
 $TIMED "$HARNESS" monte-carlo "$MC_TRIALS" "$OUT/mc_armcal.json"
 $TIMED "$PY" identify_scipy.py "$OUT/mc_armcal.json" "$OUT/mc_scipy.json" --monte-carlo "$SCIPY_MC_TRIALS"

@@ -4,6 +4,7 @@
 //! ```text
 //! armcal-bench-harness fk MACHINE.toml POSES.f64 OUT.json [SIZES]   FK: one pose, fk_batch, fk_batch_par
 //! armcal-bench-harness identify ROWS OUT.json                      the criterion bench's 7-axis problem
+//! armcal-bench-harness identify-points ROWS OUT.json               the same arm from instrument points
 //! armcal-bench-harness monte-carlo TRIALS OUT.json                 its 300-row problem with a Monte Carlo
 //! armcal-bench-harness clock                                       the core's clock, from a chain of adds
 //! ```
@@ -49,7 +50,8 @@ fn run(args: &[String]) -> Res<()> {
             };
             (fk(Path::new(arg(1)?), Path::new(arg(2)?), &sizes)?, arg(3)?)
         }
-        "identify" => (identify_rows(arg(1)?.parse()?)?, arg(2)?),
+        "identify" => (identify_rows(problem::Problem::new(arg(1)?.parse()?)?)?, arg(2)?),
+        "identify-points" => (identify_rows(problem::Problem::points(arg(1)?.parse()?)?)?, arg(2)?),
         "monte-carlo" => (monte_carlo(arg(1)?.parse()?)?, arg(2)?),
         "clock" => {
             println!("{}", json!({ "clock_ghz": clock_ghz() }));
@@ -158,10 +160,10 @@ fn fk(machine: &Path, poses: &Path, sizes: &[usize]) -> Res<Value> {
     }))
 }
 
-/// The criterion bench's 7-axis identification from `rows` rows, timed on one thread and on
-/// the whole pool, with everything a reference implementation needs to solve the same problem.
-fn identify_rows(rows: usize) -> Res<Value> {
-    let p = problem::Problem::new(rows)?;
+/// An identification (the criterion bench's 7-axis problem, or its points-only variant), timed
+/// on one thread and on the whole pool, with everything a reference implementation needs to
+/// solve the same problem.
+fn identify_rows(p: problem::Problem) -> Res<Value> {
     let opts = armcal::identify::IdentifyOptions::all(7);
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let result = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &opts))?;

@@ -136,6 +136,34 @@ impl Problem {
         })
     }
 
+    /// Reference-instrument points only, in the arm's own frame (the problem pybotics'
+    /// calibration can take: measured tool positions): `rows` points of the same truth, the
+    /// bench's noise and seed.
+    pub fn points(rows: usize) -> Res<Self> {
+        let nominal = arm7()?;
+        let truth = with_errors(&nominal)?;
+        let opts = ArtefactSimOptions {
+            postures: 0,
+            reference_points: rows,
+            encoder_noise_arcsec: 2.0,
+            probing_noise_mm: 0.005,
+            seed: 7,
+            ..ArtefactSimOptions::default()
+        };
+        let artefacts = Artefacts {
+            targets: Vec::new(),
+            lengths: Vec::new(),
+            instrument_is_base: true,
+        };
+        let data = simulate_artefacts(&truth, &artefacts, &opts)?;
+        Ok(Problem {
+            nominal,
+            truth,
+            artefacts,
+            data,
+        })
+    }
+
     /// The problem and armcal's solution: the nominal machine, the artefacts, every row, and
     /// every unknown with its start value, its identified value and whether it was held.
     pub fn to_json(&self, r: &Identification) -> Value {
@@ -171,15 +199,17 @@ impl Problem {
         let mut kind = Vec::with_capacity(self.data.len());
         let mut target = Vec::with_capacity(self.data.len());
         let mut joints_rad = Vec::with_capacity(self.data.len());
+        let mut point_mm = Vec::with_capacity(self.data.len());
         for o in &self.data {
-            let (k, t) = match o.kind {
-                ObsKind::Nest { target } => ("nest", target as i64),
-                ObsKind::Sphere { target } => ("sphere", target as i64),
-                ObsKind::Point { .. } => ("point", -1),
+            let (k, t, p) = match o.kind {
+                ObsKind::Nest { target } => ("nest", target as i64, None),
+                ObsKind::Sphere { target } => ("sphere", target as i64, None),
+                ObsKind::Point { point_mm } => ("point", -1, Some(point_mm)),
             };
             kind.push(k);
             target.push(t);
             joints_rad.push(o.joints_rad.clone());
+            point_mm.push(p);
         }
         let params: Vec<Value> = r
             .params
@@ -195,7 +225,8 @@ impl Problem {
             "truth": machine(&self.truth),
             "targets": targets,
             "lengths": lengths,
-            "data": { "kind": kind, "target": target, "joints_rad": joints_rad },
+            "data": { "kind": kind, "target": target, "joints_rad": joints_rad,
+                      "point_mm": point_mm },
             "armcal": {
                 "params": params,
                 "residual_rms_mm": r.residual_rms_mm,
