@@ -72,8 +72,11 @@ def machine_info(out: Path) -> dict:
             versions[pkg] = md.version(pkg)
         except md.PackageNotFoundError:
             versions[pkg] = None
+    start, end = load(out / "run_start.json") or {}, load(out / "run_end.json") or {}
     return {
-        "date_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "date_utc": start.get("utc") or dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "run_end_utc": end.get("utc"),
+        "load_at_start": start.get("load_1_5_15"), "load_at_end": end.get("load_1_5_15"),
         "cpu_model": lscpu.get("Model name"),
         "cpu_family_model": f"{lscpu.get('CPU family')}/{lscpu.get('Model')}",
         "cpus": lscpu.get("CPU(s)"), "threads_per_core": lscpu.get("Thread(s) per core"),
@@ -84,6 +87,10 @@ def machine_info(out: Path) -> dict:
         "rustc": sh(["rustc", "--version"]), "gxx": sh(["g++", "--version"]).splitlines()[0:1],
         "versions": versions,
         "clock_ghz_measured": (load(out / "clock.json") or {}).get("clock_ghz"),
+        "tsc_ghz": float(lscpu.get("BogoMIPS", "0") or 0) / 2000.0,
+        # AMD family 25 models 0-15 are Zen 3 (Milan): the pipes the floor counts on
+        "core": "Zen 3" if lscpu.get("CPU family") == "25" and int(lscpu.get("Model", "99")) < 16
+        else "not Zen 3: the floor below assumes Zen 3's pipes",
     }
 
 
@@ -234,18 +241,20 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
     L = []
     v = machine["versions"]
     load1, load5, _ = machine["load_average_1_5_15"]
+    load_text = (f"{machine['load_at_start']} at the start and {machine['load_at_end']} at the end of the timings"
+                 if machine.get("load_at_start") else f"{load1:.1f} / {load5:.1f} when rendered")
     L += ["# armcal against its peers", "",
           "Produced by `bash bench/run.sh` (issue 10); every figure below is in `bench/results.json`.",
           "One machine, one run, the same arms, poses and rows for everyone.", "",
           "## The machine", "",
-          f"* {machine['date_utc']}; CPU `{machine['cpu_model']}` (family/model {machine['cpu_family_model']}, "
-          f"Zen 3), {machine['cpus']} CPUs, {machine['threads_per_core']} thread per core, "
+          f"* {machine['date_utc']} (timings until {machine.get('run_end_utc') or '?'}); CPU `{machine['cpu_model']}` (family/model {machine['cpu_family_model']}, "
+          f"{machine['core']}), {machine['cpus']} CPUs, {machine['threads_per_core']} thread per core, "
           f"{machine['hypervisor'] or 'no'} hypervisor; AVX2 {'yes' if machine['avx2'] else 'no'}, "
           f"FMA {'yes' if machine['fma'] else 'no'}, AVX-512 {'yes' if machine['avx512f'] else 'no'}.",
           f"* Clock while busy, measured by the harness (`clock`: a chain of dependent f64 additions at "
           f"3 cycles each, best of 400 runs of 10^6 additions): **{clock:.2f} GHz**.",
-          f"* **Shared machine**: two cores shared with other engineers' builds (load average "
-          f"{load1:.1f} / {load5:.1f} at the end of the run). Every figure is the best of several "
+          f"* **Shared machine**: two cores shared with other engineers' builds (load average 1 / 5 / 15 min "
+          f"{load_text}). Every figure is the best of several "
           "repetitions, which removes most but not all of the interference; ratios are taken within "
           "the same run.",
           f"* {machine['rustc']}; {' '.join(machine['gxx'])}; Python {machine['python']}; "
@@ -317,7 +326,7 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
           "and translation. Counted as AVX2 instructions, each doing 4 poses, by the Zen 3 pipe "
           "they need (2 FMA/multiply pipes, 2 add pipes, all 256 bits wide; integer and blend ops for the "
           "quadrant can issue on any of the four):", "",
-          "| per pose | FMA/mul pipe | add pipe | logic | flops (FMA = 2) |", "|---|---:|---:|---:|---:|",
+          "| operations per pose (= AVX2 instructions per 4 poses) | FMA/mul pipe | add pipe | logic | flops (FMA = 2) |", "|---|---:|---:|---:|---:|",
           f"| one sine/cosine pair (with theta + theta0) | {SINCOS_FMA_PIPE} | {SINCOS_ADD_PIPE} | {SINCOS_LOGIC} | 40 |",
           f"| one link | {LINK_FMA_PIPE} | {LINK_ADD_PIPE} | 0 | 15 |",
           f"| base pose | {BASE_FMA_PIPE} | {BASE_ADD_PIPE} | 0 | 18 |"]
@@ -330,10 +339,11 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
           "pose (the bound over all four pipes, (FMA + add + logic) / (4 x 4), is lower). "
           + "; ".join(f"{fk[k]['rust']['dof']} axes: {results['floor'][k]['cycles_per_pose']:.2f} cycles "
                       f"(all pipes: {results['floor'][k]['cycles_by_all_pipes']:.2f})" for k in fk)
-          + f". In ns at the measured clock ({clock:.2f} GHz; the TSC runs at 2.45 GHz, the boost clock "
-          "of this virtual CPU is not visible). Assumptions: one core, no SMT, loads and stores free (the "
-          "poses stream at 48-56 MB per 10^6, well inside the memory bandwidth at these rates), the "
-          "compiler keeps the 4-lane vectors full. A kernel with a cheaper sine/cosine (fewer polynomial "
+          + f". In ns at the measured clock ({clock:.2f} GHz; the TSC runs at "
+          f"{machine['tsc_ghz']:.2f} GHz (BogoMIPS / 2), the boost clock of this virtual CPU is not "
+          "visible). Assumptions: one core, no SMT; loads and stores free (72 bytes per pose for 6 axes, "
+          "80 for 7: about 11 GB/s at the floor's rate, below the ~20 GB/s one Zen 3 core streams; "
+          "assumed, not measured); the 4-lane vectors kept full. A kernel with a cheaper sine/cosine (fewer polynomial "
           "terms) would have a lower floor; this is the floor of the kernel armcal has.", ""]
 
     L += ["## Identification", "",

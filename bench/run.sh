@@ -64,6 +64,8 @@ fi
 
 say "4. poses (written once) and timings"
 cd "$BENCH"
+stamp() { printf '{"utc": "%s", "load_1_5_15": "%s"}\n' "$(date -u '+%Y-%m-%d %H:%M UTC')" "$(cut -d' ' -f1-3 /proc/loadavg)"; }
+stamp > "$OUT/run_start.json"
 POSE_ARGS=()
 for m in "${MACHINES[@]}"; do POSE_ARGS+=("${m%%:*}" "${m#*:}"); done
 "$PY" poses.py "$OUT" "$N_POSES" "${POSE_ARGS[@]}"
@@ -91,6 +93,8 @@ $TIMED "$PY" calibrate_pybotics.py "$OUT/points_armcal.json" "$OUT/points_pyboti
 echo "-- Monte Carlo, $MC_TRIALS trials (scipy: $SCIPY_MC_TRIALS trials, per trial compared)"
 $TIMED "$HARNESS" monte-carlo "$MC_TRIALS" "$OUT/mc_armcal.json"
 $TIMED "$PY" identify_scipy.py "$OUT/mc_armcal.json" "$OUT/mc_scipy.json" --monte-carlo "$SCIPY_MC_TRIALS"
+
+stamp > "$OUT/run_end.json"
 
 say "5. results.json, RESULTS.md, plots"
 "$PY" render.py "$OUT" "$BENCH"

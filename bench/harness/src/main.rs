@@ -50,8 +50,14 @@ fn run(args: &[String]) -> Res<()> {
             };
             (fk(Path::new(arg(1)?), Path::new(arg(2)?), &sizes)?, arg(3)?)
         }
-        "identify" => (identify_rows(problem::Problem::new(arg(1)?.parse()?)?)?, arg(2)?),
-        "identify-points" => (identify_rows(problem::Problem::points(arg(1)?.parse()?)?)?, arg(2)?),
+        "identify" => (
+            identify_rows(problem::Problem::new(arg(1)?.parse()?)?)?,
+            arg(2)?,
+        ),
+        "identify-points" => (
+            identify_rows(problem::Problem::points(arg(1)?.parse()?)?)?,
+            arg(2)?,
+        ),
         "monte-carlo" => (monte_carlo(arg(1)?.parse()?)?, arg(2)?),
         "clock" => {
             println!("{}", json!({ "clock_ghz": clock_ghz() }));
@@ -65,7 +71,11 @@ fn run(args: &[String]) -> Res<()> {
 
 fn parse_sizes(s: &str) -> Res<Vec<usize>> {
     s.split(',')
-        .map(|t| t.trim().parse::<usize>().map_err(|e| format!("size `{t}`: {e}").into()))
+        .map(|t| {
+            t.trim()
+                .parse::<usize>()
+                .map_err(|e| format!("size `{t}`: {e}").into())
+        })
         .collect()
 }
 
@@ -89,7 +99,11 @@ fn best_of<F: FnMut()>(min_reps: usize, mut f: F) -> (f64, usize) {
 fn read_poses(path: &Path, dof: usize) -> Res<Vec<f64>> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     if bytes.len() % (8 * dof) != 0 {
-        return Err(format!("{}: not a whole number of {dof}-angle poses", path.display()).into());
+        return Err(format!(
+            "{}: not a whole number of {dof}-angle poses",
+            path.display()
+        )
+        .into());
     }
     Ok(bytes
         .chunks_exact(8)
