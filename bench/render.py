@@ -301,11 +301,18 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
         if "py" in by_kind:
             py, par = by_kind["py"], by_kind["par"]
             r_l = py["largest"][1] / par["largest"][1]
-            r_b = py["best"][1] / batch["best"][1]
+            # the same count and the same path: the package runs fk_batch on one thread below
+            # 10,000 poses and fk_batch_par from there on
+            rust_one = dict(f["series"]["armcal fk_batch, one core"])
+            rust_par = dict(next(v for k, v in f["series"].items() if k.startswith("armcal fk_batch_par")))
+            per_count = [(n, t / (rust_one[n] if n < 10_000 else rust_par[n]))
+                         for n, t in f["series"]["armcal Python Machine.fk"] if n in rust_one]
             L.append(f"* armcal's Python call on 10^6 poses takes **{r_l:.2f} x** the Rust batch call it wraps "
-                     f"(`fk_batch_par`, same threads, same count); at the best counts Python / Rust one-core batch "
-                     f"= {r_b:.2f}; goal within {PY_GOAL}x: **{'met' if r_l <= PY_GOAL else 'NOT met'}**. The "
-                     "degrees-to-radians conversion is inside the Python call.")
+                     f"(`fk_batch_par`, same threads, same count); goal within {PY_GOAL}x: "
+                     f"**{'met' if r_l <= PY_GOAL else 'NOT met'}**. Python / Rust at each count (one-core "
+                     "`fk_batch` below 10,000 poses, `fk_batch_par` from there, as the package does): "
+                     + ", ".join(f"{n:,}: {r:.2f}" for n, r in per_count)
+                     + ". The degrees-to-radians conversion is inside the Python call.")
         checks = f["checks"]
         cpp = results["fk"][key]["pinocchio_cpp_check_max_mm"]
         L.append("* Checks against armcal before timing (tolerance 1e-9 mm): "
