@@ -413,11 +413,11 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
               "`least_squares(method='lm')` and finite differences, as its example does. The models "
               "differ, so the fit is compared, not the parameters.", "",
               "| | time | RMS point distance after (mm) |", "|---|---:|---:|",
-              f"| armcal `identify`, one thread | {pyb['armcal_one_thread_s'] * 1e3:.1f} ms | {pyb['armcal_rms_mm']:.4f} |",
-              f"| pybotics `optimize_accuracy` + `least_squares` | {pyb['s']:.1f} s ({pyb['cpu_s']:.1f} s CPU) | {pyb['rms_mm']:.4f} |",
+              f"| armcal `identify`, one thread | {pyb['armcal_one_thread_s'] * 1e3:.1f} ms | {pyb['armcal_rms_mm']:.5f} |",
+              f"| pybotics `optimize_accuracy` + `least_squares` | {pyb['s']:.1f} s ({pyb['cpu_s']:.1f} s CPU) | {pyb['rms_mm']:.5f} |",
               "", f"pybotics / armcal: **{pyb['cpu_s'] / pyb['armcal_one_thread_s']:,.0f} times** (pybotics' CPU "
               f"time, which the shared machine does not inflate, against armcal's best wall time); from "
-              f"{pyb['start_rms_mm']:.3f} mm at the nominal model both reach the same fit.", ""]
+              f"{pyb['start_rms_mm']:.3f} mm at the nominal model both reach the same fit (to 0.1 %).", ""]
 
     L += ["## Monte Carlo", ""]
     if mc_a:
