@@ -261,6 +261,8 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
           f"pin {v['pin']}, roboticstoolbox-python {v['roboticstoolbox-python']}, pybotics {v['pybotics']}, "
           f"scipy {v['scipy']}, numpy {v['numpy']}; peers' BLAS on one thread (`OPENBLAS_NUM_THREADS=1`).", ""]
 
+    head_at = len(L)
+    head: list[str] = []
     L += ["## Forward kinematics", "",
           "The probe-ball centre of 10^6 poses drawn uniformly within the joint ranges (`bench/poses.py`, "
           "seed 1, written once to `bench/out/poses_*.f64` and read by every implementation). "
@@ -290,6 +292,11 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
             fastest_l = min(peer_rows, key=lambda r: r["largest"][1])
             ratio_b = fastest["best"][1] / batch["best"][1]
             ratio_l = fastest_l["largest"][1] / batch["largest"][1]
+            head.append(f"* FK, {ARMS[key].split(' (')[0]}: `fk_batch` on one core {fmt_ns(batch['best'][1])} ns "
+                        f"per pose, **{ratio_b:.1f}x faster** than the fastest peer ({fastest['label']}, "
+                        f"{fmt_ns(fastest['best'][1])} ns; goal 20x: {'met' if min(ratio_b, ratio_l) >= FK_GOAL_RATIO else 'not met'}), "
+                        f"at **{batch['best'][1] / floor_ns:.1f}x** the floor of {floor_ns:.2f} ns (goal 2x: "
+                        f"{'met' if batch['best'][1] / floor_ns <= FLOOR_GOAL else 'not met'}).")
             L += ["", f"* Fastest peer call: {fastest['label']} ({fastest['call']}), {fmt_ns(fastest['best'][1])} ns "
                       f"per pose; armcal's `fk_batch` on one core is **{ratio_b:.1f} times faster** per pose at the "
                       f"best counts ({ratio_l:.1f} times at 10^6 poses against the peers' largest counts); goal "
@@ -307,6 +314,8 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
             rust_par = dict(next(v for k, v in f["series"].items() if k.startswith("armcal fk_batch_par")))
             per_count = [(n, t / (rust_one[n] if n < 10_000 else rust_par[n]))
                          for n, t in f["series"]["armcal Python Machine.fk"] if n in rust_one]
+            head.append(f"  Python `Machine.fk` on 10^6 poses takes **{r_l:.2f}x** the time of the Rust batch call (goal 1.5x: "
+                        f"{'met' if r_l <= PY_GOAL else 'not met'}).")
             L.append(f"* armcal's Python call on 10^6 poses takes **{r_l:.2f} x** the Rust batch call it wraps "
                      f"(`fk_batch_par`, same threads, same count); goal within {PY_GOAL}x: "
                      f"**{'met' if r_l <= PY_GOAL else 'NOT met'}**. Python / Rust at each count (one-core "
@@ -390,6 +399,13 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
                  f"{agree('trf')} | {agree('lm_2point')} | {jc} |")
     goal_rows = [e for e in ident if e["rows"] in (3000, 30000) and e.get("lm")]
     if goal_rows:
+        head.append("* Identification (7 axes, same residuals, same solution to "
+                    + ", ".join(f"{e['lm_agreement']['max_abs_diff_mm']:.0e} mm at {e['rows']:,} rows" for e in goal_rows)
+                    + "): scipy `lm` with the analytic Jacobian / armcal = "
+                    + ", ".join(f"**{e['lm'] / e['armcal_one_s']:.1f}x** ({e['rows']:,} rows)" for e in goal_rows)
+                    + "; with scipy's default differences "
+                    + ", ".join(f"{e['lm_2point'] / e['armcal_one_s']:.1f}x" for e in goal_rows if e.get("lm_2point"))
+                    + f" (goal 20x: {'met' if all(e['lm'] / e['armcal_one_s'] >= IDENT_GOAL_RATIO for e in goal_rows) else 'not met'}).")
         L += ["", "Goal (issue 10): identification at least 20 times faster than scipy on the same problem. "
               + "; ".join(f"{e['rows']:,} rows: scipy lm with the analytic Jacobian / armcal = "
                           f"{e['lm'] / e['armcal_one_s']:.1f}"
@@ -419,6 +435,9 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
               f"time, which the shared machine does not inflate, against armcal's best wall time); from "
               f"{pyb['start_rms_mm']:.3f} mm at the nominal model both reach the same fit (to 0.1 %).", ""]
 
+    if pyb:
+        head.append(f"* pybotics' calibration on {pyb['rows']} instrument points: {pyb['cpu_s']:.1f} s CPU against "
+                    f"armcal's {pyb['armcal_one_thread_s'] * 1e3:.1f} ms, the same fit.")
     L += ["## Monte Carlo", ""]
     if mc_a:
         t = mc_a["timing"]
@@ -428,6 +447,9 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
                  f"{t['per_trial_s'] * 1e3:.2f} ms per trial).")
         if mc_s and mc_s.get("monte_carlo"):
             s = mc_s["monte_carlo"]
+            head.append(f"* Monte Carlo, {t['trials']:,} trials of the 300-row problem: armcal {t['with_monte_carlo_s']:.2f} s "
+                        f"on {t['pool_threads']} threads; scipy about {s['per_trial_s'] * t['trials']:.0f} s "
+                        f"(**{s['per_trial_s'] / t['per_trial_s']:.1f}x**, extrapolated from {s['trials_timed']} trials).")
             L.append(f"scipy (the reference model, `lm`, analytic Jacobian, one thread): {s['trials_timed']} trials "
                      f"timed, {s['per_trial_s'] * 1e3:.1f} ms per trial, so {t['trials']:,} trials would take "
                      f"about {s['per_trial_s'] * t['trials']:.0f} s: **{s['per_trial_s'] / t['per_trial_s']:.1f} "
@@ -464,6 +486,7 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
           "* The Rust harness calls only the public API (`Chain::fk`, `fk_batch`, `fk_batch_par`, "
           "`identify`), so a faster kernel behind them is measured by running `bash bench/run.sh` again.",
           ""]
+    L[head_at:head_at] = ["## Headline (best counts; details below)", ""] + head + [""]
     return L
 
 
