@@ -6,6 +6,7 @@
 #
 #   bash bench/run.sh            # everything (about 10 minutes on a fresh machine, most of it builds)
 #   BENCH_QUICK=1 bash bench/run.sh   # fewer identification sizes (a smoke run)
+#   BENCH_VENV=../wt/bench/.venv BENCH_TARGET_DIR=../wt/bench/target bash bench/run.sh   # reuse builds
 #
 # Steps: (1) a virtual environment bench/.venv with the peers (PyPI wheels, pinned in
 # bench/requirements.txt); (2) the armcal wheel and the Rust harness bench/harness (its own
@@ -16,10 +17,12 @@ set -euo pipefail
 
 BENCH="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 ROOT="$(dirname "$BENCH")"
-VENV="$BENCH/.venv"
+# BENCH_VENV / BENCH_TARGET_DIR reuse another checkout's venv and builds (dependencies are
+# not rebuilt; armcal itself is, from this checkout's sources)
+VENV="${BENCH_VENV:-$BENCH/.venv}"
 PY="$VENV/bin/python"
 OUT="$BENCH/out"
-export CARGO_TARGET_DIR="$BENCH/target"
+export CARGO_TARGET_DIR="${BENCH_TARGET_DIR:-$BENCH/target}"
 HARNESS="$CARGO_TARGET_DIR/release/armcal-bench-harness"
 PIN_FK="$CARGO_TARGET_DIR/pin_fk"
 N_POSES=1000000
