@@ -55,14 +55,17 @@ nice cargo build --release --quiet --manifest-path "$BENCH/harness/Cargo.toml"
 
 say "3. the Pinocchio C++ harness (headers of the pin wheel)"
 PREFIX="$("$PY" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/cmeel.prefix"
-if [[ ! -x "$PIN_FK" || "$BENCH/pin_fk.cpp" -nt "$PIN_FK" ]]; then
+PIN_FLAGS=(-O3 -march=native -DNDEBUG -std=c++17 -I"$PREFIX/include" -I"$PREFIX/include/eigen3"
+  -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30
+  -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS -DBOOST_FUSION_INVOKE_MAX_ARITY=12)
+# rebuilt when the source, the flags or the pin version change (not on a newer mtime alone:
+# a checkout or merge touches the file, and the build takes minutes on a busy machine)
+PIN_SIG="$( { cat "$BENCH/pin_fk.cpp"; echo "${PIN_FLAGS[*]}"; "$PY" -c "import pinocchio; print(pinocchio.__version__)"; } | sha256sum | cut -c1-32)"
+if [[ ! -x "$PIN_FK" || "$(cat "$PIN_FK.sig" 2>/dev/null)" != "$PIN_SIG" ]]; then
   # the definitions are those of the pinocchio CMake target in the wheel; header-only (no
   # PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION), so the whole FK is compiled for this CPU
-  nice g++ -O3 -march=native -DNDEBUG -std=c++17 \
-    -I"$PREFIX/include" -I"$PREFIX/include/eigen3" \
-    -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 \
-    -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \
-    "$BENCH/pin_fk.cpp" -o "$PIN_FK"
+  nice g++ "${PIN_FLAGS[@]}" "$BENCH/pin_fk.cpp" -o "$PIN_FK"
+  echo "$PIN_SIG" > "$PIN_FK.sig"
 fi
 
 say "4. poses (written once) and timings"
