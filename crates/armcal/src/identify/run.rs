@@ -453,6 +453,10 @@ pub fn identify(
             );
             problem.weights = weights.clone();
             let x0 = problem.x0();
+            // the previous round's solution is replaced by this one: free its Jacobian (the
+            // largest thing a run holds: 8 bytes x residuals x unknowns) before this round
+            // builds its own
+            drop(outcome.take());
             let sol = levenberg_marquardt(|x| problem.eval(x), |x| problem.residuals(x), x0, &lm)
                 .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
             current = problem.state(&sol.x)?;

@@ -61,7 +61,8 @@ pub struct LmResult {
 /// Minimise `|r(x)|^2`; `eval` gives residuals and Jacobian, `residuals` the residuals alone
 /// (what a trial step needs; the Jacobian is evaluated only where a step is accepted). Either
 /// returns `None` where the model cannot be evaluated (the step is then rejected). Returns
-/// `None` if it cannot be evaluated at `x0`.
+/// `None` if it cannot be evaluated at `x0` (or, after a step, no longer at the current
+/// point, which a deterministic model never does).
 pub fn levenberg_marquardt(
     eval: impl Fn(&DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)>,
     residuals: impl Fn(&DVector<Real>) -> Option<DVector<Real>>,
@@ -155,7 +156,15 @@ pub fn levenberg_marquardt(
             // predicted decrease of the linear model: dy^T (lambda dy - g)
             let predicted = dy.dot(&(dy.scale(lambda) - &g));
             if cost_new < cost {
+                // the step is taken: free the old Jacobian before the new one is built, so
+                // that a large problem holds one, not two
+                drop(std::mem::replace(&mut j, DMatrix::zeros(0, 0)));
                 let Some((r_new, j_new)) = eval(&x_new) else {
+                    // rare: the new point cannot be differentiated; stay, rebuild the old one
+                    let Some((_, j_old)) = eval(&x) else {
+                        return None;
+                    };
+                    j = j_old;
                     lambda *= nu;
                     nu *= 2.0;
                     continue;
