@@ -54,6 +54,10 @@ pub enum Command {
     Test(TestArgs),
     /// Simulate the test logs of ISO 10360-12 or ASME B89.4.22 with a virtual arm.
     SimulateTest(SimulateTestArgs),
+    /// The operator's procedure of the ISO 10360-12 or ASME B89.4.22 tests: where to put each
+    /// artefact, how to probe it, which log rows to record (Markdown), and the postures that
+    /// reach every point on the nominal machine (CSV).
+    PlanTest(PlanTestArgs),
     /// A self-contained HTML report of an identification and the standards' figures.
     Report(ReportArgs),
     /// Recompute the paper's printed results from its printed inputs (its unit slip shown);
@@ -740,6 +744,35 @@ pub struct ReportArgs {
     pub out: OutputFlags,
 }
 
+/// `armcal plan-test`.
+#[derive(Debug, Args)]
+pub struct PlanTestArgs {
+    /// The standard.
+    #[arg(value_enum)]
+    pub suite: SuiteArg,
+    /// The machine file (TOML): the nominal arm whose size sets the placements and whose
+    /// inverse kinematics gives the postures.
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// Artefacts file: spheres, nests and calibrated lengths (positions given there are not
+    /// used: the procedure places the artefacts).
+    #[arg(long)]
+    pub artefacts: PathBuf,
+    /// The procedure to write (Markdown).
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Also write the postures (CSV in the test log's columns: the nominal machine's joint
+    /// angles reaching every point; `armcal test` reads it).
+    #[arg(long)]
+    pub poses: Option<PathBuf>,
+    /// Seed of the inverse kinematics' random starts (the postures).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output options.
+    #[command(flatten)]
+    pub out: OutputFlags,
+}
+
 /// `armcal simulate-test`.
 #[derive(Debug, Args)]
 pub struct SimulateTestArgs {
@@ -756,6 +789,11 @@ pub struct SimulateTestArgs {
     /// Random seed; the same seed gives the same file.
     #[arg(long)]
     pub seed: u64,
+    /// Place the artefacts by this machine's size (the nominal machine `armcal plan-test`
+    /// was given), so the log follows that procedure's positions exactly; default: the
+    /// truth's size.
+    #[arg(long)]
+    pub machine: Option<PathBuf>,
     /// Encoder noise, one standard deviation, arcsec (at most 3600).
     #[arg(long, default_value_t = 0.0, value_parser = parse_encoder_noise_arcsec)]
     pub encoder_noise_arcsec: f64,

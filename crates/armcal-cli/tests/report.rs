@@ -170,4 +170,62 @@ fn the_report_holds_the_figures_tables_and_plots() {
     assert!(e.contains("FAIL") && e.contains("pass"), "{e}");
     // the words of what cannot be seen
     assert!(text.contains("What the data cannot see") && text.contains("held at nominal"));
+    // the standards' limit column: e_uni's 0.05 from the spec
+    assert!(e.contains("0.050000"), "{e}");
+    let div_svgs = |id: &str| {
+        doc.descendants()
+            .find(|n| n.attribute("id") == Some(id))
+            .unwrap_or_else(|| panic!("section {id}"))
+            .descendants()
+            .filter(|n| n.tag_name().name() == "svg")
+            .count()
+    };
+    for id in ["row-residuals", "target-residuals", "standards-plot"] {
+        assert_eq!(div_svgs(id), 1, "{id} has its plot");
+    }
+    // the per-row plot: one point per row (150 data rows + 2 lengths) and the 10 worst marked
+    let rows_plot = doc
+        .descendants()
+        .find(|n| n.attribute("id") == Some("row-residuals"))
+        .expect("row residuals");
+    let circles: Vec<_> = rows_plot
+        .descendants()
+        .filter(|n| n.tag_name().name() == "circle")
+        .collect();
+    assert_eq!(circles.len(), 152 + 10, "points and marks");
+    // the dates and the inputs with their counts
+    let dates = doc
+        .descendants()
+        .find(|n| n.attribute("id") == Some("dates"))
+        .and_then(|n| n.text())
+        .expect("dates");
+    assert!(dates.contains("Report written 20") && dates.contains("UTC"), "{dates}");
+    let inputs: Vec<String> = table("inputs")
+        .children()
+        .filter(|n| n.tag_name().name() == "tr")
+        .map(|r| {
+            r.descendants()
+                .filter_map(|n| n.text())
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    // header, result, 2 test files, 1 data file
+    assert_eq!(inputs.len(), 5, "{inputs:?}");
+    assert!(inputs.iter().any(|r| r.starts_with("--data") && r.contains("150 rows")), "{inputs:?}");
+    assert!(inputs.iter().any(|r| r.starts_with("--result") && r.contains("150 rows")), "{inputs:?}");
+    assert_eq!(inputs.iter().filter(|r| r.starts_with("--test")).count(), 2);
+    // angle parameters in degrees with their names, lengths in mm
+    let params: Vec<String> = table("params")
+        .children()
+        .filter(|n| n.tag_name().name() == "tr")
+        .map(|r| {
+            r.descendants()
+                .filter_map(|n| n.text())
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    assert!(params.iter().any(|r| r.contains("dalpha_3 (deg)") && r.contains(" deg ")), "{params:?}");
+    assert!(params.iter().any(|r| r.contains("a_2 (mm)")), "{params:?}");
 }

@@ -236,3 +236,160 @@ fn bad_input_is_refused_with_its_place_and_exit_code_2() {
     ]);
     assert_eq!(code, 2);
 }
+
+/// IK round-off of a noise-free virtual arm, mm (IK converges to 1e-9 mm).
+const IK_ROUND_OFF_MM: f64 = 1e-6;
+/// The procedure prints positions to 0.1 mm: a printed value is within 0.05 mm of the
+/// layout's (plus float slack).
+const PRINTED_MM: f64 = 0.051;
+
+/// Every `(x, y, z) mm` centre a procedure's steps place an artefact at, in order.
+fn placed_centres(md: &str) -> Vec<[f64; 3]> {
+    md.lines()
+        .filter_map(|l| {
+            let rest = l.split("with its centre at (").nth(1)?;
+            let inner = rest.split(") mm").next()?;
+            let v: Vec<f64> = inner
+                .split(',')
+                .map(|x| x.trim().parse::<f64>().expect("a number"))
+                .collect();
+            Some([v[0], v[1], v[2]])
+        })
+        .collect()
+}
+
+#[test]
+fn plan_test_writes_the_positions_simulate_test_simulates() {
+    use armcal::kinematics::Chain;
+    use armcal::standards::layout::{layout, reach_and_shoulder, Contact};
+    use armcal::standards::Suite;
+    let d = tmp("plan");
+    let nominal = armcal_io::machine_toml::read_machine(&root().join(ARM7)).expect("machine");
+    let truth_file = "examples/truth/arm7-errors.toml";
+    let truth = armcal_io::machine_toml::read_machine(&root().join(truth_file)).expect("truth");
+    let art = armcal_io::artefacts::read_artefacts(&root().join(ART)).expect("artefacts");
+    let (reach_mm, shoulder) = reach_and_shoulder(&nominal);
+    for (suite, code) in [
+        (Suite::Iso10360_12, "iso10360-12"),
+        (Suite::B89_4_22, "b89.4.22"),
+    ] {
+        let md = d.join(format!("{code}.md"));
+        let poses = d.join(format!("{code}-poses.csv"));
+        let term = ok(&[
+            "plan-test",
+            code,
+            "--machine",
+            ARM7,
+            "--artefacts",
+            ART,
+            "--output",
+            s(&md),
+            "--poses",
+            s(&poses),
+        ]);
+        assert!(term.contains("placements"), "{term}");
+        let text = std::fs::read_to_string(&md).expect("procedure written");
+        assert!(text.contains("## Step 1.") && text.contains("test,position,articulation,target"));
+        let lay = layout(&nominal, &art.artefacts, suite).expect("layout");
+        // the procedure's centres are the layout's, in order; all in the arm's reach
+        let printed = placed_centres(&text);
+        assert_eq!(printed.len(), lay.placements.len(), "{code}: one line per placement");
+        for (p, q) in lay.placements.iter().zip(&printed) {
+            for k in 0..3 {
+                assert!((p.centre_mm[k] - q[k]).abs() < PRINTED_MM, "{code}: {p:?} vs {q:?}");
+            }
+            let r = (nalgebra::Vector3::from(p.centre_mm) - shoulder).norm();
+            assert!(
+                r > 0.2 * reach_mm && r < 0.8 * reach_mm,
+                "{code}: {:?} at {r:.0} mm from the shoulder, reach {reach_mm:.0} mm",
+                p.centre_mm
+            );
+        }
+        match suite {
+            Suite::Iso10360_12 => {
+                // 2 P_Size positions, 5 L_Dia articulations, 2 lengths x 7 orientations x 3
+                // repeats x 2 ends
+                assert_eq!(lay.placements.len(), 2 + 5 + 2 * 7 * 3 * 2);
+                assert!(text.contains("along +X-Y+Z (azimuth -45.0 deg, elevation 35.3 deg)"));
+            }
+            Suite::B89_4_22 => {
+                // 3 SPAT locations, 1 sphere, 20 ball-bar placements x 2 ends
+                assert_eq!(lay.placements.len(), 3 + 1 + 20 * 2);
+                for loc in ["near reach, 0.30 R", "middle reach, 0.50 R", "far reach, 0.70 R"] {
+                    assert!(text.contains(loc), "{loc}");
+                }
+            }
+        }
+        // the postures reach the points on the nominal machine: zero figures
+        let json = d.join(format!("{code}-poses.json"));
+        ok(&[
+            "test", code, "--machine", ARM7, "--log", s(&poses), "--artefacts", ART, "--json",
+            s(&json),
+        ]);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
+        for k in armcal::standards::FIGURE_NAMES {
+            if let Some(x) = v[k].as_f64() {
+                assert!(x.abs() < ROUND_OFF_MM, "{code} {k} = {x:e} on the planned postures");
+            }
+        }
+        // the virtual arm placed by the nominal machine's size runs exactly this layout
+        let log = d.join(format!("{code}-sim.csv"));
+        ok(&[
+            "simulate-test", code, "--truth", truth_file, "--machine", ARM7, "--artefacts", ART,
+            "--seed", "3", "--output", s(&log),
+        ]);
+        let rows = armcal_io::test_log::read_test_log(&log, &truth, &art)
+            .expect("log")
+            .rows;
+        let chain = Chain::new(&truth);
+        let mut k = 0;
+        for p in &lay.placements {
+            for _ in 0..p.rows() {
+                let r = &rows[k];
+                k += 1;
+                assert_eq!((r.test, r.position, r.articulation, r.target),
+                    (p.test, p.position, p.articulation, p.target));
+                let dist = (nalgebra::Vector3::from(chain.fk(&r.joints_rad))
+                    - nalgebra::Vector3::from(p.centre_mm))
+                .norm();
+                let want = match &p.contact {
+                    Contact::Seat { .. } => 0.0,
+                    Contact::Touch { radius_mm, .. } => *radius_mm,
+                };
+                assert!((dist - want).abs() < IK_ROUND_OFF_MM, "{code} row {k}: {dist} vs {want}");
+            }
+        }
+        assert_eq!(k, rows.len());
+    }
+}
+
+#[test]
+fn plan_test_refuses_bad_arguments_with_exit_2() {
+    let d = tmp("plan-bad");
+    let out = d.join("p.md");
+    let empty = d.join("empty.toml");
+    std::fs::write(&empty, "# no artefacts\n").expect("file");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["plan-test", "iso9999", "--machine", ARM7, "--artefacts", ART, "--output", s(&out)], "iso9999"),
+        (vec!["plan-test", "iso10360-12", "--machine", ARM7, "--artefacts", ART], "--output"),
+        (vec!["plan-test", "b89.4.22", "--machine", "nope.toml", "--artefacts", ART, "--output", s(&out)], "nope.toml"),
+        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", s(&empty), "--output", s(&out)], "nothing to place"),
+        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", ARM7], "--machine"),
+        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", s(&out), "--seed", "-1"], "--seed"),
+    ];
+    for (args, needle) in cases {
+        let (code, err) = fails(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote nothing");
+    }
+    // simulate-test's --machine must have the truth's joint count
+    let (code, err) = fails(&[
+        "simulate-test", "b89.4.22", "--truth", "examples/truth/arm7-errors.toml", "--machine",
+        "machines/romer-infinite-2.0.toml", "--artefacts", ART, "--seed", "1", "--output",
+        s(&d.join("x.csv")),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("joints"), "{err}");
+}

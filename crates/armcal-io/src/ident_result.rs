@@ -28,7 +28,9 @@
 //! * `solver`: `{iterations, evaluations, converged, reason}`.
 //! * `residual_rms_mm`; `residuals_by_kind`, `residuals_by_target`: `[{name, rows, rms_mm,
 //!   max_mm}]`; `worst_rows`: `[{file, line, kind, target, residual_mm}]` (a length's row is
-//!   its `[[length]]` table in the artefacts file).
+//!   its `[[length]]` table in the artefacts file); `row_residuals_mm`: every row's residual
+//!   length in the data's order (the files in order, rows in file order), then one per
+//!   calibrated length.
 //! * `chi2_per_dof` (`null` unweighted), `dof_residual` (residuals minus free unknowns),
 //!   `point_std_mm`, `length_500_std_mm`.
 //! * `noise`: `{instrument_mm, encoder_arcsec}` or `null` (unweighted);
@@ -236,6 +238,10 @@ pub struct IdentResult {
     pub residuals_by_target: Vec<ResidualJson>,
     /// The worst rows, largest first.
     pub worst_rows: Vec<WorstRowJson>,
+    /// Every row's residual length, mm, data order then the lengths (empty in results
+    /// written before this key existed).
+    #[serde(default)]
+    pub row_residuals_mm: Vec<f64>,
     /// Weighted: chi2 per degree of freedom.
     pub chi2_per_dof: Option<f64>,
     /// Residuals minus free unknowns.
@@ -437,6 +443,7 @@ impl IdentResult {
             residuals_by_kind: id.residuals_by_kind.iter().map(group_json).collect(),
             residuals_by_target: id.residuals_by_target.iter().map(group_json).collect(),
             worst_rows,
+            row_residuals_mm: id.row_residuals_mm.clone(),
             chi2_per_dof: id.chi2_per_dof,
             dof_residual: id.dof,
             point_std_mm: id.point_std_mm,
@@ -504,6 +511,7 @@ impl IdentResult {
         for w in &self.worst_rows {
             check("worst_rows.residual_mm", &[w.residual_mm])?;
         }
+        check("row_residuals_mm", &self.row_residuals_mm)?;
         check("chi2_per_dof", self.chi2_per_dof.as_slice())?;
         check("point_std_mm", &[self.point_std_mm])?;
         check("length_500_std_mm", &[self.length_500_std_mm])?;
@@ -650,6 +658,7 @@ mod tests {
                 target: "h".into(),
                 residual_mm: 2e-12,
             }],
+            row_residuals_mm: vec![2e-12, 1e-12, 1e-12],
             chi2_per_dof: None,
             dof_residual: 7,
             point_std_mm: 0.001,

@@ -4,8 +4,12 @@
 //!
 //! Sections: what was calibrated and from which data; the parameters (nominal, identified,
 //! change, uncertainty) with plots of the changes and their 2-sigma bars; what the data cannot
-//! see, in words; the singular values on a log scale; residuals per target and the worst rows;
-//! the standards' figures of every `armcal test` JSON given, side by side, with the spec.
+//! see, in words; the singular values on a log scale; residuals per target (table and bars),
+//! every row's residual in order with the worst marked, and the worst rows by file and line;
+//! the standards' figures of every `armcal test` JSON given, side by side, with the spec's
+//! limit and a bar plot. Angles are shown in degrees, lengths in mm, each parameter named
+//! with its unit (`dalpha_3 (deg)`); the report's date, the result file's date and every
+//! input file with what it holds head the report.
 
 use crate::ident_result::IdentResult;
 use plotters::prelude::*;
@@ -34,6 +38,50 @@ pub struct Coverage {
     pub files: Vec<String>,
     /// Per joint: its range, deg, and every row's angle, deg.
     pub joints: Vec<((f64, f64), Vec<f64>)>,
+}
+
+/// When and from which files the report was made.
+#[derive(Debug, Clone, Default)]
+pub struct ReportMeta {
+    /// When the report was written, UTC (`YYYY-MM-DD hh:mm:ss UTC`).
+    pub written_utc: String,
+    /// When the result file was last modified (the calibration's date), UTC, if known.
+    pub result_modified_utc: Option<String>,
+    /// Every input file: its role (`--result`, `--test`, `--data`), its name, and what it
+    /// holds (e.g. `150 rows`).
+    pub inputs: Vec<(String, String, String)>,
+}
+
+/// `YYYY-MM-DD hh:mm:ss UTC` of seconds since the Unix epoch (proleptic Gregorian calendar;
+/// Howard Hinnant's `civil_from_days`).
+pub fn utc_date_time(unix_s: i64) -> String {
+    let days = unix_s.div_euclid(86_400);
+    let secs = unix_s.rem_euclid(86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
+        secs / 3600,
+        (secs / 60) % 60,
+        secs % 60
+    )
+}
+
+/// A parameter's name for people: the unit suffix off, the unit in brackets (angles in
+/// degrees): `b_2_mm` -> `b_2 (mm)`, `dalpha_3_rad` -> `dalpha_3 (deg)`.
+pub fn display_name(name: &str, is_angle: bool) -> String {
+    let base = name
+        .strip_suffix("_rad")
+        .or_else(|| name.strip_suffix("_mm"))
+        .unwrap_or(name);
+    format!("{base} ({})", if is_angle { "deg" } else { "mm" })
 }
 
 /// One `armcal test` JSON for the report: a label (its file) and the document.
@@ -194,6 +242,142 @@ fn coverage_svg(joint: usize, range_deg: (f64, f64), angles_deg: &[f64]) -> Resu
     Ok(s)
 }
 
+/// How many of the largest per-row residuals the plot marks (the result's worst rows).
+pub const WORST_MARKED: usize = 10;
+
+/// Every row's residual in order, the [`WORST_MARKED`] largest marked in red.
+fn rows_svg(residuals_mm: &[f64]) -> Result<String, String> {
+    let mut order: Vec<usize> = (0..residuals_mm.len()).collect();
+    order.sort_by(|a, b| residuals_mm[*b].total_cmp(&residuals_mm[*a]));
+    order.truncate(WORST_MARKED);
+    let top = residuals_mm.iter().copied().fold(1e-12, f64::max) * 1.1;
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (1000, 300)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "residual of every row, in the data's order (red: the {} worst)",
+                    order.len()
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0f64..residuals_mm.len().max(1) as f64, 0.0..top)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("row (data files in order, then the calibrated lengths)")
+            .y_desc("residual, mm")
+            .y_label_formatter(&|v| format!("{v:.2e}"))
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(
+                residuals_mm
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| Circle::new((i as f64 + 0.5, *v), 2, BLUE.filled())),
+            )
+            .map_err(plot_err)?;
+        chart
+            .draw_series(
+                order
+                    .iter()
+                    .map(|i| Circle::new((*i as f64 + 0.5, residuals_mm[*i]), 5, RED.filled())),
+            )
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(s)
+}
+
+/// Grouped bars: one group per label, one bar per series (e.g. RMS and max per target, or a
+/// figure per test file), with an optional limit line per group.
+fn bars_svg(
+    title: &str,
+    y_desc: &str,
+    labels: &[String],
+    series: &[(&str, Vec<f64>)],
+    limits: &[Option<f64>],
+) -> Result<String, String> {
+    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN];
+    let n = labels.len().max(1);
+    let k = series.len().max(1);
+    let top = series
+        .iter()
+        .flat_map(|(_, v)| v.iter().map(|x| x.abs()))
+        .chain(limits.iter().flatten().copied())
+        .fold(1e-12, f64::max)
+        * 1.15;
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0f64..n as f64, 0.0..top)
+            .map_err(plot_err)?;
+        let names: Vec<String> = labels.to_vec();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .y_desc(y_desc)
+            .x_labels(n + 1)
+            .x_label_formatter(&|x| {
+                let i = x.floor() as usize;
+                if (x - x.floor() - 0.5).abs() < 0.26 {
+                    names.get(i).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|v| format!("{v:.2e}"))
+            .draw()
+            .map_err(plot_err)?;
+        let w = 0.8 / k as f64;
+        for (j, (label, vals)) in series.iter().enumerate() {
+            let c = colours[j % colours.len()];
+            chart
+                .draw_series(vals.iter().enumerate().map(|(i, v)| {
+                    let x0 = i as f64 + 0.1 + w * j as f64;
+                    Rectangle::new([(x0, 0.0), (x0 + w, v.abs())], c.mix(0.7).filled())
+                }))
+                .map_err(plot_err)?;
+            let _ = label;
+        }
+        for (i, l) in limits.iter().enumerate() {
+            if let Some(l) = l {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(i as f64 + 0.05, *l), (i as f64 + 0.95, *l)],
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(plot_err)?;
+            }
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(s)
+}
+
+/// The series' names and colours, for a caption: `blue: rms, red: max`.
+fn series_key(series: &[&str]) -> String {
+    let names = ["blue", "red", "green", "magenta", "cyan"];
+    series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| format!("{}: {s}", names[i % names.len()]))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn strip_xml_decl(svg: &str) -> &str {
     match svg.find("<svg") {
         Some(i) => &svg[i..],
@@ -220,6 +404,7 @@ pub fn render_report(
     result_label: &str,
     tests: &[TestDoc],
     coverage: Option<&Coverage>,
+    meta: &ReportMeta,
 ) -> Result<String, String> {
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html xmlns=\"http://www.w3.org/1999/xhtml\"><head><meta charset=\"utf-8\"/>");
@@ -234,6 +419,29 @@ pub fn render_report(
         font-weight:bold}.pass{color:#070}.held{color:#888}</style></head><body>",
     );
     h.push_str(&format!("<h1>Calibration report: {}</h1>", esc(&r.machine)));
+    h.push_str(&format!(
+        "<p id=\"dates\">Report written {}; calibration result {} dated {}.</p>",
+        esc(&meta.written_utc),
+        esc(result_label),
+        esc(meta
+            .result_modified_utc
+            .as_deref()
+            .unwrap_or("(unknown: the file's time could not be read)"))
+    ));
+    if !meta.inputs.is_empty() {
+        h.push_str(
+            "<table id=\"inputs\"><tr><th>input</th><th>file</th><th>holds</th></tr>",
+        );
+        for (role, file, holds) in &meta.inputs {
+            h.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
+                esc(role),
+                esc(file),
+                esc(holds)
+            ));
+        }
+        h.push_str("</table>");
+    }
     // what and from which data
     h.push_str("<h2>What was calibrated</h2><p>");
     h.push_str(&format!(
@@ -324,7 +532,7 @@ pub fn render_report(
             "<tr{}><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             if p.held { " class=\"held\"" } else { "" },
             idx,
-            esc(&p.name),
+            esc(&display_name(&p.name, p.change_deg.is_some())),
             esc(&unit),
             num(nom),
             num(val),
@@ -355,7 +563,27 @@ pub fn render_report(
             num(g.max_mm)
         ));
     }
-    h.push_str("</table><p>The worst rows:</p><table id=\"worst\"><tr><th>file, line</th><th>kind</th><th>target</th><th>residual_mm</th></tr>");
+    h.push_str("</table>");
+    if !r.residuals_by_target.is_empty() {
+        let labels: Vec<String> = r.residuals_by_target.iter().map(|g| g.name.clone()).collect();
+        let rms: Vec<f64> = r.residuals_by_target.iter().map(|g| g.rms_mm).collect();
+        let max: Vec<f64> = r.residuals_by_target.iter().map(|g| g.max_mm).collect();
+        h.push_str("<div id=\"target-residuals\">");
+        h.push_str(strip_xml_decl(&bars_svg(
+            &format!("residuals per target ({})", series_key(&["RMS", "max"])),
+            "residual, mm",
+            &labels,
+            &[("RMS", rms), ("max", max)],
+            &[],
+        )?));
+        h.push_str("</div>");
+    }
+    if !r.row_residuals_mm.is_empty() {
+        h.push_str("<div id=\"row-residuals\">");
+        h.push_str(strip_xml_decl(&rows_svg(&r.row_residuals_mm)?));
+        h.push_str("</div>");
+    }
+    h.push_str("<p>The worst rows:</p><table id=\"worst\"><tr><th>file, line</th><th>kind</th><th>target</th><th>residual_mm</th></tr>");
     for w in &r.worst_rows {
         h.push_str(&format!(
             "<tr><td>{}, line {}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -391,11 +619,17 @@ pub fn render_report(
                 esc(t.json["suite"].as_str().unwrap_or(""))
             ));
         }
-        h.push_str("</tr>");
-        for k in armcal::standards::FIGURE_NAMES {
-            if !tests.iter().any(|t| t.json[k].is_number()) {
-                continue;
-            }
+        h.push_str("<th>limit, mm</th></tr>");
+        let limit = |k: &str| {
+            tests
+                .iter()
+                .find_map(|t| t.json["spec"][k]["limit_mm"].as_f64())
+        };
+        let shown_figures: Vec<&str> = armcal::standards::FIGURE_NAMES
+            .into_iter()
+            .filter(|k| tests.iter().any(|t| t.json[*k].is_number()))
+            .collect();
+        for k in shown_figures.iter().copied() {
             h.push_str(&format!("<tr><td>{k}</td>"));
             for t in tests {
                 match t.json[k].as_f64() {
@@ -416,12 +650,62 @@ pub fn render_report(
                     None => h.push_str("<td>-</td>"),
                 }
             }
-            h.push_str("</tr>");
+            h.push_str(&format!(
+                "<td>{}</td></tr>",
+                limit(k).map_or_else(|| "-".to_string(), num)
+            ));
         }
-        h.push_str("</table><p>Definitions and which parts are armcal's reading of the standards: docs/standards.md.</p>");
+        h.push_str("</table>");
+        let labels: Vec<String> = shown_figures.iter().map(|k| k.to_string()).collect();
+        let series: Vec<(&str, Vec<f64>)> = tests
+            .iter()
+            .map(|t| {
+                (
+                    t.label.as_str(),
+                    shown_figures
+                        .iter()
+                        .map(|k| t.json[*k].as_f64().unwrap_or(0.0))
+                        .collect(),
+                )
+            })
+            .collect();
+        let names: Vec<&str> = tests.iter().map(|t| t.label.as_str()).collect();
+        let limits: Vec<Option<f64>> = shown_figures.iter().map(|k| limit(k)).collect();
+        h.push_str("<div id=\"standards-plot\">");
+        h.push_str(strip_xml_decl(&bars_svg(
+            &format!(
+                "|figure| per test file ({}; black: the spec's limit)",
+                series_key(&names)
+            ),
+            "|figure|, mm",
+            &labels,
+            &series,
+            &limits,
+        )?));
+        h.push_str("</div><p>Definitions and which parts are armcal's reading of the standards: docs/standards.md.</p>");
     }
     h.push_str(
         "<p class=\"held\">Written by armcal; self-contained, no network.</p></body></html>\n",
     );
     Ok(h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dates_in_closed_form() {
+        assert_eq!(utc_date_time(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(utc_date_time(1_000_000_000), "2001-09-09 01:46:40 UTC");
+        // a leap day, and before the epoch
+        assert_eq!(utc_date_time(951_782_400), "2000-02-29 00:00:00 UTC");
+        assert_eq!(utc_date_time(-1), "1969-12-31 23:59:59 UTC");
+    }
+
+    #[test]
+    fn names_carry_their_display_unit() {
+        assert_eq!(display_name("dalpha_3_rad", true), "dalpha_3 (deg)");
+        assert_eq!(display_name("b_2_mm", false), "b_2 (mm)");
+    }
 }

@@ -257,6 +257,8 @@ pub fn figure_values(f: &Figures) -> Vec<Real> {
     }
     if let Some(r) = &f.spat {
         v.extend(r.positions.iter().flat_map(|p| [p.max_mm, p.two_sigma_mm]));
+        v.extend(r.positions.iter().flat_map(|p| p.per_coordinate_mm));
+        v.push(r.per_coordinate_mm);
     }
     if let Some(r) = &f.effective_diameter {
         v.extend(
@@ -338,9 +340,12 @@ pub fn figures_to_json(
                 .iter()
                 .map(|p| json!({
                 "position": p.position, "target": name(p.target), "points": p.points,
-                "max_mm": p.max_mm, "two_sigma_mm": p.two_sigma_mm}))
+                "max_mm": p.max_mm, "two_sigma_mm": p.two_sigma_mm,
+                "per_coordinate_mm": p.per_coordinate_mm}))
                 .collect::<Vec<_>>()),
         );
+        // FARO's reading, not a B89.4.22 figure (docs/standards.md)
+        out.insert("spat_per_coordinate_mm".into(), json!(r.per_coordinate_mm));
     }
     if let Some(r) = &f.effective_diameter {
         per.insert(

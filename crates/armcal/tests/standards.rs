@@ -1,25 +1,55 @@
-//! What a calibration buys, in the figures the market quotes (issue 9, section 3): the 7-axis
-//! arm with an error in every parameter (`examples/truth/arm7-errors.toml`) runs the ISO
-//! 10360-12 and ASME B89.4.22 tests (virtual logs with noise); the figures are computed with
-//! the nominal model (`machines/arm7-2.5m.toml`), with the model identified from nests and
-//! lengths (`examples/artefacts/arm7-nests-truth.toml`, every parameter), with the model
-//! identified from 200 reference-instrument points (a tracker in a turned and shifted frame),
-//! and with the true model (the noise floor). Both identifications must improve every figure.
+//! What each calibration buys, in the figures the market quotes (issue 9, section 3): virtual
+//! arms run the ISO 10360-12 and ASME B89.4.22 tests (virtual logs with noise), and the
+//! figures are computed side by side with
 //!
-//! `cargo test -p armcal --test standards -- --nocapture` prints the tables.
+//! * the nominal model;
+//! * the paper's six angles, found by the exact model method (`armcal::calib::model`) from the
+//!   paper's two-point plan measured by a reference instrument in a turned frame (6 axes only:
+//!   the paper's procedure and its six perpendicularity errors are defined for the 6-axis
+//!   arm, `calib::plan` refuses a 7-axis machine, so the 7-axis column is "n/a");
+//! * full identification from nests and calibrated lengths (every parameter);
+//! * full identification from 200 reference-instrument points (a tracker in a turned and
+//!   shifted frame);
+//! * the true model (the noise floor: what the test logs' noise alone gives).
+//!
+//! Arms: the ROMER (`machines/romer-infinite-2.0.toml`) with an error in every parameter
+//! (lengths 0.1 to 0.5 mm, angles 0.01 to 0.1 deg, the pattern of `tests/identify.rs`), the
+//! ROMER with the paper's reported errors (`examples/truth/romer-paper-errors.toml`: only the
+//! six perpendicularity errors), and the 7-axis arm (`machines/arm7-2.5m.toml`,
+//! `examples/truth/arm7-errors.toml`).
+//!
+//! `cargo test -p armcal --test standards -- --nocapture` prints one Markdown table per
+//! figure.
 
+use armcal::calib::model::estimate_weighted;
+use armcal::calib::plan::{plan, PlanOptions};
+use armcal::calib::simulate::{simulate as simulate_plan, SimOptions};
 use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
-use armcal::identify::{identify, Artefacts, IdentifyOptions, NoiseModel};
+use armcal::identify::{identify, Artefacts, IdentifyOptions, NoiseModel, ParamSelection};
+use armcal::kinematics::{param_value, with_param};
 use armcal::machine::{Machine, Pose};
 use armcal::standards::simulate::{simulate_suite, TestSimOptions};
-use armcal::standards::{evaluate, Figures, Suite, TestKind};
+use armcal::standards::{evaluate, Figures, Suite};
 use armcal_io::artefacts::{read_artefacts, without_positions};
 use armcal_io::machine_toml::read_machine;
 use std::path::{Path, PathBuf};
 
-/// Noise of the identification data and of the test logs: encoders, arcsec; probing, mm.
+/// Noise of the identification data, the paper's measurements and the test logs: encoders,
+/// arcsec; probing and instrument, mm.
 const ENCODER_ARCSEC: f64 = 1.0;
 const PROBING_MM: f64 = 0.002;
+
+/// Full identification must beat the nominal model by this factor on every figure ...
+const FULL_GAIN: f64 = 3.0;
+/// ... and by more than this many times the noise floor (the true model's figure), so that
+/// noise cannot explain the difference.
+const NOISE_MARGIN: f64 = 5.0;
+/// Full identification must come within this many noise floors (plus [`FLOOR_SLACK_MM`]) of
+/// the true model.
+const NEAR_FLOOR: f64 = 3.0;
+/// Absolute slack for "near the floor", mm: the figures' own scatter between models (a few
+/// micrometres at these noise levels).
+const FLOOR_SLACK_MM: f64 = 0.005;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -29,37 +59,87 @@ fn machine(p: &str) -> Machine {
     read_machine(&root().join(p)).expect("shipped machine file")
 }
 
-#[test]
-fn identification_improves_every_standard_figure_of_the_7_axis_arm() {
-    let nominal = machine("machines/arm7-2.5m.toml");
-    let truth = machine("examples/truth/arm7-errors.toml");
-    let art = read_artefacts(&root().join("examples/artefacts/arm7-nests-truth.toml"))
+/// The same geometry with every joint free over +-180 deg (for the virtual arm's inverse
+/// kinematics only: forward kinematics, and so every figure, ignores joint ranges).
+fn free(m: &Machine) -> Machine {
+    m.modified(|links, _| {
+        for l in links.iter_mut() {
+            l.min_rad = -std::f64::consts::PI;
+            l.max_rad = std::f64::consts::PI;
+        }
+    })
+    .expect("valid")
+}
+
+/// An error in every parameter: lengths 0.1 to 0.5 mm, angles 0.01 to 0.1 deg, mixed signs
+/// (the pattern of `tests/identify.rs`).
+fn with_errors(m: &Machine) -> Machine {
+    let mut out = m.clone();
+    for (i, p) in ParamSelection::all(m.dof()).params().iter().enumerate() {
+        let v = param_value(&out, *p);
+        let d = if p.is_angle() {
+            (0.01 + 0.015 * (i % 7) as f64).to_radians()
+        } else {
+            0.1 + 0.05 * (i % 9) as f64
+        };
+        let s = if i % 3 == 0 { -1.0 } else { 1.0 };
+        out = with_param(&out, *p, v + s * d).expect("valid");
+    }
+    out
+}
+
+struct Case {
+    label: &'static str,
+    nominal: Machine,
+    truth: Machine,
+    artefacts: &'static str,
+    /// Seeds: identification data, reference points, test logs, the paper's plan.
+    seeds: [u64; 4],
+    /// The paper's six apply (6 axes).
+    six: bool,
+}
+
+/// The models of one case: nominal, the paper's six (None: n/a, or refused), full from nests,
+/// full from the instrument, truth.
+struct Models {
+    nominal: Machine,
+    six: Option<Result<Machine, String>>,
+    nests: Machine,
+    instrument: Machine,
+    truth: Machine,
+}
+
+fn models(c: &Case) -> (Models, Artefacts) {
+    let art = read_artefacts(&root().join(c.artefacts))
         .expect("artefacts")
         .artefacts;
     let unknown = without_positions(&art);
+    let free_truth = free(&c.truth);
     let data = simulate_artefacts(
-        &truth,
+        &free_truth,
         &art,
         &ArtefactSimOptions {
             postures: 30,
             encoder_noise_arcsec: ENCODER_ARCSEC,
             probing_noise_mm: PROBING_MM,
-            seed: 11,
+            seed: c.seeds[0],
             ..ArtefactSimOptions::default()
         },
     )
     .expect("identification data");
-    let opts = IdentifyOptions {
-        noise: Some(NoiseModel {
-            instrument_mm: PROBING_MM,
-            encoder_arcsec: ENCODER_ARCSEC,
-        }),
-        ..IdentifyOptions::all(7)
+    let noise = NoiseModel {
+        instrument_mm: PROBING_MM,
+        encoder_arcsec: ENCODER_ARCSEC,
     };
-    let id = identify(&nominal, &unknown, &data, &opts).expect("identifies");
-    // full identification from a reference instrument (a tracker in a turned, shifted frame)
+    let opts = IdentifyOptions {
+        noise: Some(noise),
+        ..IdentifyOptions::all(c.nominal.dof())
+    };
+    let nests = identify(&c.nominal, &unknown, &data, &opts)
+        .expect("identifies from nests")
+        .machine;
     let points = simulate_artefacts(
-        &truth,
+        &free_truth,
         &Artefacts::default(),
         &ArtefactSimOptions {
             postures: 0,
@@ -67,49 +147,190 @@ fn identification_improves_every_standard_figure_of_the_7_axis_arm() {
             instrument_pose: Pose::from_deg([1500.0, -300.0, 200.0], [0.0, 0.0, 30.0]),
             encoder_noise_arcsec: ENCODER_ARCSEC,
             probing_noise_mm: PROBING_MM,
-            seed: 12,
+            seed: c.seeds[1],
         },
     )
     .expect("reference points");
-    let id_ref = identify(&nominal, &Artefacts::default(), &points, &opts).expect("identifies");
-    let sim = TestSimOptions {
-        encoder_noise_arcsec: ENCODER_ARCSEC,
-        probing_noise_mm: PROBING_MM,
-        seed: 21,
-    };
+    let instrument = identify(&c.nominal, &Artefacts::default(), &points, &opts)
+        .expect("identifies from the instrument")
+        .machine;
+    let six = c.six.then(|| {
+        let p = plan(&c.nominal, &PlanOptions::default()).expect("the paper's plan");
+        let cal = simulate_plan(
+            &p,
+            &c.truth,
+            &SimOptions {
+                encoder_noise_arcsec: ENCODER_ARCSEC,
+                instrument_noise_mm: PROBING_MM,
+                instrument_pose: Pose::from_deg([1500.0, -300.0, 40.0], [8.0, -12.0, 150.0]),
+                seed: c.seeds[3],
+            },
+        )
+        .expect("the paper's measurements");
+        let nm = armcal::calib::model::NoiseModel {
+            instrument_mm: PROBING_MM,
+            encoder_arcsec: ENCODER_ARCSEC,
+        };
+        estimate_weighted(&c.nominal, &cal, Some(&nm))
+            .map(|e| e.corrected)
+            .map_err(|e| e.to_string())
+    });
+    (
+        Models {
+            nominal: c.nominal.clone(),
+            six,
+            nests,
+            instrument,
+            truth: c.truth.clone(),
+        },
+        art,
+    )
+}
+
+/// Every figure by name, mm: the headline ones and FARO's per-coordinate SPAT reading.
+fn figures(f: &Figures) -> Vec<(&'static str, f64)> {
+    let mut v = f.headline();
+    if let Some(s) = &f.spat {
+        v.push(("spat_per_coordinate_mm", s.per_coordinate_mm));
+    }
+    v
+}
+
+fn describe(k: &str) -> &'static str {
+    match k {
+        "p_size_mm" => "P_Size (ISO 10360-12, signed, worst of 2 positions)",
+        "p_form_mm" => "P_Form (ISO 10360-12)",
+        "l_dia_mm" => "L_Dia (ISO 10360-12, largest centre distance)",
+        "e_uni_mm" => "E_Uni (ISO 10360-12, signed, largest magnitude)",
+        "spat_max_mm" => "SPAT max deviation (B89.4.22, worst location)",
+        "spat_2sigma_mm" => "SPAT 2 sigma (B89.4.22, worst location)",
+        "spat_per_coordinate_mm" => "SPAT (max - min)/2 per coordinate (FARO's reading)",
+        "effective_diameter_mm" => "effective diameter deviation (B89.4.22)",
+        "volumetric_max_mm" => "volumetric max |error| (B89.4.22)",
+        "volumetric_2sigma_mm" => "volumetric 2 sigma (B89.4.22)",
+        _ => "",
+    }
+}
+
+/// One row per (case, figure): nominal, six (None n/a, Some(None) refused), nests, instrument,
+/// truth.
+type Row = (
+    &'static str,
+    &'static str,
+    [f64; 2],
+    Option<Option<f64>>,
+    [f64; 3],
+);
+
+#[test]
+fn what_each_calibration_buys_side_by_side() {
+    let romer = machine("machines/romer-infinite-2.0.toml");
+    let cases = [
+        Case {
+            label: "ROMER, errors in every parameter",
+            truth: with_errors(&romer),
+            nominal: romer.clone(),
+            artefacts: "examples/artefacts/romer-nests-truth.toml",
+            seeds: [31, 32, 41, 33],
+            six: true,
+        },
+        Case {
+            label: "ROMER, the paper's errors",
+            truth: machine("examples/truth/romer-paper-errors.toml"),
+            nominal: romer.clone(),
+            artefacts: "examples/artefacts/romer-nests-truth.toml",
+            seeds: [51, 52, 61, 53],
+            six: true,
+        },
+        Case {
+            label: "7-axis arm, errors in every parameter",
+            nominal: machine("machines/arm7-2.5m.toml"),
+            truth: machine("examples/truth/arm7-errors.toml"),
+            artefacts: "examples/artefacts/arm7-nests-truth.toml",
+            // the seeds of the README's earlier 7-axis table
+            seeds: [11, 12, 21, 13],
+            six: false,
+        },
+    ];
+    let mut rows: Vec<Row> = Vec::new();
+    for c in &cases {
+        let (m, art) = models(c);
+        if let Some(Err(e)) = &m.six {
+            println!("{}: the model method refused the paper's six: {e}", c.label);
+        }
+        let sim = TestSimOptions {
+            encoder_noise_arcsec: ENCODER_ARCSEC,
+            probing_noise_mm: PROBING_MM,
+            seed: c.seeds[2],
+        };
+        let free_truth = free(&c.truth);
+        for suite in [Suite::Iso10360_12, Suite::B89_4_22] {
+            let log = simulate_suite(&free_truth, &art, suite, &sim).expect("test log");
+            let fig = |mm: &Machine| figures(&evaluate(mm, &art, &log, &suite.tests()).expect("figures"));
+            let n = fig(&m.nominal);
+            let six = m.six.as_ref().map(|s| s.as_ref().ok().map(&fig));
+            let ne = fig(&m.nests);
+            let ins = fig(&m.instrument);
+            let t = fig(&m.truth);
+            for (i, (k, vn)) in n.iter().enumerate() {
+                rows.push((
+                    c.label,
+                    k,
+                    [*vn, 0.0],
+                    six.as_ref().map(|s| s.as_ref().map(|s| s[i].1)),
+                    [ne[i].1, ins[i].1, t[i].1],
+                ));
+            }
+        }
+    }
     println!(
-        "7-axis arm, errors in every parameter; identification from {} nest/sphere rows and {} \
-         lengths; test logs with {ENCODER_ARCSEC} arcsec encoder and {PROBING_MM} mm probing \
-         noise",
-        data.len(),
-        art.lengths.len()
+        "\nTest logs with {ENCODER_ARCSEC} arcsec encoder and {PROBING_MM} mm probing noise; \
+         identification data and the paper's measurements with the same noise. Figures in mm."
     );
-    for suite in [Suite::Iso10360_12, Suite::B89_4_22] {
-        let rows = simulate_suite(&truth, &art, suite, &sim).expect("test log");
-        let tests: Vec<TestKind> = suite.tests();
-        let fig = |m: &Machine| -> Figures { evaluate(m, &art, &rows, &tests).expect("figures") };
-        let (n, i, r, t) = (
-            fig(&nominal),
-            fig(&id.machine),
-            fig(&id_ref.machine),
-            fig(&truth),
-        );
-        println!("\n{} ({} rows)", suite.code(), rows.len());
+    let mut names: Vec<&str> = Vec::new();
+    for r in &rows {
+        if !names.contains(&r.1) {
+            names.push(r.1);
+        }
+    }
+    for k in &names {
+        println!("\n**{}** (`{k}`)\n", describe(k));
         println!(
-            "| figure | nominal model, mm | identified (nests + lengths), mm | identified (reference instrument), mm | true model (noise floor), mm |"
+            "| arm | nominal | paper's six (model method) | full: nests + lengths | full: reference instrument | true model (noise floor) |"
         );
-        println!("|---|---:|---:|---:|---:|");
-        let (hn, hi, hr, ht) = (n.headline(), i.headline(), r.headline(), t.headline());
-        assert_eq!(hn.len(), hi.len());
-        for (((k, vn), (_, vi)), ((_, vr), (_, vt))) in hn.iter().zip(&hi).zip(hr.iter().zip(&ht)) {
-            println!("| {k} | {vn:+.4} | {vi:+.4} | {vr:+.4} | {vt:+.4} |");
+        println!("|---|---:|---:|---:|---:|---:|");
+        for r in rows.iter().filter(|r| r.1 == *k) {
+            let six = match r.3 {
+                None => "n/a (7 axes)".to_string(),
+                Some(None) => "refused".to_string(),
+                Some(Some(v)) => format!("{v:+.4}"),
+            };
+            println!(
+                "| {} | {:+.4} | {six} | {:+.4} | {:+.4} | {:+.4} |",
+                r.0, r.2[0], r.4[0], r.4[1], r.4[2]
+            );
+        }
+    }
+    // the orderings that must hold
+    for (label, k, [vn, _], six, [vi, vr, vt]) in &rows {
+        let floor = vt.abs();
+        for (what, v) in [("nests + lengths", vi), ("reference instrument", vr)] {
             assert!(
-                vi.abs() < vn.abs(),
-                "{k}: identified {vi} is no better than nominal {vn}"
+                v.abs() * FULL_GAIN < vn.abs() && vn.abs() - v.abs() > NOISE_MARGIN * floor,
+                "{label}, {k}: full identification ({what}) {v} does not beat the nominal {vn} \
+                 by a margin noise cannot explain (floor {floor})"
             );
             assert!(
-                vr.abs() < vn.abs(),
-                "{k}: identified from the instrument {vr} is no better than nominal {vn}"
+                v.abs() <= NEAR_FLOOR * floor + FLOOR_SLACK_MM,
+                "{label}, {k}: full identification ({what}) {v} is not near the noise floor \
+                 {floor}"
+            );
+        }
+        if let (Some(Some(v6)), true) = (six, label.contains("paper's errors")) {
+            // the paper's errors are the six angles: the model method finds them all
+            assert!(
+                v6.abs() <= NEAR_FLOOR * floor + FLOOR_SLACK_MM,
+                "{label}, {k}: the paper's six {v6} should reach the floor {floor}"
             );
         }
     }

@@ -9,6 +9,7 @@ mod identify;
 mod import;
 mod paper_check;
 mod plan;
+mod plan_test;
 mod report_cmd;
 mod simulate;
 mod sphere;
@@ -31,6 +32,7 @@ pub fn run(cli: Cli, t: &mut Term) -> anyhow::Result<()> {
         Command::SimulateArtefacts(a) => identify::simulate(a, t),
         Command::Test(a) => standards::run(a, t),
         Command::SimulateTest(a) => standards::simulate(a, t),
+        Command::PlanTest(a) => plan_test::run(a, t),
         Command::Report(a) => report_cmd::run(a, t),
         Command::PaperCheck(a) => paper_check::run(a, t),
         Command::Import(ImportCommand::Urdf(a)) => import::urdf(a, t),

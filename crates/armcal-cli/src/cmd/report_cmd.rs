@@ -9,7 +9,7 @@ use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::parse_machine;
 use armcal_io::output::Outputs;
 use armcal_io::poses::angles_of;
-use armcal_io::report_html::{render_report, Coverage, TestDoc};
+use armcal_io::report_html::{render_report, utc_date_time, Coverage, ReportMeta, TestDoc};
 use armcal_io::table::Table;
 
 pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
@@ -23,6 +23,35 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
     }
     let slot = outs.output("--output", &a.output)?;
     let r = read_ident_result(&a.result)?;
+    let unix_s = |t: std::time::SystemTime| {
+        t.duration_since(std::time::UNIX_EPOCH)
+            .ok()
+            .and_then(|d| i64::try_from(d.as_secs()).ok())
+    };
+    let mut meta = ReportMeta {
+        written_utc: unix_s(std::time::SystemTime::now())
+            .map_or_else(|| "(unknown time)".to_string(), utc_date_time),
+        result_modified_utc: std::fs::metadata(&a.result)
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(unix_s)
+            .map(utc_date_time),
+        inputs: vec![(
+            "--result".into(),
+            shown(&a.result),
+            format!(
+                "identification of `{}` from {} rows ({})",
+                name(&r.machine),
+                r.data.rows,
+                r.data
+                    .by_kind
+                    .iter()
+                    .map(|(k, n)| format!("{n} {k}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )],
+    };
     let coverage = if a.data.is_empty() {
         None
     } else {
@@ -35,6 +64,11 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
             .collect();
         for p in &a.data {
             let table = Table::read(p)?;
+            meta.inputs.push((
+                "--data".into(),
+                shown(p),
+                format!("{} rows", table.records().len()),
+            ));
             for (q, _) in angles_of(&table, m.dof())? {
                 for (j, v) in joints.iter_mut().zip(q) {
                     j.1.push(v);
@@ -59,6 +93,20 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
             )
             .into());
         }
+        let figures = armcal::standards::FIGURE_NAMES
+            .iter()
+            .filter(|k| json[**k].is_number())
+            .count();
+        meta.inputs.push((
+            "--test".into(),
+            shown(p),
+            format!(
+                "{} figures of {} with machine `{}`",
+                figures,
+                name(json["suite"].as_str().unwrap_or("")),
+                name(json["machine"].as_str().unwrap_or(""))
+            ),
+        ));
         tests.push(TestDoc {
             label: p
                 .file_name()
@@ -70,7 +118,7 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
         .result
         .file_name()
         .map_or_else(|| shown(&a.result), |f| f.to_string_lossy().into_owned());
-    let html = render_report(&r, &label, &tests, coverage.as_ref()).map_err(anyhow::Error::msg)?;
+    let html = render_report(&r, &label, &tests, coverage.as_ref(), &meta).map_err(anyhow::Error::msg)?;
     outs.set(slot, html.into_bytes());
     outs.commit()?;
 

@@ -5,7 +5,8 @@ use super::{name, shown};
 use crate::args::{SimulateTestArgs, TestArgs, UsageError};
 use crate::report::TextTable;
 use crate::term::Term;
-use armcal::standards::simulate::{simulate_suite, TestSimOptions};
+use armcal::standards::layout::layout;
+use armcal::standards::simulate::{simulate_layout, TestSimOptions};
 use armcal::standards::{evaluate, TestKind};
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::machine_toml::read_machine;
@@ -136,16 +137,34 @@ pub fn simulate(a: SimulateTestArgs, t: &mut Term) -> anyhow::Result<()> {
     let mut outs = Outputs::new(a.out.overwrite);
     outs.input("--truth", &a.truth);
     outs.input("--artefacts", &a.artefacts);
+    if let Some(m) = &a.machine {
+        outs.input("--machine", m);
+    }
     let slot = outs.output("--output", &a.output)?;
     let truth = read_machine(&a.truth)?;
     let art = read_artefacts(&a.artefacts)?;
+    let sizer = a.machine.as_deref().map(read_machine).transpose()?;
     let suite = a.suite.suite();
     let opts = TestSimOptions {
         encoder_noise_arcsec: a.encoder_noise_arcsec,
         probing_noise_mm: a.probing_noise_mm,
         seed: a.seed,
     };
-    let rows = simulate_suite(&truth, &art.artefacts, suite, &opts).map_err(|e| {
+    if let (Some(s), Some(path)) = (&sizer, &a.machine) {
+        if s.dof() != truth.dof() {
+            return Err(UsageError(format!(
+                "--machine {} has {} joints, --truth {} has {}",
+                shown(path),
+                s.dof(),
+                shown(&a.truth),
+                truth.dof()
+            ))
+            .into());
+        }
+    }
+    let rows = layout(sizer.as_ref().unwrap_or(&truth), &art.artefacts, suite)
+        .and_then(|lay| simulate_layout(&truth, &lay, &opts))
+        .map_err(|e| {
         anyhow::Error::new(e).context(format!(
             "cannot simulate the {} tests with the virtual arm `{}` and {}",
             suite.code(),

@@ -253,6 +253,9 @@ pub struct Identification {
     pub residuals_by_target: Vec<ResidualGroup>,
     /// The worst rows, largest residual first.
     pub worst_rows: Vec<RowResidual>,
+    /// Every row's residual length, mm, in the data's order, then one per calibrated length
+    /// (the sphere rows' and the lengths' absolute values): the report's per-row plot.
+    pub row_residuals_mm: Vec<Real>,
     /// RMS of all residual components, mm.
     pub residual_rms_mm: Real,
     /// With a noise model: the whitened sum of squares per degree of freedom.

@@ -718,7 +718,7 @@ pub fn identify(
     let blocks = problem
         .residual_blocks(&state)
         .ok_or_else(|| bad("the residuals are not finite at the solution"))?;
-    let (by_kind, by_target, worst) = residual_groups(artefacts, data, &blocks);
+    let (by_kind, by_target, worst, row_residuals_mm) = residual_groups(artefacts, data, &blocks);
     let (r_inst, _) = problem.instrument_rotation(&state.inst_w);
     Ok(Identification {
         machine: state.machine.clone(),
@@ -740,6 +740,7 @@ pub fn identify(
         residuals_by_kind: by_kind,
         residuals_by_target: by_target,
         worst_rows: worst,
+        row_residuals_mm,
         residual_rms_mm,
         chi2_per_dof,
         dof,
@@ -893,9 +894,15 @@ fn plausible(
     Ok(())
 }
 
-type Groups = (Vec<ResidualGroup>, Vec<ResidualGroup>, Vec<RowResidual>);
+type Groups = (
+    Vec<ResidualGroup>,
+    Vec<ResidualGroup>,
+    Vec<RowResidual>,
+    Vec<Real>,
+);
 
-/// Residual statistics per kind and per target, and the worst rows.
+/// Residual statistics per kind and per target, the worst rows, and every row's residual
+/// (data order, then the lengths).
 fn residual_groups(
     artefacts: &Artefacts,
     data: &[Observation],
@@ -954,7 +961,8 @@ fn residual_groups(
         .map(|(k, v)| group(k.code().to_string(), v))
         .collect();
     let targets = by_target.iter().map(|(k, v)| group(k.clone(), v)).collect();
+    let every: Vec<Real> = rows.iter().map(|r| r.residual_mm).collect();
     rows.sort_by(|a, b| b.residual_mm.total_cmp(&a.residual_mm));
     rows.truncate(10);
-    (kinds, targets, rows)
+    (kinds, targets, rows, every)
 }

@@ -13,6 +13,7 @@
 pub mod e_uni;
 pub mod effective_diameter;
 pub mod l_dia;
+pub mod layout;
 pub mod p_size;
 pub mod simulate;
 pub mod spat;

@@ -1,33 +1,19 @@
 //! Test logs from a virtual arm: the prescribed placements of each test reached by inverse
 //! kinematics in operator-like postures.
 //!
-//! Placements are derived from the arm's size: `R` is the sum of the link offsets' lengths
-//! after the shoulder (`|(a, b, d)|` of links 2..N) plus the probe's length, the shoulder
-//! is the base origin raised by link 1's `d`, and the volume centre `C` lies `0.55 R` in
-//! front of the shoulder (+X). Placements (our choice; the standards leave the layout to the
-//! user within stated rules, see `docs/standards.md`):
-//!
-//! * `p_size`: the first sphere at 2 positions (`C + (-0.1, -0.2, 0) R`, `C + (0.1, 0.25, 0.1) R`),
-//!   25 points over the upper hemisphere (elevation 20 to 90 deg), one posture per point;
-//! * `l_dia`: the first sphere at `C`, 5 articulations of 5 points (the pole and 4 at 30 deg
-//!   elevation); an articulation starts from a random posture and follows it point to point;
-//! * `e_uni`: every length at 7 orientations about `C` (X, Y, Z and the 4 body diagonals), 3
-//!   repeats, positions numbered on over the lengths; a nest end one seating, a sphere end 5 points;
-//! * `spat`: the first nest at near, middle and far reach (`0.3, 0.5, 0.7 R` in front of the
-//!   shoulder), 10 postures each;
-//! * `effective_diameter`: the first sphere at `C`, 25 points, each in its own posture;
-//! * `volumetric`: the first length at 20 placements (4 centres about `C`, 5 orientations).
+//! The placements are [`super::layout`]'s (the one generator `armcal plan-test` prints
+//! too): this module only reaches them.
 //!
 //! Postures: inverse kinematics from a random start drawn over the joint ranges (each limited
 //! to +-170 deg), as `identify::simulate` does; noise: encoders plus Gaussian noise, a seated
 //! ball off by 3-D Gaussian probing noise, a touching ball along the surface normal. The same
 //! seed gives the same rows (ChaCha8).
 
+use super::layout::{layout, Contact, Layout};
 use super::{StandardsError, Suite, TestKind, TestRow};
 use crate::calib::simulate::Noise;
-use crate::calib::verify::probe_directions;
 use crate::conventions::{deg_to_rad, Real};
-use crate::identify::{Artefacts, TargetKind};
+use crate::identify::Artefacts;
 use crate::kinematics::{solve_position, IkOptions};
 use crate::machine::Machine;
 use nalgebra::Vector3;
@@ -55,25 +41,15 @@ impl Default for TestSimOptions {
     }
 }
 
-/// The size of the arm, mm, and its shoulder point: see the module documentation.
-pub fn reach_and_shoulder(m: &Machine) -> (Real, Vector3<Real>) {
-    let links = m.links();
-    let mut r: Real = links
-        .iter()
-        .skip(1)
-        .map(|l| (l.a_mm * l.a_mm + l.b_mm * l.b_mm + l.d_mm * l.d_mm).sqrt())
-        .sum();
-    r += Vector3::from(m.probe().tip_mm).norm();
-    let d1 = links.first().map_or(0.0, |l| l.d_mm);
-    let shoulder = Vector3::from(m.base().translation_mm) + Vector3::new(0.0, 0.0, d1);
-    (r, shoulder)
-}
+pub use super::layout::reach_and_shoulder;
 
 struct Sim<'a> {
     m: &'a Machine,
     rng: ChaCha8Rng,
     noise: Noise,
     probing_mm: Real,
+    /// Turn each touched pattern about the vertical by a random angle.
+    turn: bool,
     out: Vec<TestRow>,
 }
 
@@ -172,7 +148,11 @@ impl Sim<'_> {
         dirs: &[[Real; 3]],
         follow: bool,
     ) -> Result<(), StandardsError> {
-        let az0: Real = self.rng.random_range(0.0..std::f64::consts::TAU);
+        let az0: Real = if self.turn {
+            self.rng.random_range(0.0..std::f64::consts::TAU)
+        } else {
+            0.0
+        };
         let (ca, sa) = (az0.cos(), az0.sin());
         let mut prev: Option<Vec<Real>> = None;
         for d in dirs {
@@ -189,32 +169,10 @@ impl Sim<'_> {
     }
 }
 
-fn five_directions() -> Vec<[Real; 3]> {
-    let e = deg_to_rad(30.0);
-    let mut v = vec![[0.0, 0.0, 1.0]];
-    for k in 0..4 {
-        let az = deg_to_rad(90.0 * k as Real);
-        v.push([e.cos() * az.cos(), e.cos() * az.sin(), e.sin()]);
-    }
-    v
-}
-
-fn orientations() -> Vec<Vector3<Real>> {
-    let s = 1.0 / 3f64.sqrt();
-    vec![
-        Vector3::x(),
-        Vector3::y(),
-        Vector3::z(),
-        Vector3::new(s, s, s),
-        Vector3::new(s, -s, s),
-        Vector3::new(-s, s, s),
-        Vector3::new(-s, -s, s),
-    ]
-}
-
-/// Simulate the logs of every test of `suite` with the true arm `truth`. Needs a sphere for
-/// `p_size`, `l_dia`, `effective_diameter`, a nest for `spat`, a length for `e_uni` and
-/// `volumetric`; tests whose artefact is missing are left out (an error if none is left).
+/// Simulate the logs of every test of `suite` with the true arm `truth`, the artefacts placed
+/// by [`layout`] for `truth`'s size. Needs a sphere for `p_size`, `l_dia`,
+/// `effective_diameter`, a nest for `spat`, a length for `e_uni` and `volumetric`; tests whose
+/// artefact is missing are left out (an error if none is left).
 ///
 /// # Errors
 /// [`StandardsError::InvalidOption`] (negative or non-finite noise, nothing to simulate),
@@ -223,6 +181,20 @@ pub fn simulate_suite(
     truth: &Machine,
     artefacts: &Artefacts,
     suite: Suite,
+    opts: &TestSimOptions,
+) -> Result<Vec<TestRow>, StandardsError> {
+    simulate_layout(truth, &layout(truth, artefacts, suite)?, opts)
+}
+
+/// Simulate the rows of a given [`Layout`] (e.g. the one `armcal plan-test` printed for the
+/// nominal machine) with the true arm `truth`: every placement reached by inverse kinematics,
+/// in the layout's order.
+///
+/// # Errors
+/// As [`simulate_suite`].
+pub fn simulate_layout(
+    truth: &Machine,
+    lay: &Layout,
     opts: &TestSimOptions,
 ) -> Result<Vec<TestRow>, StandardsError> {
     let ok = |v: Real| v.is_finite() && v >= 0.0;
@@ -236,123 +208,71 @@ pub fn simulate_suite(
         rng: ChaCha8Rng::seed_from_u64(opts.seed),
         noise: Noise::new(opts.seed ^ 0x5747, opts.encoder_noise_arcsec, 0.0),
         probing_mm: opts.probing_noise_mm,
+        turn: true,
         out: Vec::new(),
     };
-    let (r, shoulder) = reach_and_shoulder(truth);
-    let c = shoulder + Vector3::new(0.55 * r, 0.0, 0.0);
-    let ball = truth.probe().ball_diameter_mm;
-    let sphere = artefacts
-        .targets
-        .iter()
-        .enumerate()
-        .find_map(|(i, t)| match t.kind {
-            TargetKind::Sphere { diameter_mm } => Some((i, 0.5 * (diameter_mm + ball))),
-            TargetKind::Nest => None,
-        });
-    let nest = artefacts
-        .targets
-        .iter()
-        .position(|t| t.kind == TargetKind::Nest);
-    let seat_or_touch = |sim: &mut Sim, test, pos, art, t: usize, at: Vector3<Real>| match artefacts
-        .targets[t]
-        .kind
-    {
-        TargetKind::Nest => sim.seat(test, pos, art, t, at),
-        TargetKind::Sphere { diameter_mm } => sim.touch(
-            test,
-            pos,
-            art,
-            t,
-            at,
-            0.5 * (diameter_mm + ball),
-            &five_directions(),
-            true,
-        ),
-    };
-    match suite {
-        Suite::Iso10360_12 => {
-            if let Some((t, rho)) = sphere {
-                let dirs = probe_directions(25);
-                for (pos, off) in [Vector3::new(-0.1, -0.2, 0.0), Vector3::new(0.1, 0.25, 0.1)]
-                    .iter()
-                    .enumerate()
-                {
-                    sim.touch(
-                        TestKind::PSize,
-                        pos as u32 + 1,
-                        1,
-                        t,
-                        c + off * r,
-                        rho,
-                        &dirs,
-                        false,
-                    )?;
-                }
-                for art in 1..=5 {
-                    sim.touch(TestKind::LDia, 1, art, t, c, rho, &five_directions(), true)?;
-                }
-            }
-            let mut pos = 0;
-            for l in &artefacts.lengths {
-                for u in orientations() {
-                    pos += 1;
-                    for rep in 1..=3 {
-                        let [a, b] = l.between;
-                        let h = u * (0.5 * l.length_mm);
-                        seat_or_touch(&mut sim, TestKind::EUni, pos, rep, a, c - h)?;
-                        seat_or_touch(&mut sim, TestKind::EUni, pos, rep, b, c + h)?;
-                    }
-                }
-            }
-        }
-        Suite::B89_4_22 => {
-            if let Some(t) = nest {
-                for (pos, f) in [0.3, 0.5, 0.7].iter().enumerate() {
-                    let at = shoulder + Vector3::new(f * r, 0.0, 0.0);
-                    for _ in 0..10 {
-                        sim.seat(TestKind::Spat, pos as u32 + 1, 1, t, at)?;
-                    }
-                }
-            }
-            if let Some((t, rho)) = sphere {
-                sim.touch(
-                    TestKind::EffectiveDiameter,
-                    1,
-                    1,
-                    t,
-                    c,
-                    rho,
-                    &probe_directions(25),
-                    false,
-                )?;
-            }
-            if let Some(l) = artefacts.lengths.first() {
-                let centres = [
-                    Vector3::new(0.0, -0.15, 0.0),
-                    Vector3::new(0.0, 0.15, 0.0),
-                    Vector3::new(-0.1, 0.0, 0.1),
-                    Vector3::new(0.1, 0.0, -0.1),
-                ];
-                let mut pos = 0;
-                for off in centres {
-                    for u in orientations().iter().take(5) {
-                        pos += 1;
-                        let [a, b] = l.between;
-                        let h = u * (0.5 * l.length_mm);
-                        let cc = c + off * r;
-                        seat_or_touch(&mut sim, TestKind::Volumetric, pos, 1, a, cc - h)?;
-                        seat_or_touch(&mut sim, TestKind::Volumetric, pos, 1, b, cc + h)?;
-                    }
-                }
-            }
-        }
-    }
-    if sim.out.is_empty() {
-        return Err(StandardsError::InvalidOption(format!(
-            "nothing to simulate for {}: the artefacts have none of the spheres, nests or \
-             lengths its tests need",
-            suite.code()
-        )));
-    }
+    sim.run(lay)?;
     Ok(sim.out)
 }
+
+/// The postures of the operator's procedure (`armcal plan-test`): every point of the layout
+/// reached by inverse kinematics on `m` (the nominal machine), noise-free, with the touched
+/// patterns not turned, so each row's ball centre is exactly the point the procedure lists.
+/// Rows in the layout's order; `seed` draws the random starts of the inverse kinematics.
+///
+/// # Errors
+/// [`StandardsError::Unreachable`] (a point out of reach).
+pub fn procedure_postures(
+    m: &Machine,
+    lay: &Layout,
+    seed: u64,
+) -> Result<Vec<TestRow>, StandardsError> {
+    let mut sim = Sim {
+        m,
+        rng: ChaCha8Rng::seed_from_u64(seed),
+        noise: Noise::new(seed ^ 0x5747, 0.0, 0.0),
+        probing_mm: 0.0,
+        turn: false,
+        out: Vec::new(),
+    };
+    sim.run(lay)?;
+    Ok(sim.out)
+}
+
+impl Sim<'_> {
+    fn run(&mut self, lay: &Layout) -> Result<(), StandardsError> {
+        let sim = self;
+        for p in &lay.placements {
+        let at = Vector3::from(p.centre_mm);
+        match &p.contact {
+            Contact::Seat { postures } => {
+                for _ in 0..*postures {
+                    sim.seat(p.test, p.position, p.articulation, p.target, at)?;
+                }
+            }
+            Contact::Touch {
+                radius_mm,
+                directions,
+                follow,
+            } => sim.touch(
+                p.test,
+                p.position,
+                p.articulation,
+                p.target,
+                at,
+                *radius_mm,
+                directions,
+                *follow,
+            )?,
+        }
+    }
+        if sim.out.is_empty() {
+            return Err(StandardsError::InvalidOption(format!(
+                "nothing to simulate for {}: the layout has no placements",
+                lay.suite.code()
+            )));
+        }
+        Ok(())
+    }
+}
+

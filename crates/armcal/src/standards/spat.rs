@@ -9,6 +9,12 @@
 //! centres `p_i`, their mean `m`, the deviations `d_i = |p_i - m|`; `max = max d_i` and
 //! `2 sigma = 2 sqrt(sum d_i^2 / (n - 1))` (**our reading** of the 2-sigma value: the radial
 //! deviations' root-sum-square with `n - 1`). The figures are the largest over locations.
+//!
+//! Also, as a **vendor's reading** (FARO's manual shows the single-point test's deviations
+//! per coordinate as `(max - min) / 2`), per location the half range of the points' X, Y
+//! and Z coordinates (`per_coordinate_mm`), and over all locations and coordinates the
+//! largest (`SpatResult::per_coordinate_mm`, `spat_per_coordinate_mm` in the JSON). It is
+//! not a B89.4.22 figure: it is there to compare with a FARO report.
 
 use super::{by_position, two_sigma, StandardsError, TestKind, TestRow};
 use crate::conventions::Real;
@@ -30,6 +36,9 @@ pub struct SpatPosition {
     pub max_mm: Real,
     /// `2 sqrt(sum d^2 / (n - 1))`, mm.
     pub two_sigma_mm: Real,
+    /// `(max - min) / 2` of the points' X, Y, Z coordinates, mm (FARO's per-coordinate
+    /// reading, not B89.4.22's).
+    pub per_coordinate_mm: [Real; 3],
 }
 
 /// SPAT.
@@ -41,6 +50,9 @@ pub struct SpatResult {
     pub max_mm: Real,
     /// The largest 2 sigma over locations, mm.
     pub two_sigma_mm: Real,
+    /// The largest per-coordinate half range over locations and coordinates, mm (FARO's
+    /// reading).
+    pub per_coordinate_mm: Real,
 }
 
 /// Evaluate the `spat` rows.
@@ -85,12 +97,20 @@ pub fn evaluate(
             .iter()
             .map(|c| (Vector3::from(c.p) - m).norm())
             .collect();
+        let mut half = [0.0; 3];
+        for (k, h) in half.iter_mut().enumerate() {
+            let (lo, hi) = centres.iter().fold((Real::INFINITY, Real::NEG_INFINITY), |(a, b), c| {
+                (a.min(c.p[k]), b.max(c.p[k]))
+            });
+            *h = 0.5 * (hi - lo);
+        }
         positions.push(SpatPosition {
             position,
             target: t,
             points: centres.len(),
             max_mm: d.iter().copied().fold(0.0, Real::max),
             two_sigma_mm: two_sigma(&d),
+            per_coordinate_mm: half,
         });
     }
     Ok(SpatResult {
@@ -99,6 +119,75 @@ pub fn evaluate(
             .iter()
             .map(|p| p.two_sigma_mm)
             .fold(0.0, Real::max),
+        per_coordinate_mm: positions
+            .iter()
+            .flat_map(|p| p.per_coordinate_mm)
+            .fold(0.0, Real::max),
         positions,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::Target;
+    use crate::test_machines::arm7_like;
+
+    /// IK and forward kinematics round-off on the virtual arm, mm.
+    const IK_ROUND_OFF_MM: Real = 1e-7;
+
+    /// Rows whose ball centres are four known points (reached by inverse kinematics).
+    #[test]
+    fn per_coordinate_half_ranges_and_radial_figures_in_closed_form() {
+        use crate::kinematics::{solve_position, IkOptions};
+        let m = arm7_like();
+        let a = Artefacts {
+            targets: vec![Target {
+                name: "n".into(),
+                kind: TargetKind::Nest,
+                position_mm: None,
+            }],
+            lengths: vec![],
+            instrument_is_base: false,
+        };
+        let (r, sh) = super::super::layout::reach_and_shoulder(&m);
+        let c = sh + Vector3::new(0.5 * r, 0.0, 0.0);
+        // offsets, mm: x range 0.4, y range 0.2, z range 0.06; mean (0, 0, 0)
+        let offs = [
+            [0.2, 0.0, 0.03],
+            [-0.2, 0.0, 0.03],
+            [0.0, 0.1, -0.03],
+            [0.0, -0.1, -0.03],
+        ];
+        let mut start = vec![0.3; m.dof()];
+        let rows: Vec<TestRow> = offs
+            .iter()
+            .map(|o| {
+                let p = c + Vector3::from(*o);
+                let q = solve_position(&m, [p.x, p.y, p.z], &start, &IkOptions::default())
+                    .expect("reachable")
+                    .joints_rad;
+                start.clone_from(&q);
+                TestRow {
+                    test: TestKind::Spat,
+                    position: 1,
+                    articulation: 1,
+                    target: 0,
+                    joints_rad: q,
+                }
+            })
+            .collect();
+        let s = evaluate(&m, &a, &rows).expect("spat");
+        let p = &s.positions[0];
+        for (got, want) in p.per_coordinate_mm.iter().zip([0.2, 0.1, 0.03]) {
+            assert!((got - want).abs() < IK_ROUND_OFF_MM, "{got} vs {want}");
+        }
+        assert!((s.per_coordinate_mm - 0.2).abs() < IK_ROUND_OFF_MM);
+        // radial deviations from the mean (0, 0, 0): |o|
+        let d: Vec<Real> = offs.iter().map(|o| Vector3::from(*o).norm()).collect();
+        let max = d.iter().copied().fold(0.0, Real::max);
+        assert!((p.max_mm - max).abs() < IK_ROUND_OFF_MM);
+        let two = 2.0 * (d.iter().map(|x| x * x).sum::<Real>() / 3.0).sqrt();
+        assert!((p.two_sigma_mm - two).abs() < IK_ROUND_OFF_MM);
+    }
 }
