@@ -79,9 +79,13 @@ step "identify every parameter, with covariance and a 200-trial Monte Carlo"
 printf 'p_size_mm = 0.02\np_form_mm = 0.03\nl_dia_mm = 0.03\ne_uni_mm = 0.05\nspat_max_mm = 0.03\nspat_2sigma_mm = 0.04\neffective_diameter_mm = 0.02\nvolumetric_max_mm = 0.05\nvolumetric_2sigma_mm = 0.05\n' \
   > "$out/arm7-spec.toml"
 for suite in iso10360-12 b89.4.22; do
-  step "$suite tests on the virtual 7-axis arm: nominal model, then the identified one"
+  step "$suite: the operator's procedure (all of it in $out/arm7-$suite-procedure.md)"
+  "$armcal" plan-test "$suite" --machine machines/arm7-2.5m.toml --artefacts "$A7" \
+    --output "$out/arm7-$suite-procedure.md" --poses "$out/arm7-$suite-poses.csv"
+  grep '^## Step' "$out/arm7-$suite-procedure.md" | head -3
+  step "$suite tests on the virtual 7-axis arm, placed as the procedure says: nominal model, then the identified one"
   "$armcal" simulate-test "$suite" --truth examples/truth/arm7-errors.toml --artefacts "$A7" \
-    --seed 2 --encoder-noise-arcsec 1 --probing-noise-mm 0.002 --output "$out/arm7-$suite.csv"
+    --machine machines/arm7-2.5m.toml --seed 2 --encoder-noise-arcsec 1 --probing-noise-mm 0.002 --output "$out/arm7-$suite.csv"
   "$armcal" test "$suite" --machine machines/arm7-2.5m.toml --log "$out/arm7-$suite.csv" \
     --artefacts "$A7" --spec "$out/arm7-spec.toml" --json "$out/arm7-$suite-nominal.json"
   "$armcal" test "$suite" --machine "$out/arm7-identified.toml" --log "$out/arm7-$suite.csv" \

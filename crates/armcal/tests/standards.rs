@@ -6,7 +6,10 @@
 //! * the paper's six angles, found by the exact model method (`armcal::calib::model`) from the
 //!   paper's two-point plan measured by a reference instrument in a turned frame (6 axes only:
 //!   the paper's procedure and its six perpendicularity errors are defined for the 6-axis
-//!   arm, `calib::plan` refuses a 7-axis machine, so the 7-axis column is "n/a");
+//!   arm, `calib::plan` refuses a 7-axis machine, so the 7-axis column is "n/a"; where the
+//!   model method refuses the six as implausible, as on the ROMER with errors in every
+//!   parameter, the column says so and shows what the same six angles give when fitted
+//!   anyway, by the identification restricted to `dalpha` on the same points);
 //! * full identification from nests and calibrated lengths (every parameter);
 //! * full identification from 200 reference-instrument points (a tracker in a turned and
 //!   shifted frame);
@@ -18,6 +21,11 @@
 //! six perpendicularity errors), and the 7-axis arm (`machines/arm7-2.5m.toml`,
 //! `examples/truth/arm7-errors.toml`).
 //!
+//! Asserted: each full identification beats the nominal model on every figure by a factor
+//! [`FULL_GAIN`] and by more than [`NOISE_MARGIN`] noise floors, and comes near the floor; the
+//! paper's six reach the floor where the errors are only the six angles; forced on an arm with
+//! errors in every parameter, they stay [`SIX_SHORTFALL`] times above full identification.
+//!
 //! `cargo test -p armcal --test standards -- --nocapture` prints one Markdown table per
 //! figure.
 
@@ -25,7 +33,9 @@ use armcal::calib::model::estimate_weighted;
 use armcal::calib::plan::{plan, PlanOptions};
 use armcal::calib::simulate::{simulate as simulate_plan, SimOptions};
 use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
-use armcal::identify::{identify, Artefacts, IdentifyOptions, NoiseModel, ParamSelection};
+use armcal::identify::{
+    identify, Artefacts, IdentifyOptions, NoiseModel, ObsKind, Observation, ParamSelection,
+};
 use armcal::kinematics::{param_value, with_param};
 use armcal::machine::{Machine, Pose};
 use armcal::standards::simulate::{simulate_suite, TestSimOptions};
@@ -47,6 +57,10 @@ const NOISE_MARGIN: f64 = 5.0;
 /// Full identification must come within this many noise floors (plus [`FLOOR_SLACK_MM`]) of
 /// the true model.
 const NEAR_FLOOR: f64 = 3.0;
+/// The six angles cannot take up errors in lengths and offsets: forced past the model
+/// method's refusal, they leave every figure at least this many times the full
+/// identification's (or the noise floor's, if larger).
+const SIX_SHORTFALL: f64 = 10.0;
 /// Absolute slack for "near the floor", mm: the figures' own scatter between models (a few
 /// micrometres at these noise levels).
 const FLOOR_SLACK_MM: f64 = 0.005;
@@ -97,13 +111,23 @@ struct Case {
     seeds: [u64; 4],
     /// The paper's six apply (6 axes).
     six: bool,
+    /// Free the virtual arm's joints (the ROMER's assumed ranges block many inverse
+    /// kinematics starts; the 7-axis arm keeps its own, as the earlier table had it).
+    free_joints: bool,
 }
 
-/// The models of one case: nominal, the paper's six (None: n/a, or refused), full from nests,
-/// full from the instrument, truth.
+/// The paper's six angles: the model method's correction, or its refusal and what the same
+/// six angles give with the plausibility limit lifted.
+enum Six {
+    Corrected(Machine),
+    Refused { why: String, lifted: Machine },
+}
+
+/// The models of one case: nominal, the paper's six (None: n/a), full from nests, full from
+/// the instrument, truth.
 struct Models {
     nominal: Machine,
-    six: Option<Result<Machine, String>>,
+    six: Option<Six>,
     nests: Machine,
     instrument: Machine,
     truth: Machine,
@@ -114,7 +138,11 @@ fn models(c: &Case) -> (Models, Artefacts) {
         .expect("artefacts")
         .artefacts;
     let unknown = without_positions(&art);
-    let free_truth = free(&c.truth);
+    let free_truth = if c.free_joints {
+        free(&c.truth)
+    } else {
+        c.truth.clone()
+    };
     let data = simulate_artefacts(
         &free_truth,
         &art,
@@ -171,9 +199,38 @@ fn models(c: &Case) -> (Models, Artefacts) {
             instrument_mm: PROBING_MM,
             encoder_arcsec: ENCODER_ARCSEC,
         };
-        estimate_weighted(&c.nominal, &cal, Some(&nm))
-            .map(|e| e.corrected)
-            .map_err(|e| e.to_string())
+        match estimate_weighted(&c.nominal, &cal, Some(&nm)) {
+            Ok(e) => Six::Corrected(e.corrected),
+            Err(e) => {
+                // the same six angles from the same points, by the identification (whose
+                // plausibility limit is 5 mm RMS, not 1 mm): what the six would buy if the
+                // refusal were overridden
+                let points: Vec<Observation> = cal
+                    .iter()
+                    .map(|m| Observation {
+                        kind: ObsKind::Point {
+                            point_mm: m.point_mm,
+                        },
+                        joints_rad: m.joints_rad.to_vec(),
+                    })
+                    .collect();
+                let lifted = identify(
+                    &c.nominal,
+                    &Artefacts::default(),
+                    &points,
+                    &IdentifyOptions {
+                        params: ParamSelection::parse("dalpha", 6).expect("selection"),
+                        ..opts.clone()
+                    },
+                )
+                .expect("six angles with the limit lifted")
+                .machine;
+                Six::Refused {
+                    why: e.to_string(),
+                    lifted,
+                }
+            }
+        }
     });
     (
         Models {
@@ -212,15 +269,16 @@ fn describe(k: &str) -> &'static str {
     }
 }
 
-/// One row per (case, figure): nominal, six (None n/a, Some(None) refused), nests, instrument,
-/// truth.
-type Row = (
-    &'static str,
-    &'static str,
-    [f64; 2],
-    Option<Option<f64>>,
-    [f64; 3],
-);
+/// The paper's six column of one row.
+enum SixValue {
+    NotApplicable,
+    Value(f64),
+    /// Refused by the model method; the value with the limit lifted.
+    Refused(f64),
+}
+
+/// One row per (case, figure): nominal, the paper's six, nests, instrument, truth.
+type Row = (&'static str, &'static str, f64, SixValue, [f64; 3]);
 
 #[test]
 fn what_each_calibration_buys_side_by_side() {
@@ -233,6 +291,7 @@ fn what_each_calibration_buys_side_by_side() {
             artefacts: "examples/artefacts/romer-nests-truth.toml",
             seeds: [31, 32, 41, 33],
             six: true,
+            free_joints: true,
         },
         Case {
             label: "ROMER, the paper's errors",
@@ -241,6 +300,7 @@ fn what_each_calibration_buys_side_by_side() {
             artefacts: "examples/artefacts/romer-nests-truth.toml",
             seeds: [51, 52, 61, 53],
             six: true,
+            free_joints: true,
         },
         Case {
             label: "7-axis arm, errors in every parameter",
@@ -250,36 +310,47 @@ fn what_each_calibration_buys_side_by_side() {
             // the seeds of the README's earlier 7-axis table
             seeds: [11, 12, 21, 13],
             six: false,
+            free_joints: false,
         },
     ];
     let mut rows: Vec<Row> = Vec::new();
     for c in &cases {
         let (m, art) = models(c);
-        if let Some(Err(e)) = &m.six {
-            println!("{}: the model method refused the paper's six: {e}", c.label);
+        if let Some(Six::Refused { why, .. }) = &m.six {
+            println!(
+                "{}: the model method refused the paper's six ({why}); the table shows the \
+                 same six angles fitted with the limit lifted",
+                c.label
+            );
         }
         let sim = TestSimOptions {
             encoder_noise_arcsec: ENCODER_ARCSEC,
             probing_noise_mm: PROBING_MM,
             seed: c.seeds[2],
         };
-        let free_truth = free(&c.truth);
+        let free_truth = if c.free_joints {
+            free(&c.truth)
+        } else {
+            c.truth.clone()
+        };
         for suite in [Suite::Iso10360_12, Suite::B89_4_22] {
             let log = simulate_suite(&free_truth, &art, suite, &sim).expect("test log");
             let fig = |mm: &Machine| figures(&evaluate(mm, &art, &log, &suite.tests()).expect("figures"));
             let n = fig(&m.nominal);
-            let six = m.six.as_ref().map(|s| s.as_ref().ok().map(&fig));
+            let six = m.six.as_ref().map(|s| match s {
+                Six::Corrected(mm) => (false, fig(mm)),
+                Six::Refused { lifted, .. } => (true, fig(lifted)),
+            });
             let ne = fig(&m.nests);
             let ins = fig(&m.instrument);
             let t = fig(&m.truth);
             for (i, (k, vn)) in n.iter().enumerate() {
-                rows.push((
-                    c.label,
-                    k,
-                    [*vn, 0.0],
-                    six.as_ref().map(|s| s.as_ref().map(|s| s[i].1)),
-                    [ne[i].1, ins[i].1, t[i].1],
-                ));
+                let sv = match &six {
+                    None => SixValue::NotApplicable,
+                    Some((false, f)) => SixValue::Value(f[i].1),
+                    Some((true, f)) => SixValue::Refused(f[i].1),
+                };
+                rows.push((c.label, k, *vn, sv, [ne[i].1, ins[i].1, t[i].1]));
             }
         }
     }
@@ -301,18 +372,18 @@ fn what_each_calibration_buys_side_by_side() {
         println!("|---|---:|---:|---:|---:|---:|");
         for r in rows.iter().filter(|r| r.1 == *k) {
             let six = match r.3 {
-                None => "n/a (7 axes)".to_string(),
-                Some(None) => "refused".to_string(),
-                Some(Some(v)) => format!("{v:+.4}"),
+                SixValue::NotApplicable => "n/a (7 axes)".to_string(),
+                SixValue::Value(v) => format!("{v:+.4}"),
+                SixValue::Refused(v) => format!("refused ({v:+.4} if forced)"),
             };
             println!(
                 "| {} | {:+.4} | {six} | {:+.4} | {:+.4} | {:+.4} |",
-                r.0, r.2[0], r.4[0], r.4[1], r.4[2]
+                r.0, r.2, r.4[0], r.4[1], r.4[2]
             );
         }
     }
     // the orderings that must hold
-    for (label, k, [vn, _], six, [vi, vr, vt]) in &rows {
+    for (label, k, vn, six, [vi, vr, vt]) in &rows {
         let floor = vt.abs();
         for (what, v) in [("nests + lengths", vi), ("reference instrument", vr)] {
             assert!(
@@ -326,7 +397,15 @@ fn what_each_calibration_buys_side_by_side() {
                  {floor}"
             );
         }
-        if let (Some(Some(v6)), true) = (six, label.contains("paper's errors")) {
+        if let SixValue::Refused(v6) = six {
+            let full = vi.abs().max(vr.abs()).max(floor);
+            assert!(
+                v6.abs() > SIX_SHORTFALL * full,
+                "{label}, {k}: the six angles, forced, {v6} come too near full identification \
+                 {full}"
+            );
+        }
+        if let (SixValue::Value(v6), true) = (six, label.contains("paper's errors")) {
             // the paper's errors are the six angles: the model method finds them all
             assert!(
                 v6.abs() <= NEAR_FLOOR * floor + FLOOR_SLACK_MM,
