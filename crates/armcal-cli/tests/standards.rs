@@ -237,6 +237,12 @@ fn bad_input_is_refused_with_its_place_and_exit_code_2() {
     assert_eq!(code, 2);
 }
 
+/// Every placement must lie this far from the shoulder, in units of the arm's size `R`: out
+/// of the folded arm's dead zone and short of the stretched arm (the far volumetric end is at
+/// 0.86 R).
+const MIN_REACH: f64 = 0.2;
+const MAX_REACH: f64 = 0.9;
+
 /// IK round-off of a noise-free virtual arm, mm (IK converges to 1e-9 mm).
 const IK_ROUND_OFF_MM: f64 = 1e-6;
 /// The procedure prints positions to 0.1 mm: a printed value is within 0.05 mm of the
@@ -300,7 +306,7 @@ fn plan_test_writes_the_positions_simulate_test_simulates() {
             }
             let r = (nalgebra::Vector3::from(p.centre_mm) - shoulder).norm();
             assert!(
-                r > 0.2 * reach_mm && r < 0.8 * reach_mm,
+                r > MIN_REACH * reach_mm && r < MAX_REACH * reach_mm,
                 "{code}: {:?} at {r:.0} mm from the shoulder, reach {reach_mm:.0} mm",
                 p.centre_mm
             );
@@ -376,7 +382,7 @@ fn plan_test_refuses_bad_arguments_with_exit_2() {
         (vec!["plan-test", "b89.4.22", "--machine", "nope.toml", "--artefacts", ART, "--output", s(&out)], "nope.toml"),
         (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", s(&empty), "--output", s(&out)], "nothing to place"),
         (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", ARM7], "--machine"),
-        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", s(&out), "--seed", "-1"], "--seed"),
+        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", s(&out), "--seed", "-1"], "-1"),
     ];
     for (args, needle) in cases {
         let (code, err) = fails(&args);
