@@ -199,7 +199,10 @@ fn the_report_holds_the_figures_tables_and_plots() {
         .find(|n| n.attribute("id") == Some("dates"))
         .and_then(|n| n.text())
         .expect("dates");
-    assert!(dates.contains("Report written 20") && dates.contains("UTC"), "{dates}");
+    assert!(
+        dates.contains("Report written 20") && dates.contains("UTC"),
+        "{dates}"
+    );
     let inputs: Vec<String> = table("inputs")
         .children()
         .filter(|n| n.tag_name().name() == "tr")
@@ -212,8 +215,18 @@ fn the_report_holds_the_figures_tables_and_plots() {
         .collect();
     // header, result, 2 test files, 1 data file
     assert_eq!(inputs.len(), 5, "{inputs:?}");
-    assert!(inputs.iter().any(|r| r.starts_with("--data") && r.contains("150 rows")), "{inputs:?}");
-    assert!(inputs.iter().any(|r| r.starts_with("--result") && r.contains("150 rows")), "{inputs:?}");
+    assert!(
+        inputs
+            .iter()
+            .any(|r| r.starts_with("--data") && r.contains("150 rows")),
+        "{inputs:?}"
+    );
+    assert!(
+        inputs
+            .iter()
+            .any(|r| r.starts_with("--result") && r.contains("150 rows")),
+        "{inputs:?}"
+    );
     assert_eq!(inputs.iter().filter(|r| r.starts_with("--test")).count(), 2);
     // angle parameters in degrees with their names, lengths in mm
     let params: Vec<String> = table("params")
@@ -226,6 +239,11 @@ fn the_report_holds_the_figures_tables_and_plots() {
                 .join(" ")
         })
         .collect();
-    assert!(params.iter().any(|r| r.contains("dalpha_3 (deg)") && r.contains(" deg ")), "{params:?}");
+    assert!(
+        params
+            .iter()
+            .any(|r| r.contains("dalpha_3 (deg)") && r.contains(" deg ")),
+        "{params:?}"
+    );
     assert!(params.iter().any(|r| r.contains("a_2 (mm)")), "{params:?}");
 }

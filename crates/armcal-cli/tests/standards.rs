@@ -299,10 +299,17 @@ fn plan_test_writes_the_positions_simulate_test_simulates() {
         let lay = layout(&nominal, &art.artefacts, suite).expect("layout");
         // the procedure's centres are the layout's, in order; all in the arm's reach
         let printed = placed_centres(&text);
-        assert_eq!(printed.len(), lay.placements.len(), "{code}: one line per placement");
+        assert_eq!(
+            printed.len(),
+            lay.placements.len(),
+            "{code}: one line per placement"
+        );
         for (p, q) in lay.placements.iter().zip(&printed) {
             for k in 0..3 {
-                assert!((p.centre_mm[k] - q[k]).abs() < PRINTED_MM, "{code}: {p:?} vs {q:?}");
+                assert!(
+                    (p.centre_mm[k] - q[k]).abs() < PRINTED_MM,
+                    "{code}: {p:?} vs {q:?}"
+                );
             }
             let r = (nalgebra::Vector3::from(p.centre_mm) - shoulder).norm();
             assert!(
@@ -321,7 +328,11 @@ fn plan_test_writes_the_positions_simulate_test_simulates() {
             Suite::B89_4_22 => {
                 // 3 SPAT locations, 1 sphere, 20 ball-bar placements x 2 ends
                 assert_eq!(lay.placements.len(), 3 + 1 + 20 * 2);
-                for loc in ["near reach, 0.30 R", "middle reach, 0.50 R", "far reach, 0.70 R"] {
+                for loc in [
+                    "near reach, 0.30 R",
+                    "middle reach, 0.50 R",
+                    "far reach, 0.70 R",
+                ] {
                     assert!(text.contains(loc), "{loc}");
                 }
             }
@@ -329,21 +340,42 @@ fn plan_test_writes_the_positions_simulate_test_simulates() {
         // the postures reach the points on the nominal machine: zero figures
         let json = d.join(format!("{code}-poses.json"));
         ok(&[
-            "test", code, "--machine", ARM7, "--log", s(&poses), "--artefacts", ART, "--json",
+            "test",
+            code,
+            "--machine",
+            ARM7,
+            "--log",
+            s(&poses),
+            "--artefacts",
+            ART,
+            "--json",
             s(&json),
         ]);
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json");
         for k in armcal::standards::FIGURE_NAMES {
             if let Some(x) = v[k].as_f64() {
-                assert!(x.abs() < ROUND_OFF_MM, "{code} {k} = {x:e} on the planned postures");
+                assert!(
+                    x.abs() < ROUND_OFF_MM,
+                    "{code} {k} = {x:e} on the planned postures"
+                );
             }
         }
         // the virtual arm placed by the nominal machine's size runs exactly this layout
         let log = d.join(format!("{code}-sim.csv"));
         ok(&[
-            "simulate-test", code, "--truth", truth_file, "--machine", ARM7, "--artefacts", ART,
-            "--seed", "3", "--output", s(&log),
+            "simulate-test",
+            code,
+            "--truth",
+            truth_file,
+            "--machine",
+            ARM7,
+            "--artefacts",
+            ART,
+            "--seed",
+            "3",
+            "--output",
+            s(&log),
         ]);
         let rows = armcal_io::test_log::read_test_log(&log, &truth, &art)
             .expect("log")
@@ -354,8 +386,10 @@ fn plan_test_writes_the_positions_simulate_test_simulates() {
             for _ in 0..p.rows() {
                 let r = &rows[k];
                 k += 1;
-                assert_eq!((r.test, r.position, r.articulation, r.target),
-                    (p.test, p.position, p.articulation, p.target));
+                assert_eq!(
+                    (r.test, r.position, r.articulation, r.target),
+                    (p.test, p.position, p.articulation, p.target)
+                );
                 let dist = (nalgebra::Vector3::from(chain.fk(&r.joints_rad))
                     - nalgebra::Vector3::from(p.centre_mm))
                 .norm();
@@ -363,7 +397,10 @@ fn plan_test_writes_the_positions_simulate_test_simulates() {
                     Contact::Seat { .. } => 0.0,
                     Contact::Touch { radius_mm, .. } => *radius_mm,
                 };
-                assert!((dist - want).abs() < IK_ROUND_OFF_MM, "{code} row {k}: {dist} vs {want}");
+                assert!(
+                    (dist - want).abs() < IK_ROUND_OFF_MM,
+                    "{code} row {k}: {dist} vs {want}"
+                );
             }
         }
         assert_eq!(k, rows.len());
@@ -377,12 +414,84 @@ fn plan_test_refuses_bad_arguments_with_exit_2() {
     let empty = d.join("empty.toml");
     std::fs::write(&empty, "# no artefacts\n").expect("file");
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["plan-test", "iso9999", "--machine", ARM7, "--artefacts", ART, "--output", s(&out)], "iso9999"),
-        (vec!["plan-test", "iso10360-12", "--machine", ARM7, "--artefacts", ART], "--output"),
-        (vec!["plan-test", "b89.4.22", "--machine", "nope.toml", "--artefacts", ART, "--output", s(&out)], "nope.toml"),
-        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", s(&empty), "--output", s(&out)], "nothing to place"),
-        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", ARM7], "--machine"),
-        (vec!["plan-test", "b89.4.22", "--machine", ARM7, "--artefacts", ART, "--output", s(&out), "--seed", "-1"], "-1"),
+        (
+            vec![
+                "plan-test",
+                "iso9999",
+                "--machine",
+                ARM7,
+                "--artefacts",
+                ART,
+                "--output",
+                s(&out),
+            ],
+            "iso9999",
+        ),
+        (
+            vec![
+                "plan-test",
+                "iso10360-12",
+                "--machine",
+                ARM7,
+                "--artefacts",
+                ART,
+            ],
+            "--output",
+        ),
+        (
+            vec![
+                "plan-test",
+                "b89.4.22",
+                "--machine",
+                "nope.toml",
+                "--artefacts",
+                ART,
+                "--output",
+                s(&out),
+            ],
+            "nope.toml",
+        ),
+        (
+            vec![
+                "plan-test",
+                "b89.4.22",
+                "--machine",
+                ARM7,
+                "--artefacts",
+                s(&empty),
+                "--output",
+                s(&out),
+            ],
+            "nothing to place",
+        ),
+        (
+            vec![
+                "plan-test",
+                "b89.4.22",
+                "--machine",
+                ARM7,
+                "--artefacts",
+                ART,
+                "--output",
+                ARM7,
+            ],
+            "--machine",
+        ),
+        (
+            vec![
+                "plan-test",
+                "b89.4.22",
+                "--machine",
+                ARM7,
+                "--artefacts",
+                ART,
+                "--output",
+                s(&out),
+                "--seed",
+                "-1",
+            ],
+            "-1",
+        ),
     ];
     for (args, needle) in cases {
         let (code, err) = fails(&args);
@@ -392,8 +501,17 @@ fn plan_test_refuses_bad_arguments_with_exit_2() {
     }
     // simulate-test's --machine must have the truth's joint count
     let (code, err) = fails(&[
-        "simulate-test", "b89.4.22", "--truth", "examples/truth/arm7-errors.toml", "--machine",
-        "machines/romer-infinite-2.0.toml", "--artefacts", ART, "--seed", "1", "--output",
+        "simulate-test",
+        "b89.4.22",
+        "--truth",
+        "examples/truth/arm7-errors.toml",
+        "--machine",
+        "machines/romer-infinite-2.0.toml",
+        "--artefacts",
+        ART,
+        "--seed",
+        "1",
+        "--output",
         s(&d.join("x.csv")),
     ]);
     assert_eq!(code, 2, "{err}");

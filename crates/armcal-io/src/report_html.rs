@@ -322,18 +322,18 @@ fn bars_svg(
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(80)
-            .build_cartesian_2d(0f64..n as f64, 0.0..top)
+            .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), 0.0..top)
             .map_err(plot_err)?;
         let names: Vec<String> = labels.to_vec();
         chart
             .configure_mesh()
             .disable_x_mesh()
             .y_desc(y_desc)
-            .x_labels(n + 1)
+            .x_labels(n.min(25))
             .x_label_formatter(&|x| {
-                let i = x.floor() as usize;
-                if (x - x.floor() - 0.5).abs() < 0.26 {
-                    names.get(i).cloned().unwrap_or_default()
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    names.get(i as usize).cloned().unwrap_or_default()
                 } else {
                     String::new()
                 }
@@ -346,7 +346,7 @@ fn bars_svg(
             let c = colours[j % colours.len()];
             chart
                 .draw_series(vals.iter().enumerate().map(|(i, v)| {
-                    let x0 = i as f64 + 0.1 + w * j as f64;
+                    let x0 = i as f64 - 0.4 + w * j as f64;
                     Rectangle::new([(x0, 0.0), (x0 + w, v.abs())], c.mix(0.7).filled())
                 }))
                 .map_err(plot_err)?;
@@ -356,7 +356,7 @@ fn bars_svg(
             if let Some(l) = l {
                 chart
                     .draw_series(std::iter::once(PathElement::new(
-                        vec![(i as f64 + 0.05, *l), (i as f64 + 0.95, *l)],
+                        vec![(i as f64 - 0.45, *l), (i as f64 + 0.45, *l)],
                         BLACK.stroke_width(2),
                     )))
                     .map_err(plot_err)?;
@@ -429,9 +429,7 @@ pub fn render_report(
             .unwrap_or("(unknown: the file's time could not be read)"))
     ));
     if !meta.inputs.is_empty() {
-        h.push_str(
-            "<table id=\"inputs\"><tr><th>input</th><th>file</th><th>holds</th></tr>",
-        );
+        h.push_str("<table id=\"inputs\"><tr><th>input</th><th>file</th><th>holds</th></tr>");
         for (role, file, holds) in &meta.inputs {
             h.push_str(&format!(
                 "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -565,7 +563,11 @@ pub fn render_report(
     }
     h.push_str("</table>");
     if !r.residuals_by_target.is_empty() {
-        let labels: Vec<String> = r.residuals_by_target.iter().map(|g| g.name.clone()).collect();
+        let labels: Vec<String> = r
+            .residuals_by_target
+            .iter()
+            .map(|g| g.name.clone())
+            .collect();
         let rms: Vec<f64> = r.residuals_by_target.iter().map(|g| g.rms_mm).collect();
         let max: Vec<f64> = r.residuals_by_target.iter().map(|g| g.max_mm).collect();
         h.push_str("<div id=\"target-residuals\">");

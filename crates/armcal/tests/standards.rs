@@ -335,7 +335,8 @@ fn what_each_calibration_buys_side_by_side() {
         };
         for suite in [Suite::Iso10360_12, Suite::B89_4_22] {
             let log = simulate_suite(&free_truth, &art, suite, &sim).expect("test log");
-            let fig = |mm: &Machine| figures(&evaluate(mm, &art, &log, &suite.tests()).expect("figures"));
+            let fig =
+                |mm: &Machine| figures(&evaluate(mm, &art, &log, &suite.tests()).expect("figures"));
             let n = fig(&m.nominal);
             let six = m.six.as_ref().map(|s| match s {
                 Six::Corrected(mm) => (false, fig(mm)),

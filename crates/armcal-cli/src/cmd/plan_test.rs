@@ -9,9 +9,7 @@ use crate::term::Term;
 use armcal::conventions::{rad_to_deg, Real};
 use armcal::identify::{Artefacts, TargetKind};
 use armcal::kinematics::Chain;
-use armcal::standards::layout::{
-    layout, Contact, Layout, Placement, CENTRE_REACH_FRACTION,
-};
+use armcal::standards::layout::{layout, Contact, Layout, Placement, CENTRE_REACH_FRACTION};
 use armcal::standards::simulate::procedure_postures;
 use armcal::standards::{Suite, TestKind, TestRow};
 use armcal_io::artefacts::read_artefacts;
@@ -71,7 +69,10 @@ fn target_line(a: &Artefacts, t: usize) -> String {
     match a.targets.get(t) {
         Some(tg) => match tg.kind {
             TargetKind::Sphere { diameter_mm } => {
-                format!("sphere `{}` (calibrated diameter {diameter_mm} mm)", name(&tg.name))
+                format!(
+                    "sphere `{}` (calibrated diameter {diameter_mm} mm)",
+                    name(&tg.name)
+                )
             }
             TargetKind::Nest => format!("nest `{}`", name(&tg.name)),
         },
@@ -243,12 +244,12 @@ pub fn procedure(
         );
         for (i, r) in these.iter().enumerate() {
             let (az, el) = match &p.contact {
-                Contact::Touch { directions, .. } => directions
-                    .get(i)
-                    .map_or(("-".into(), "-".into()), |u| {
+                Contact::Touch { directions, .. } => {
+                    directions.get(i).map_or(("-".into(), "-".into()), |u| {
                         let (az, el) = az_el_deg(*u);
                         (format!("{az:.1}"), format!("{el:.1}"))
-                    }),
+                    })
+                }
                 Contact::Seat { .. } => ("-".into(), "-".into()),
             };
             let _ = writeln!(
@@ -281,9 +282,10 @@ pub fn run(a: PlanTestArgs, t: &mut Term) -> anyhow::Result<()> {
             shown(&a.artefacts)
         )
     };
-    let lay = layout(&m, &art.artefacts, suite).map_err(|e| anyhow::Error::new(e).context(ctx()))?;
-    let rows = procedure_postures(&m, &lay, a.seed)
-        .map_err(|e| anyhow::Error::new(e).context(ctx()))?;
+    let lay =
+        layout(&m, &art.artefacts, suite).map_err(|e| anyhow::Error::new(e).context(ctx()))?;
+    let rows =
+        procedure_postures(&m, &lay, a.seed).map_err(|e| anyhow::Error::new(e).context(ctx()))?;
     ensure_finite(
         &a.output,
         "a planned joint angle",

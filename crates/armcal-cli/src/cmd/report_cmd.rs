@@ -118,7 +118,8 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
         .result
         .file_name()
         .map_or_else(|| shown(&a.result), |f| f.to_string_lossy().into_owned());
-    let html = render_report(&r, &label, &tests, coverage.as_ref(), &meta).map_err(anyhow::Error::msg)?;
+    let html =
+        render_report(&r, &label, &tests, coverage.as_ref(), &meta).map_err(anyhow::Error::msg)?;
     outs.set(slot, html.into_bytes());
     outs.commit()?;
 

@@ -165,13 +165,13 @@ pub fn simulate(a: SimulateTestArgs, t: &mut Term) -> anyhow::Result<()> {
     let rows = layout(sizer.as_ref().unwrap_or(&truth), &art.artefacts, suite)
         .and_then(|lay| simulate_layout(&truth, &lay, &opts))
         .map_err(|e| {
-        anyhow::Error::new(e).context(format!(
-            "cannot simulate the {} tests with the virtual arm `{}` and {}",
-            suite.code(),
-            name(truth.name()),
-            shown(&a.artefacts)
-        ))
-    })?;
+            anyhow::Error::new(e).context(format!(
+                "cannot simulate the {} tests with the virtual arm `{}` and {}",
+                suite.code(),
+                name(truth.name()),
+                shown(&a.artefacts)
+            ))
+        })?;
     ensure_finite(
         &a.output,
         "a simulated encoder reading",

@@ -243,29 +243,29 @@ impl Sim<'_> {
     fn run(&mut self, lay: &Layout) -> Result<(), StandardsError> {
         let sim = self;
         for p in &lay.placements {
-        let at = Vector3::from(p.centre_mm);
-        match &p.contact {
-            Contact::Seat { postures } => {
-                for _ in 0..*postures {
-                    sim.seat(p.test, p.position, p.articulation, p.target, at)?;
+            let at = Vector3::from(p.centre_mm);
+            match &p.contact {
+                Contact::Seat { postures } => {
+                    for _ in 0..*postures {
+                        sim.seat(p.test, p.position, p.articulation, p.target, at)?;
+                    }
                 }
+                Contact::Touch {
+                    radius_mm,
+                    directions,
+                    follow,
+                } => sim.touch(
+                    p.test,
+                    p.position,
+                    p.articulation,
+                    p.target,
+                    at,
+                    *radius_mm,
+                    directions,
+                    *follow,
+                )?,
             }
-            Contact::Touch {
-                radius_mm,
-                directions,
-                follow,
-            } => sim.touch(
-                p.test,
-                p.position,
-                p.articulation,
-                p.target,
-                at,
-                *radius_mm,
-                directions,
-                *follow,
-            )?,
         }
-    }
         if sim.out.is_empty() {
             return Err(StandardsError::InvalidOption(format!(
                 "nothing to simulate for {}: the layout has no placements",
@@ -275,4 +275,3 @@ impl Sim<'_> {
         Ok(())
     }
 }
-

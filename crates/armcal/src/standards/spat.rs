@@ -99,9 +99,11 @@ pub fn evaluate(
             .collect();
         let mut half = [0.0; 3];
         for (k, h) in half.iter_mut().enumerate() {
-            let (lo, hi) = centres.iter().fold((Real::INFINITY, Real::NEG_INFINITY), |(a, b), c| {
-                (a.min(c.p[k]), b.max(c.p[k]))
-            });
+            let (lo, hi) = centres
+                .iter()
+                .fold((Real::INFINITY, Real::NEG_INFINITY), |(a, b), c| {
+                    (a.min(c.p[k]), b.max(c.p[k]))
+                });
             *h = 0.5 * (hi - lo);
         }
         positions.push(SpatPosition {
