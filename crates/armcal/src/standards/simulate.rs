@@ -240,21 +240,21 @@ pub fn procedure_postures(
 }
 
 impl Sim<'_> {
+    /// Reach every placement of the layout, in its order.
     fn run(&mut self, lay: &Layout) -> Result<(), StandardsError> {
-        let sim = self;
         for p in &lay.placements {
             let at = Vector3::from(p.centre_mm);
             match &p.contact {
                 Contact::Seat { postures } => {
                     for _ in 0..*postures {
-                        sim.seat(p.test, p.position, p.articulation, p.target, at)?;
+                        self.seat(p.test, p.position, p.articulation, p.target, at)?;
                     }
                 }
                 Contact::Touch {
                     radius_mm,
                     directions,
                     follow,
-                } => sim.touch(
+                } => self.touch(
                     p.test,
                     p.position,
                     p.articulation,
@@ -266,7 +266,7 @@ impl Sim<'_> {
                 )?,
             }
         }
-        if sim.out.is_empty() {
+        if self.out.is_empty() {
             return Err(StandardsError::InvalidOption(format!(
                 "nothing to simulate for {}: the layout has no placements",
                 lay.suite.code()
