@@ -13,6 +13,8 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+PAPER_SPHERE_DIAMETER_MM: float
+"""The paper's standard sphere, mm (5/8 inch): ``verify``'s default diameter."""
 
 StrPath = Union[str, PathLike]
 ArrayLike = npt.ArrayLike
@@ -163,10 +165,25 @@ class Identification:
     def to_json(self) -> str:
         """The result file ``armcal identify --output`` writes."""
 
+ArtefactsLike = Union[StrPath, Mapping[str, Any]]
+"""A path to an artefacts TOML, or a dict of the same structure: ``nest`` and ``sphere``
+(lists of dicts of ``name``, ``diameter_mm`` (spheres), optional ``position_mm``), ``length``
+(list of dicts of ``between`` (two names), ``length_mm``, ``std_mm``), ``instrument`` (dict
+of ``frame``). Values may be numpy numbers and arrays; None leaves a key out."""
+
+Columns = Union[Mapping[str, Sequence[Any]], Any]
+"""A pandas DataFrame or a dict of columns (name -> sequence), named as the CSV's columns;
+NaN is an empty cell, a whole float is written as an integer."""
+
+def artefacts_toml(artefacts: Mapping[str, Any]) -> str:
+    """The TOML text an artefacts dict is read as: functions taking the dict read this text
+    as the file ``<artefacts>``, so the lines their messages name are this text's lines.
+    Not checked here."""
+
 def identify(
     machine: Machine,
-    data: Union[StrPath, Mapping[str, Sequence[Any]], Any],
-    artefacts: StrPath,
+    data: Union[StrPath, Columns],
+    artefacts: ArtefactsLike,
     params: str = "all",
     instrument_noise_mm: Optional[float] = None,
     encoder_noise_arcsec: Optional[float] = None,
@@ -178,7 +195,8 @@ def identify(
     ``data``: a path to an identification CSV, or a pandas DataFrame / dict of columns with
     the CSV's names (kind, target, theta1_deg..thetaN_deg, x_mm, y_mm, z_mm; NaN = empty
     cell); its errors name ``<data>`` and the line the row would have in a file (header =
-    line 1). ``artefacts``: the artefacts TOML. ``params``: ``all`` or a selection such as
+    line 1). ``artefacts``: the artefacts TOML or a dict of its tables (bit-identical
+    results). ``params``: ``all`` or a selection such as
     ``dalpha,link3.a,probe``. ``monte_carlo`` trials need the noise model."""
 
 class Calibration:
@@ -198,6 +216,8 @@ class Calibration:
     base_rotation_deg: list[float]
     warnings: list[str]
     machine: Machine
+    nominal_name: str
+    """The name of the nominal machine it was made for (``verify`` checks it)."""
 
 def calibrate(
     machine: Machine,
@@ -208,3 +228,60 @@ def calibrate(
 ) -> Calibration:
     """The paper's calibration (``armcal calibrate``) from a measurement CSV: ``model``
     (exact nonlinear least squares, optionally weighted) or ``paper`` (its formulas)."""
+
+class SphereDict(TypedDict):
+    diameter_mm: float
+    centres_diameter_mm: float
+    error_mm: float
+    relative_error_pct: float
+    centre_mm: list[float]
+    form_mm: Optional[float]
+    std_diameter_mm: Optional[float]
+
+class VerifyDict(TypedDict):
+    nominal_diameter_mm: float
+    ball_diameter_mm: float
+    n_points: int
+    nominal: SphereDict
+    corrected: Optional[SphereDict]
+
+def verify(
+    machine: Machine,
+    points: Union[StrPath, ArrayLike, Columns],
+    diameter_mm: float = ...,
+    calibration: Union[None, StrPath, Calibration] = None,
+    force: bool = False,
+) -> VerifyDict:
+    """The paper's verification on a standard sphere (``armcal verify --json``, the same
+    dict to the bit): the points' joint angles through the nominal model and, with
+    ``calibration``, the corrected one; a least-squares sphere to each, less the probe ball.
+
+    ``points``: a path to the joint-angle log (CSV, theta1_deg..), a DataFrame / dict of its
+    columns, or an ``(n, dof)`` array of degrees, read as the file ``<points>`` (row i =
+    line i + 2: a NaN, an angle out of range, a wrong joint count raise the file's message).
+    ``diameter_mm``: the artefact's certified diameter (default
+    :data:`PAPER_SPHERE_DIAMETER_MM`). ``calibration``: None, a calibration result (JSON of
+    ``armcal calibrate --output``) or a :class:`Calibration`; made for this machine's name,
+    unless ``force``. Raises ArmcalComputationError when the centres' sphere is not larger
+    than the probe ball."""
+
+def standards_test(
+    machine: Machine,
+    log: Union[StrPath, Columns],
+    artefacts: ArtefactsLike,
+    suite: str,
+    spec: Union[None, StrPath, Mapping[str, float]] = None,
+) -> dict[str, Any]:
+    """The ISO 10360-12 or ASME B89.4.22 figures of a test log (``armcal test SUITE
+    --json``: the same dict to the bit; docs/standards.md).
+
+    ``log``: a path to the log (CSV: test, position, articulation, target,
+    theta1_deg..thetaN_deg) or a DataFrame / dict of its columns (read as ``<log>``).
+    ``artefacts``: the spheres and calibrated lengths, a path or a dict. ``suite``:
+    ``iso10360-12`` or ``b89.4.22``. ``spec``: limits in mm by figure name, a TOML path or a
+    dict (``{"p_form_mm": 0.02}``), adds ``spec`` (limit_mm, pass per figure).
+
+    Keys: ``machine``, ``suite``, the figures with data (``p_size_mm``, ``p_form_mm``,
+    ``l_dia_mm``, ``e_uni_mm``; ``spat_max_mm``, ``spat_2sigma_mm``,
+    ``effective_diameter_mm``, ``volumetric_max_mm``, ``volumetric_2sigma_mm``),
+    ``per_position`` (per test: lists of dicts) and ``spec``."""

@@ -17,6 +17,7 @@
 //! * [`report_html`]: the self-contained HTML report (inline SVG plots by plotters).
 //! * [`test_log`]: ISO 10360-12 / B89.4.22 test logs (CSV), specifications (TOML), figures (JSON).
 //! * [`urdf`]: a serial chain of a URDF robot description imported as a machine.
+//! * [`verify_report`]: the standard-sphere verification as JSON, and its check.
 #![deny(missing_docs)]
 
 pub mod artefacts;
@@ -34,5 +35,6 @@ pub mod report_html;
 pub mod table;
 pub mod test_log;
 pub mod urdf;
+pub mod verify_report;
 
 pub use error::{FormatError, Location};

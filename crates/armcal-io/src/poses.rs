@@ -106,7 +106,20 @@ pub fn angles_of(t: &Table, dof: usize) -> Result<Vec<(Vec<Real>, usize)>, Forma
 /// [`MAX_ROWS`](crate::limits::MAX_ROWS) poses); [`PoseReader`] reads one of any length a
 /// pose at a time.
 pub fn read_poses(path: &Path, dof: usize) -> Result<PoseFile, FormatError> {
-    let mut r = PoseReader::open(path, dof)?;
+    collect_poses(PoseReader::open(path, dof)?, path)
+}
+
+/// A pose file from its text (the Python package's arrays and dicts come as CSV text, named
+/// `path` in messages): the rules and messages of [`read_poses`].
+///
+/// # Errors
+/// As [`read_poses`].
+pub fn parse_poses(path: &Path, text: &str, dof: usize) -> Result<PoseFile, FormatError> {
+    collect_poses(PoseReader::new(path, text.as_bytes(), dof)?, path)
+}
+
+/// Every pose of a reader, at most [`crate::limits::MAX_ROWS`].
+fn collect_poses<R: Read>(mut r: PoseReader<R>, path: &Path) -> Result<PoseFile, FormatError> {
     let mut file = PoseFile {
         joints_deg: Vec::new(),
         extra_headers: r.extra_headers(),

@@ -21,7 +21,7 @@ use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::Artefacts;
 use armcal::machine::Machine;
-use armcal::standards::{Figures, TestKind, TestRow, FIGURE_NAMES};
+use armcal::standards::{evaluate, Figures, StandardsError, Suite, TestKind, TestRow, FIGURE_NAMES};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -121,6 +121,62 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
         ));
     }
     Ok(log)
+}
+
+/// The rows of `log` that belong to `suite`'s tests (the others are not used).
+///
+/// # Errors
+/// [`FormatError::Invalid`] at `path` when there is none: the log holds only other tests.
+pub fn suite_rows(log: &TestLog, path: &Path, suite: Suite) -> Result<usize, FormatError> {
+    let tests = suite.tests();
+    let used: usize = tests.iter().map(|k| log.count(*k)).sum();
+    if used == 0 {
+        return Err(FormatError::invalid(
+            Location::file(path),
+            format!(
+                "no rows of the {} tests ({})",
+                suite.code(),
+                tests.iter().map(|k| k.code()).collect::<Vec<_>>().join(", ")
+            ),
+        ));
+    }
+    Ok(used)
+}
+
+/// A suite's tests could not be evaluated from a log: which, and why (the source).
+#[derive(Debug, thiserror::Error)]
+#[error("cannot evaluate the {suite} tests of {log} with machine `{machine}`")]
+pub struct EvaluateError {
+    /// The suite's code.
+    pub suite: &'static str,
+    /// The log, as shown.
+    pub log: String,
+    /// The machine's name, escaped.
+    pub machine: String,
+    /// Why.
+    #[source]
+    pub source: StandardsError,
+}
+
+/// The figures of `suite`'s tests from the log `log` (read from `path`) with machine `m`:
+/// [`suite_rows`] then [`armcal::standards::evaluate`], the error naming the suite, the log and
+/// the machine (`armcal test` and the Python package's `standards_test`).
+///
+/// # Errors
+/// [`EvaluateError`] when the rows do not make the tests or a fit fails.
+pub fn evaluate_log(
+    m: &Machine,
+    a: &ArtefactsFile,
+    log: &TestLog,
+    path: &Path,
+    suite: Suite,
+) -> Result<Figures, EvaluateError> {
+    evaluate(m, &a.artefacts, &log.rows, &suite.tests()).map_err(|source| EvaluateError {
+        suite: suite.code(),
+        log: escape_path(path),
+        machine: crate::error::escape(m.name()),
+        source,
+    })
 }
 
 /// A test log as CSV: a `#` comment header, then the columns of the module documentation,

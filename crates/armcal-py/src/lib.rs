@@ -18,7 +18,17 @@ use armcal::identify::{identify as run_identify, IdentifyError, IdentifyOptions,
 use armcal::identify::{Identification, ParamSelection};
 use armcal::kinematics::Chain;
 use armcal::machine::Machine;
-use armcal_io::artefacts::read_artefacts;
+use armcal::calib::verify::{verify as verify_sphere, PAPER_SPHERE_DIAMETER_MM};
+use armcal::standards::{StandardsError, Suite};
+use armcal_io::artefacts::{parse_artefacts, read_artefacts, ArtefactsFile};
+use armcal_io::calib_result::read_result;
+use armcal_io::output::ensure_finite;
+use armcal_io::poses::{angle_columns, parse_poses, read_poses};
+use armcal_io::test_log::{
+    evaluate_log, figure_values, figures_to_json, parse_spec, parse_test_log, read_spec,
+    read_test_log, suite_rows,
+};
+use armcal_io::verify_report::{check_verify_report, verify_to_json, verify_values};
 use armcal_io::error::{escape, escape_path};
 use armcal_io::ident_data::{add_table, read_ident_data, IdentData};
 use armcal_io::ident_result::{IdentInputs, IdentResult};
@@ -79,6 +89,14 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
                     | IdentifyError::InvalidOption(_)
                     | IdentifyError::Machine(_)
             );
+        }
+        if let Some(s) = cause.downcast_ref::<StandardsError>() {
+            return match s {
+                StandardsError::Fit { source, .. } => fit_is_bad_input(source),
+                StandardsError::BadData(_)
+                | StandardsError::InvalidOption(_)
+                | StandardsError::Unreachable(_) => true,
+            };
         }
         if let Some(c) = cause.downcast_ref::<CalibError>() {
             return match c {
@@ -723,12 +741,12 @@ fn ident_data(
     m: &Machine,
     art: &armcal_io::artefacts::ArtefactsFile,
 ) -> PyResult<(IdentData, Vec<PathBuf>)> {
-    if data.is_instance_of::<PyString>() || data.hasattr("__fspath__")? {
+    if is_path(data)? {
         let p: PathBuf = data.extract()?;
         let paths = vec![p];
         return Ok((read_ident_data(&paths, m, art).map_err(err)?, paths));
     }
-    let text = columns_to_csv(data)?;
+    let text = columns_to_csv(data, DATA_NAME)?;
     let path = PathBuf::from(DATA_NAME);
     let t = Table::parse(&path, &text).map_err(err)?;
     let mut d = IdentData::default();
@@ -737,7 +755,7 @@ fn ident_data(
 }
 
 /// CSV text of a mapping of column name -> sequence (a dict of arrays, a DataFrame).
-fn columns_to_csv(data: &Bound<'_, PyAny>) -> PyResult<String> {
+fn columns_to_csv(data: &Bound<'_, PyAny>, name: &str) -> PyResult<String> {
     if !data.hasattr("keys")? {
         return Err(bad(
             "data must be a path to a CSV file, a pandas DataFrame or a dict of columns \
@@ -753,16 +771,7 @@ fn columns_to_csv(data: &Bound<'_, PyAny>) -> PyResult<String> {
         let mut vals = Vec::new();
         for v in col.try_iter()? {
             let v = v?;
-            // floats in full precision (Rust's shortest round-trip text), the rest as str
-            vals.push(match v.extract::<f64>() {
-                Ok(x)
-                    if !v.is_instance_of::<PyString>()
-                        && !v.is_instance_of::<pyo3::types::PyBool>() =>
-                {
-                    format_number(x)
-                }
-                _ => v.str()?.to_string(),
-            });
+            vals.push(cell_text(&v)?);
         }
         names.push(name);
         cols.push(vals);
@@ -770,7 +779,7 @@ fn columns_to_csv(data: &Bound<'_, PyAny>) -> PyResult<String> {
     let n = cols.first().map_or(0, Vec::len);
     if let Some((k, c)) = names.iter().zip(&cols).find(|(_, c)| c.len() != n) {
         return Err(bad(format!(
-            "{DATA_NAME}: column `{}` has {} values, column `{}` has {n}",
+            "{name}: column `{}` has {} values, column `{}` has {n}",
             escape(k),
             c.len(),
             escape(&names[0])
@@ -784,14 +793,55 @@ fn columns_to_csv(data: &Bound<'_, PyAny>) -> PyResult<String> {
     String::from_utf8(w.into_bytes()).map_err(|e| bad(e.to_string()))
 }
 
+/// A cell of a column as CSV text: integers (Python's, numpy's) as integers, floats in
+/// full precision (Rust's shortest round-trip text), the rest (str, bool, ...) as `str()`.
+fn cell_text(v: &Bound<'_, PyAny>) -> PyResult<String> {
+    if v.is_instance_of::<PyString>() || v.is_instance_of::<pyo3::types::PyBool>() {
+        return Ok(v.str()?.to_string());
+    }
+    if let Ok(i) = v.extract::<i64>() {
+        return Ok(i.to_string());
+    }
+    match v.extract::<f64>() {
+        Ok(x) => Ok(format_number(x)),
+        Err(_) => Ok(v.str()?.to_string()),
+    }
+}
+
+/// Below this magnitude a whole float is written as an integer (every integer up to 2^53 is
+/// exact in f64, so the text reads back to the same bits).
+const WHOLE_FLOAT_MAX: f64 = 9_007_199_254_740_992.0;
+
 /// A number as CSV text: NaN (pandas' empty cell) as an empty field, so that the reader
-/// says the cell is missing.
+/// says the cell is missing; a whole number as an integer (pandas turns an integer column
+/// with an empty cell into floats: `position` 1.0 must read as the file's `1`); the rest in
+/// shortest round-trip form (the same bits back).
 fn format_number(x: f64) -> String {
     if x.is_nan() {
         String::new()
+    } else if x.fract() == 0.0 && x.abs() < WHOLE_FLOAT_MAX && !(x == 0.0 && x.is_sign_negative())
+    {
+        format!("{x:.0}")
     } else {
         format!("{x:?}")
     }
+}
+
+/// A table from Python columns (a DataFrame, a dict of sequences), parsed as the CSV file
+/// `name` would be: the header is line 1, row i is line i + 2.
+fn table_of_columns(data: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<Table> {
+    if !data.hasattr("keys")? {
+        return Err(bad(format!(
+            "{what} must be a path to a CSV file, a pandas DataFrame or a dict of columns"
+        )));
+    }
+    let text = columns_to_csv(data, name)?;
+    Table::parse(Path::new(name), &text).map_err(err)
+}
+
+/// Whether `x` names a file (a str or an os.PathLike).
+fn is_path(x: &Bound<'_, PyAny>) -> PyResult<bool> {
+    Ok(x.is_instance_of::<PyString>() || x.hasattr("__fspath__")?)
 }
 
 /// Identify every geometric parameter of `machine` from nest, sphere, length and
@@ -809,7 +859,7 @@ fn identify(
     py: Python<'_>,
     machine: &PyMachine,
     data: &Bound<'_, PyAny>,
-    artefacts: PathBuf,
+    artefacts: &Bound<'_, PyAny>,
     params: &str,
     instrument_noise_mm: Option<f64>,
     encoder_noise_arcsec: Option<f64>,
@@ -832,7 +882,7 @@ fn identify(
     }
     let selection =
         ParamSelection::parse(params, nominal.dof()).map_err(|m| bad(format!("params: {m}")))?;
-    let art = read_artefacts(&artefacts).map_err(err)?;
+    let art = artefacts_of(artefacts)?;
     let (data, files) = ident_data(data, nominal, &art)?;
     let opts = IdentifyOptions {
         params: selection,
@@ -849,7 +899,7 @@ fn identify(
                 "cannot identify `{}` from {} (artefacts {})",
                 escape(nominal.name()),
                 files_shown.join(", "),
-                escape_path(&artefacts)
+                escape_path(&art.path)
             )
         })
         .map_err(to_py)?;
@@ -879,7 +929,7 @@ fn identify(
         escape(nominal.name()),
         files_shown.join(", "),
         data.observations.len(),
-        escape_path(&artefacts),
+        escape_path(&art.path),
         escape(params),
         id.residual_rms_mm,
     );
@@ -907,6 +957,331 @@ fn identify(
         id,
         json,
     })
+}
+
+// ---------------------------------------------------------------------------------------
+// artefacts, specifications and results as Python values
+
+/// The name an artefacts dict gets in messages; the lines are those of the TOML text
+/// `artefacts_toml(dict)` returns.
+const ARTEFACTS_NAME: &str = "<artefacts>";
+
+/// The name a specification dict gets in messages.
+const SPEC_NAME: &str = "<spec>";
+
+/// The name joint angles from Python get in `verify`'s messages.
+const POINTS_NAME: &str = "<points>";
+
+/// The name a test log from Python gets in messages.
+const LOG_NAME: &str = "<log>";
+
+/// A Python value (dict, list, str, int, float, bool, numpy array) as a TOML value; `None`
+/// is `None` (a key left out). `at` is where, for the message.
+fn py_to_toml(v: &Bound<'_, PyAny>, at: &str) -> PyResult<Option<toml::Value>> {
+    use toml::Value;
+    if v.is_none() {
+        return Ok(None);
+    }
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Ok(Some(Value::Boolean(v.extract()?)));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(Some(Value::String(v.extract()?)));
+    }
+    if let Ok(i) = v.extract::<i64>() {
+        return Ok(Some(Value::Integer(i)));
+    }
+    if !v.hasattr("keys")? && !v.hasattr("__len__")? {
+        if let Ok(x) = v.extract::<f64>() {
+            return Ok(Some(Value::Float(x)));
+        }
+    }
+    if v.hasattr("keys")? {
+        let mut t = toml::Table::new();
+        for k in v.call_method0("keys")?.try_iter()? {
+            let k = k?;
+            let key = k.str()?.to_string();
+            if let Some(x) = py_to_toml(&v.get_item(&k)?, &format!("{at}.{key}"))? {
+                t.insert(key, x);
+            }
+        }
+        return Ok(Some(Value::Table(t)));
+    }
+    // a numpy array: its elements as Python numbers
+    let seq = if v.hasattr("tolist")? {
+        v.call_method0("tolist")?
+    } else {
+        v.clone()
+    };
+    if let Ok(x) = seq.extract::<f64>() {
+        return Ok(Some(Value::Float(x)));
+    }
+    if seq.is_instance_of::<PyList>() || seq.is_instance_of::<pyo3::types::PyTuple>() {
+        let mut out = Vec::new();
+        for (i, x) in seq.try_iter()?.enumerate() {
+            match py_to_toml(&x?, &format!("{at}[{i}]"))? {
+                Some(x) => out.push(x),
+                None => return Err(bad(format!("{at}[{i}]: None is not a TOML value"))),
+            }
+        }
+        return Ok(Some(Value::Array(out)));
+    }
+    Err(bad(format!(
+        "{at}: a {} is not a TOML value (dict, list, str, int, float or bool)",
+        v.get_type().name()?
+    )))
+}
+
+/// The TOML text of a dict (the file it stands for).
+fn dict_to_toml_text(d: &Bound<'_, PyAny>, what: &str) -> PyResult<String> {
+    if !d.hasattr("keys")? {
+        return Err(bad(format!(
+            "{what} must be a path to a TOML file or a dict of its tables, got a {}",
+            d.get_type().name()?
+        )));
+    }
+    match py_to_toml(d, what)? {
+        Some(v @ toml::Value::Table(_)) => toml::to_string(&v)
+            .map_err(|e| bad(format!("{what}: cannot be written as TOML: {e}"))),
+        _ => Err(bad(format!("{what} must be a dict"))),
+    }
+}
+
+/// The artefacts: a path to the TOML file, or a dict of the same structure (`nest`,
+/// `sphere`, `length`: lists of dicts; `instrument`: a dict), read as the TOML text
+/// [`artefacts_toml`] gives, so that the checks and messages are the file's.
+fn artefacts_of(a: &Bound<'_, PyAny>) -> PyResult<ArtefactsFile> {
+    if is_path(a)? {
+        let p: PathBuf = a.extract()?;
+        return read_artefacts(&p).map_err(err);
+    }
+    let text = dict_to_toml_text(a, "artefacts")?;
+    parse_artefacts(Path::new(ARTEFACTS_NAME), &text).map_err(err)
+}
+
+/// The TOML text an artefacts dict is read as (``identify``, ``standards_test`` take the
+/// dict as this file, named ``<artefacts>``: the lines their messages name are this text's).
+/// Not checked here: the reader checks it when it is used.
+#[pyfunction]
+fn artefacts_toml(artefacts: &Bound<'_, PyAny>) -> PyResult<String> {
+    dict_to_toml_text(artefacts, "artefacts")
+}
+
+/// A JSON value as Python objects (numbers keep their bits: serde_json holds the f64).
+fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => pyo3::types::PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => match (n.as_u64(), n.as_i64(), n.as_f64()) {
+            (Some(u), _, _) if !n.is_f64() => u.into_pyobject(py)?.into_any(),
+            (_, Some(i), _) if !n.is_f64() => i.into_pyobject(py)?.into_any(),
+            (_, _, Some(x)) => x.into_pyobject(py)?.into_any(),
+            _ => py.None().into_bound(py),
+        },
+        Value::String(s) => PyString::new(py, s).into_any(),
+        Value::Array(a) => {
+            let l = PyList::empty(py);
+            for x in a {
+                l.append(json_to_py(py, x)?)?;
+            }
+            l.into_any()
+        }
+        Value::Object(o) => {
+            let d = PyDict::new(py);
+            for (k, x) in o {
+                d.set_item(k, json_to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+// ---------------------------------------------------------------------------------------
+// verify
+
+/// An `(n, dof)` array of joint angles in degrees as the CSV table `name` with the columns
+/// `theta1_deg..` (as many as the array has), so the pose reader checks it as a file: a
+/// wrong joint count, a NaN (an empty cell) and an angle out of range get the file's
+/// message, the row i being line i + 2.
+fn angle_array_table(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Table> {
+    let a = as_f64_array(x)?;
+    let shape = a.shape().to_vec();
+    let cols = match shape.as_slice() {
+        [_, k] if *k > 0 => *k,
+        _ => {
+            return Err(bad(format!(
+                "{name}: joint angles must be an (n, dof) array in degrees (the columns \
+                 theta1_deg..thetaN_deg of a log), got shape {shape:?}"
+            )))
+        }
+    };
+    let heads = angle_columns(cols);
+    let heads: Vec<&str> = heads.iter().map(String::as_str).collect();
+    let mut w = CsvOut::new(&heads);
+    for row in a.as_slice().map_err(|e| bad(e.to_string()))?.chunks_exact(cols) {
+        let cells: Vec<String> = row.iter().map(|v| format_number(*v)).collect();
+        w.row_str(cells.iter().map(String::as_str));
+    }
+    let text = String::from_utf8(w.into_bytes()).map_err(|e| bad(e.to_string()))?;
+    Table::parse(Path::new(name), &text).map_err(err)
+}
+
+/// Check a length argument as the CLI's `parse_length_mm` does.
+fn length_arg(what: &str, v: f64) -> PyResult<f64> {
+    use armcal_io::limits::MAX_LENGTH_MM;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(bad(format!("{what}: `{v:?}` is not a finite number > 0")));
+    }
+    if v > MAX_LENGTH_MM {
+        return Err(bad(format!(
+            "{what}: a length of {v:?} mm is beyond the limit of +-{MAX_LENGTH_MM} mm"
+        )));
+    }
+    Ok(v)
+}
+
+/// The paper's verification on a standard sphere (`armcal verify --json`): the probed
+/// points' joint angles through the nominal model and, with `calibration`, the corrected
+/// one; a least-squares sphere to each, less the probe ball.
+///
+/// `points`: a path to the joint-angle log (CSV with theta1_deg..), a DataFrame / dict of
+/// its columns, or an `(n, dof)` array of degrees; arrays and dicts are read as the file
+/// `<points>` (row i = line i + 2). `calibration`: None, a path to a calibration result
+/// (JSON of `armcal calibrate --output`) or a `Calibration`; it must have been made for this
+/// machine's name unless `force`. Returns the CLI's JSON as a dict.
+#[pyfunction]
+#[pyo3(signature = (machine, points, diameter_mm = PAPER_SPHERE_DIAMETER_MM, calibration = None,
+    force = false))]
+fn verify<'py>(
+    py: Python<'py>,
+    machine: &PyMachine,
+    points: &Bound<'py, PyAny>,
+    diameter_mm: f64,
+    calibration: Option<&Bound<'py, PyAny>>,
+    force: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let nominal = &machine.m;
+    let diameter_mm = length_arg("diameter_mm", diameter_mm)?;
+    let corrected = match calibration {
+        None => None,
+        Some(c) if is_path(c)? => {
+            let p: PathBuf = c.extract()?;
+            let r = read_result(&p).map_err(err)?;
+            r.check_use(&p, nominal, force).map_err(err)?;
+            Some(nominal.with_dalpha_rad(&r.delta_alpha_rad).map_err(err)?)
+        }
+        Some(c) => {
+            let cal = c.extract::<PyRef<'_, PyCalibration>>().map_err(|_| {
+                bad("calibration must be a path to a calibration result (JSON) or an \
+                     armcal.Calibration")
+            })?;
+            if !force && cal.nominal_name != nominal.name() {
+                return Err(bad(format!(
+                    "the calibration was made for machine `{}`, not `{}`: give the machine \
+                     it was made for, or force=True to apply it anyway",
+                    escape(&cal.nominal_name),
+                    escape(nominal.name())
+                )));
+            }
+            Some(nominal.with_dalpha_rad(&cal.delta_alpha_rad).map_err(err)?)
+        }
+    };
+    let (log, path) = if is_path(points)? {
+        let p: PathBuf = points.extract()?;
+        (read_poses(&p, nominal.dof()).map_err(err)?, p)
+    } else {
+        let t = if points.hasattr("keys")? {
+            table_of_columns(points, POINTS_NAME, "points")?
+        } else {
+            angle_array_table(points, POINTS_NAME)?
+        };
+        (
+            parse_poses(&t, nominal.dof()).map_err(err)?,
+            PathBuf::from(POINTS_NAME),
+        )
+    };
+    log.check_ranges(&path, nominal).map_err(err)?;
+    let q: Vec<Vec<f64>> = log
+        .joints_deg
+        .iter()
+        .map(|v| v.iter().map(|x| x.to_radians()).collect())
+        .collect();
+    let rep = py
+        .detach(|| verify_sphere(nominal, corrected.as_ref(), &q, diameter_mm))
+        .map_err(|e| {
+            to_py(
+                anyhow::Error::new(e)
+                    .context(format!("fitting the sphere of {}", escape_path(&path))),
+            )
+        })?;
+    check_verify_report(&rep, &path).map_err(err)?;
+    ensure_finite(
+        Path::new("<result>"),
+        "a sphere diameter or centre",
+        verify_values(&rep),
+    )
+    .map_err(err)?;
+    json_to_py(py, &verify_to_json(&rep))
+}
+
+// ---------------------------------------------------------------------------------------
+// the standards' tests
+
+/// The ISO 10360-12 or ASME B89.4.22 figures of a test log (`armcal test SUITE --json`).
+///
+/// `log`: a path to the test log (CSV: test, position, articulation, target,
+/// theta1_deg..thetaN_deg), or a DataFrame / dict of its columns (read as the file `<log>`,
+/// row i = line i + 2). `artefacts`: a path to the artefacts TOML or a dict of its tables.
+/// `suite`: `iso10360-12` or `b89.4.22`. `spec`: None, a path to the limits TOML or a dict
+/// of limits (`{"p_form_mm": 0.02}`). Returns the CLI's JSON as a dict: `machine`, `suite`,
+/// one key per figure with data (`p_size_mm`, `p_form_mm`, `l_dia_mm`, `e_uni_mm`,
+/// `spat_max_mm`, `spat_2sigma_mm`, `effective_diameter_mm`, `volumetric_max_mm`,
+/// `volumetric_2sigma_mm`), `per_position`, and `spec` when limits are given.
+#[pyfunction]
+#[pyo3(signature = (machine, log, artefacts, suite, spec = None))]
+fn standards_test<'py>(
+    py: Python<'py>,
+    machine: &PyMachine,
+    log: &Bound<'py, PyAny>,
+    artefacts: &Bound<'py, PyAny>,
+    suite: &str,
+    spec: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let m = &machine.m;
+    let suite = Suite::from_code(suite).ok_or_else(|| {
+        bad(format!(
+            "suite must be one of {}, got `{}`",
+            Suite::ALL.map(Suite::code).join(", "),
+            escape(suite)
+        ))
+    })?;
+    let art = artefacts_of(artefacts)?;
+    let spec = match spec {
+        None => None,
+        Some(s) if is_path(s)? => Some(read_spec(&s.extract::<PathBuf>()?).map_err(err)?),
+        Some(s) => {
+            let text = dict_to_toml_text(s, "spec")?;
+            Some(parse_spec(Path::new(SPEC_NAME), &text).map_err(err)?)
+        }
+    };
+    let (log, path) = if is_path(log)? {
+        let p: PathBuf = log.extract()?;
+        (read_test_log(&p, m, &art).map_err(err)?, p)
+    } else {
+        let t = table_of_columns(log, LOG_NAME, "log")?;
+        (
+            parse_test_log(&t, m, &art).map_err(err)?,
+            PathBuf::from(LOG_NAME),
+        )
+    };
+    suite_rows(&log, &path, suite).map_err(err)?;
+    let f = py
+        .detach(|| evaluate_log(m, &art, &log, &path, suite))
+        .map_err(err)?;
+    ensure_finite(&path, "a test figure", figure_values(&f)).map_err(err)?;
+    let v = figures_to_json(&f, &art.artefacts, m.name(), suite.code(), spec.as_ref());
+    json_to_py(py, &v)
 }
 
 // ---------------------------------------------------------------------------------------
@@ -943,6 +1318,8 @@ struct PyCalibration {
     warnings: Vec<String>,
     /// The corrected machine (dalpha filled in).
     machine: PyMachine,
+    /// The name of the nominal machine it was made for (`verify` checks it).
+    nominal_name: String,
 }
 
 #[pymethods]
@@ -1058,6 +1435,7 @@ fn calibrate(
         base_rotation_deg: pose.rotation_deg(),
         warnings,
         machine: PyMachine::new(corrected, header),
+        nominal_name: nominal.name().to_string(),
     })
 }
 
@@ -1083,5 +1461,9 @@ fn armcal_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_circle, m)?)?;
     m.add_function(wrap_pyfunction!(identify, m)?)?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(verify, m)?)?;
+    m.add_function(wrap_pyfunction!(standards_test, m)?)?;
+    m.add_function(wrap_pyfunction!(artefacts_toml, m)?)?;
+    m.add("PAPER_SPHERE_DIAMETER_MM", PAPER_SPHERE_DIAMETER_MM)?;
     Ok(())
 }

@@ -327,3 +327,344 @@ def test_realdata_mukca_panda_identified_from_front_predicts_right(tmp_path):
         assert s[k] < 0.45, f"hole_{k} spread {s[k]} mm at right"
         assert s[k] < s0[k] / 10
     assert abs(e) < 0.15
+
+
+# --- artefacts as a dict ----------------------------------------------------------------------
+
+# examples/artefacts/arm7-nests.toml as the dict of its tables (the same structure)
+ARM7_NESTS = {
+    "nest": [{"name": f"hole_{k}"} for k in range(4)],
+    "sphere": [{"name": "sphere_25", "diameter_mm": 25.0}],
+    "length": [
+        {"between": ["hole_0", "hole_1"], "length_mm": 600.0, "std_mm": 0.001},
+        {"between": ["hole_2", "hole_3"], "length_mm": 500.0, "std_mm": 0.001},
+    ],
+}
+
+
+def without_paths(doc):
+    """An identification JSON without the names of its input files."""
+    doc = json.loads(doc)
+    doc.pop("inputs", None)
+    return doc
+
+
+def test_identify_from_an_artefacts_dict_is_bit_identical_to_the_file(arm7_data):
+    m = armcal.Machine.from_toml(MACHINES / "arm7-2.5m.toml")
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    r_file = armcal.identify(m, arm7_data, art)
+    r_dict = armcal.identify(m, arm7_data, ARM7_NESTS)
+    for a, b in zip(r_file.params, r_dict.params):
+        assert a == b  # name, value, std, held: float equality, no tolerance
+    assert r_file.residual_rms_mm == r_dict.residual_rms_mm
+    assert np.array_equal(r_file.singular_values, r_dict.singular_values)
+    for k, c in r_file.target_centres_mm.items():
+        assert np.array_equal(c, r_dict.target_centres_mm[k])
+    assert r_file.machine.toml().split("\n", 3)[3] == r_dict.machine.toml().split("\n", 3)[3]
+    # numpy values and tuples are taken too
+    d2 = dict(ARM7_NESTS, length=[dict(l, length_mm=np.float64(l["length_mm"]),
+                                       between=tuple(l["between"]))
+                                  for l in ARM7_NESTS["length"]])
+    r_np = armcal.identify(m, arm7_data, d2)
+    assert [p["value"] for p in r_np.params] == [p["value"] for p in r_file.params]
+    # the text the dict is read as reads back to the same artefacts
+    text = armcal.artefacts_toml(ARM7_NESTS)
+    assert "[[nest]]" in text and "[[length]]" in text
+
+
+# --- Monte Carlo --------------------------------------------------------------------------------
+
+# Trials of the Monte Carlo test: enough that a standard deviation is estimated to
+# 1/sqrt(2 (N - 1)) = 7 % (one sigma of the sample standard deviation of a normal variable),
+# few enough to run in seconds.
+MC_TRIALS = 100
+# Each parameter's Monte Carlo std must be within 4 sampling sigmas (28 %) of the covariance
+# std: the two agree but for the sampling error of N trials and the model's nonlinearity,
+# which at 2 arcsec / 5 um of noise is far below that. 4 sigmas: the chance that one of ~50
+# parameters exceeds it by sampling alone is ~0.3 % (and the seed is fixed, so the test is
+# deterministic; the bound says how lucky the seed need not be).
+MC_REL_TOL = 4 / math.sqrt(2 * (MC_TRIALS - 1))
+# The median ratio over all parameters averages the sampling error down (~sqrt(pi/2)/sqrt(P)
+# of one sigma for P independent parameters; correlated ones average less): 10 %.
+MC_MEDIAN_TOL = 0.10
+
+
+def test_identify_monte_carlo_agrees_with_the_covariance(arm7_data):
+    m = armcal.Machine.from_toml(MACHINES / "arm7-2.5m.toml")
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    noise = dict(instrument_noise_mm=0.005, encoder_noise_arcsec=2.0)  # what simulated the data
+    r = armcal.identify(m, arm7_data, art, monte_carlo=MC_TRIALS, seed=7, **noise)
+    free = [p for p in r.params if not p["held"]]
+    assert len(free) > 10
+    ratios = []
+    for p in free:
+        mc = p["monte_carlo"]
+        assert mc is not None and mc["lo95"] <= mc["hi95"], p["name"]
+        ratio = mc["std"] / p["std"]
+        assert abs(ratio - 1) < MC_REL_TOL, (p["name"], p["std"], mc["std"])
+        ratios.append(ratio)
+    assert abs(np.median(ratios) - 1) < MC_MEDIAN_TOL, np.median(ratios)
+    # reproducible: the same seed gives the same trials, to the bit
+    again = armcal.identify(m, arm7_data, art, monte_carlo=MC_TRIALS, seed=7, **noise)
+    assert [p["monte_carlo"] for p in again.params] == [p["monte_carlo"] for p in r.params]
+    other = armcal.identify(m, arm7_data, art, monte_carlo=MC_TRIALS, seed=8, **noise)
+    assert [p["monte_carlo"] for p in other.params] != [p["monte_carlo"] for p in r.params]
+    # the covariance std does not depend on Monte Carlo
+    plain = armcal.identify(m, arm7_data, art, **noise)
+    assert [p["std"] for p in plain.params] == [p["std"] for p in r.params]
+
+
+# --- verify (the paper's standard sphere) -------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def romer_sphere(cli, tmp_path_factory):
+    """A simulated sphere log (12 points, 2 arcsec) and a model calibration of the virtual arm."""
+    d = tmp_path_factory.mktemp("romer")
+    mpath = MACHINES / "romer-infinite-2.0.toml"
+    truth = REPO / "examples/truth/romer-paper-errors.toml"
+    points = d / "sphere.csv"
+    run(cli, "simulate-sphere", "--truth", truth, "--points", 12, "--encoder-noise-arcsec", 2,
+        "--seed", 3, "--output", points)
+    data = d / "cal.csv"
+    run(cli, "simulate", "--machine", mpath, "--truth", truth, "--seed", 1,
+        "--encoder-noise-arcsec", 2, "--instrument-noise-mm", 0.005,
+        "--instrument-pose=1500,200,-100,5,-10,120", "--output", data)
+    cal = d / "model.json"
+    run(cli, "calibrate", "--machine", mpath, "--data", data, "--method", "model",
+        "--output", cal)
+    return mpath, points, data, cal
+
+
+def test_verify_agrees_with_the_cli_to_the_bit(cli, romer_sphere):
+    mpath, points, data, cal = romer_sphere
+    want = json.loads(run(cli, "verify", "--machine", mpath, "--points", points,
+                          "--calibration", cal, "--json").stdout)
+    m = armcal.Machine.from_toml(mpath)
+    got = armcal.verify(m, points, calibration=cal)
+    assert got == want  # every key, every float to the bit
+    assert got["corrected"]["form_mm"] is not None and got["n_points"] == 12
+    # the same angles as an array and as a dict of columns, the calibration as an object
+    head, rows = read_csv(points)
+    qi = [head.index(f"theta{k}_deg") for k in range(1, 7)]
+    q = np.array([[float(r[i]) for i in qi] for r in rows])
+    assert armcal.verify(m, q, calibration=cal) == want
+    cols = {f"theta{k}_deg": q[:, k - 1] for k in range(1, 7)}
+    assert armcal.verify(m, cols, calibration=armcal.calibrate(m, data)) == want
+    # without a calibration: the CLI's nominal only, another diameter
+    want0 = json.loads(run(cli, "verify", "--machine", mpath, "--points", points,
+                           "--diameter", 20, "--json").stdout)
+    got0 = armcal.verify(m, q, diameter_mm=20)
+    assert got0 == want0 and got0["corrected"] is None
+    # a calibration made for another machine is refused unless forced
+    other = armcal.Machine.from_toml(REPO / "examples/truth/romer-paper-errors.toml")
+    with pytest.raises(armcal.ArmcalError, match="made for machine"):
+        armcal.verify(other, q, calibration=cal)
+    armcal.verify(other, q, calibration=cal, force=True)
+
+
+# --- the standards' tests -----------------------------------------------------------------------
+
+SPEC = {"p_size_mm": 0.02, "p_form_mm": 0.03, "l_dia_mm": 0.03, "e_uni_mm": 0.05,
+        "spat_max_mm": 0.03, "spat_2sigma_mm": 0.04, "effective_diameter_mm": 0.02,
+        "volumetric_max_mm": 0.05, "volumetric_2sigma_mm": 0.05}
+FIGURES = {
+    "iso10360-12": {"p_size_mm", "p_form_mm", "l_dia_mm", "e_uni_mm"},
+    "b89.4.22": {"spat_max_mm", "spat_2sigma_mm", "effective_diameter_mm",
+                 "volumetric_max_mm", "volumetric_2sigma_mm"},
+}
+
+
+def log_columns(path):
+    """A test log as a dict of columns, the way pandas would hand it over (numbers as
+    numbers)."""
+    head, rows = read_csv(path)
+    cols = {h: [r[i] for r in rows] for i, h in enumerate(head)}
+    for h in head:
+        if h.endswith("_deg"):
+            cols[h] = np.array([float(v) for v in cols[h]])
+        elif h in ("position", "articulation"):
+            cols[h] = np.array([int(v) for v in cols[h]])
+    return cols
+
+
+@pytest.mark.parametrize("suite", ["iso10360-12", "b89.4.22"])
+def test_standards_tests_agree_with_the_cli_to_the_bit(cli, tmp_path, suite):
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    log = tmp_path / "log.csv"
+    run(cli, "simulate-test", suite, "--truth", REPO / "examples/truth/arm7-errors.toml",
+        "--artefacts", art, "--seed", 2, "--encoder-noise-arcsec", 1,
+        "--probing-noise-mm", 0.002, "--output", log)
+    spec = tmp_path / "spec.toml"
+    spec.write_text("".join(f"{k} = {v}\n" for k, v in SPEC.items()))
+    out = tmp_path / "figures.json"
+    mpath = MACHINES / "arm7-2.5m.toml"
+    run(cli, "test", suite, "--machine", mpath, "--log", log, "--artefacts", art,
+        "--spec", spec, "--json", out)
+    want = json.loads(out.read_text())
+    m = armcal.Machine.from_toml(mpath)
+    got = armcal.standards_test(m, log, art, suite, spec=spec)
+    assert got == want  # every key and figure, per position too, to the bit
+    assert FIGURES[suite] <= set(got) and set(got["per_position"])
+    assert all(k in got["spec"] for k in FIGURES[suite])
+    # the log as columns, the artefacts and the spec as dicts: the same figures
+    got2 = armcal.standards_test(m, log_columns(log), ARM7_NESTS, suite, spec=SPEC)
+    assert got2 == want
+    # without a spec there is no `spec` key, the figures are the same
+    got3 = armcal.standards_test(m, log, art, suite)
+    assert "spec" not in got3 and all(got3[k] == want[k] for k in FIGURES[suite])
+    try:
+        import pandas as pd
+    except ImportError:
+        return
+    df = pd.read_csv(log, comment="#")
+    assert armcal.standards_test(m, df, art, suite, spec=SPEC) == want
+
+
+# --- errors: the CLI's message for the same fault ---------------------------------------------
+
+
+def cli_message(p):
+    """The CLI's error as the Python exception carries it: the `armcal: error:` line and its
+    `caused by:` lines joined by `: `."""
+    assert p.returncode != 0, p.stdout
+    lines = p.stderr.splitlines()
+    assert lines[0].startswith("armcal: error: "), p.stderr
+    parts = [lines[0][len("armcal: error: "):]]
+    parts += [l.strip()[len("caused by: "):] for l in lines[1:] if l.strip().startswith("caused by: ")]
+    return p.returncode, ": ".join(parts)
+
+
+def write_columns(path, cols):
+    """A dict of columns as the CSV file it stands for (header line 1, no comments)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(list(cols))
+        n = len(next(iter(cols.values())))
+        for i in range(n):
+            row = []
+            for c in cols.values():
+                v = c[i]
+                if isinstance(v, (float, np.floating)):
+                    v = "" if np.isnan(v) else repr(float(v))
+                row.append(str(v))
+            w.writerow(row)
+
+
+def same_fault(cli, tmp_path, py_call, cli_args, fname, name, exc=armcal.ArmcalError):
+    """The Python call raises `exc` with the CLI's message for the file `fname` standing for
+    the Python value called `name` (`<data>`, `<points>`, ...)."""
+    with pytest.raises(exc) as e:
+        py_call()
+    code, msg = cli_message(run(cli, *cli_args, ok=False))
+    assert code == (2 if exc is armcal.ArmcalError else 1)
+    assert str(e.value) == msg.replace(str(fname), name)
+    return str(e.value)
+
+
+def arm7_columns(arm7_data):
+    head, rows = read_csv(arm7_data)
+    cols = {h: [r[i] for r in rows] for i, h in enumerate(head)}
+    for h in head:
+        if h.endswith("_deg") or h.endswith("_mm"):
+            cols[h] = np.array([float(v) if v else np.nan for v in cols[h]])
+    return cols
+
+
+def test_error_wrong_column_name(cli, tmp_path, arm7_data):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    m = armcal.Machine.from_toml(mpath)
+    cols = arm7_columns(arm7_data)
+    cols["theta3_dgr"] = cols.pop("theta3_deg")
+    f = tmp_path / "data.csv"
+    write_columns(f, cols)
+    msg = same_fault(cli, tmp_path, lambda: armcal.identify(m, cols, art),
+                     ["identify", "--machine", mpath, "--data", f, "--artefacts", art,
+                      "--output", tmp_path / "o.json"], f, "<data>")
+    assert "theta3_deg" in msg
+    # a test log's column
+    log = {"test": ["spat"], "position": [1], "articulation": [1], "targat": ["hole_0"],
+           **{f"theta{k}_deg": [10.0] for k in range(1, 8)}}
+    f = tmp_path / "log.csv"
+    write_columns(f, log)
+    same_fault(cli, tmp_path, lambda: armcal.standards_test(m, log, art, "b89.4.22"),
+               ["test", "b89.4.22", "--machine", mpath, "--log", f, "--artefacts", art], f,
+               "<log>")
+    # an artefacts dict's key: the CLI's message for the TOML text the dict is read as
+    bad = dict(ARM7_NESTS, sphere=[{"name": "sphere_25", "diameter": 25.0}])
+    f = tmp_path / "art.toml"
+    f.write_text(armcal.artefacts_toml(bad))
+    msg = same_fault(cli, tmp_path, lambda: armcal.identify(m, arm7_data, bad),
+                     ["identify", "--machine", mpath, "--data", arm7_data, "--artefacts", f,
+                      "--output", tmp_path / "o.json"], f,
+                     "<artefacts>")
+    assert "diameter" in msg
+
+
+def test_error_nan(cli, tmp_path, arm7_data, romer_sphere):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    m = armcal.Machine.from_toml(mpath)
+    cols = arm7_columns(arm7_data)
+    cols["theta2_deg"][3] = np.nan
+    f = tmp_path / "data.csv"
+    write_columns(f, cols)
+    msg = same_fault(cli, tmp_path, lambda: armcal.identify(m, cols, art),
+                     ["identify", "--machine", mpath, "--data", f, "--artefacts", art,
+                      "--output", tmp_path / "o.json"], f, "<data>")
+    assert "line 5" in msg and "theta2_deg" in msg
+    # an array of joint angles for verify
+    rpath, points, _, _ = romer_sphere
+    r = armcal.Machine.from_toml(rpath)
+    q = np.full((5, 6), 10.0)
+    q[2, 4] = np.nan
+    f = tmp_path / "points.csv"
+    write_columns(f, {f"theta{k}_deg": q[:, k - 1] for k in range(1, 7)})
+    msg = same_fault(cli, tmp_path, lambda: armcal.verify(r, q),
+                     ["verify", "--machine", rpath, "--points", f], f, "<points>")
+    assert "<points>, line 4, column theta5_deg" in msg
+
+
+def test_error_wrong_shape(cli, tmp_path, romer_sphere):
+    rpath, points, _, _ = romer_sphere
+    r = armcal.Machine.from_toml(rpath)
+    q = np.full((5, 7), 10.0)  # a 7-axis log for a 6-axis machine
+    f = tmp_path / "points.csv"
+    write_columns(f, {f"theta{k}_deg": q[:, k - 1] for k in range(1, 8)})
+    msg = same_fault(cli, tmp_path, lambda: armcal.verify(r, q),
+                     ["verify", "--machine", rpath, "--points", f], f, "<points>")
+    assert "joint 7" in msg and "6 joints" in msg
+    for bad in (np.zeros(6), np.zeros((2, 3, 6))):
+        with pytest.raises(armcal.ArmcalError, match=r"\(n, dof\) array"):
+            armcal.verify(r, bad)
+    # an out-of-range angle: the file's message too
+    q = np.full((5, 6), 10.0)
+    q[1, 1] = 1000.0
+    write_columns(f, {f"theta{k}_deg": q[:, k - 1] for k in range(1, 7)})
+    same_fault(cli, tmp_path, lambda: armcal.verify(r, q),
+               ["verify", "--machine", rpath, "--points", f], f, "<points>")
+    # a dict of columns of unequal lengths
+    with pytest.raises(armcal.ArmcalError, match="column `theta2_deg` has 2 values"):
+        armcal.verify(r, {"theta1_deg": [1, 2, 3], "theta2_deg": [1, 2]})
+
+
+def test_error_bad_standards_inputs(cli, tmp_path):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    m = armcal.Machine.from_toml(mpath)
+    # a log of the other suite's tests only: the CLI's message
+    log = {"test": ["spat"] * 3, "position": [1] * 3, "articulation": [1, 2, 3],
+           "target": ["hole_0"] * 3, **{f"theta{k}_deg": [10.0, 11.0, 12.0] for k in range(1, 8)}}
+    f = tmp_path / "log.csv"
+    write_columns(f, log)
+    same_fault(cli, tmp_path, lambda: armcal.standards_test(m, log, art, "iso10360-12"),
+               ["test", "iso10360-12", "--machine", mpath, "--log", f, "--artefacts", art], f,
+               "<log>")
+    # a bad spec key, an unknown suite
+    with pytest.raises(armcal.ArmcalError, match="unknown figure `p_forn_mm`"):
+        armcal.standards_test(m, log, art, "b89.4.22", spec={"p_forn_mm": 0.02})
+    with pytest.raises(armcal.ArmcalError, match="suite must be one of"):
+        armcal.standards_test(m, log, art, "iso10360-2")
+    with pytest.raises(armcal.ArmcalError, match="None is not a TOML value"):
+        armcal.artefacts_toml({"nest": [{"name": "a", "position_mm": [1, None, 2]}]})

@@ -11,7 +11,7 @@ use armcal_io::calib_result::read_result;
 use armcal_io::machine_toml::read_machine;
 use armcal_io::output::{ensure_finite, Outputs};
 use armcal_io::poses::{poses_to_csv, read_poses, PoseFile};
-use serde_json::json;
+use armcal_io::verify_report::{check_verify_report, verify_to_json, verify_values};
 use std::path::Path;
 
 pub fn simulate(a: SphereArgs, t: &mut Term) -> anyhow::Result<()> {
@@ -70,35 +70,6 @@ fn row(name: &str, r: &SphereResult) -> Vec<String> {
     ]
 }
 
-fn to_json(r: &SphereResult) -> serde_json::Value {
-    json!({
-        "diameter_mm": r.diameter_mm,
-        "centres_diameter_mm": r.centres_diameter_mm,
-        "error_mm": r.error_mm,
-        "relative_error_pct": r.relative_error_pct,
-        "centre_mm": r.centre_mm,
-        "form_mm": r.form_mm,
-        "std_diameter_mm": r.std_diameter_mm,
-    })
-}
-
-/// A sphere whose probe-ball centres lie on a sphere smaller than the ball itself: no
-/// artefact probed from outside with this ball gives such points.
-fn check_positive(r: &SphereResult, model: &str, ball_mm: f64, log: &Path) -> anyhow::Result<()> {
-    if r.diameter_mm.is_nan() || r.diameter_mm <= 0.0 {
-        anyhow::bail!(
-            "{}: with the {model} model the probe-ball centres lie on a sphere of {} mm, not \
-             larger than the probe ball ({ball_mm} mm, from the machine file): the artefact \
-             would have a diameter of {} mm; is the machine file's [probe] ball_diameter_mm \
-             the ball that probed this sphere?",
-            shown(log),
-            f(r.centres_diameter_mm, 4),
-            f(r.diameter_mm, 4)
-        );
-    }
-    Ok(())
-}
-
 pub fn verify(a: VerifyArgs, t: &mut Term) -> anyhow::Result<()> {
     let nominal = read_machine(&a.machine)?;
     let corrected = match &a.calibration {
@@ -120,35 +91,14 @@ pub fn verify(a: VerifyArgs, t: &mut Term) -> anyhow::Result<()> {
         verify_sphere(&nominal, corrected.as_ref().map(|c| &c.0), &q, a.diameter).map_err(|e| {
             anyhow::Error::new(e).context(format!("fitting the sphere of {}", shown(&a.points)))
         })?;
-    let ball = rep.ball_diameter_mm;
-    check_positive(&rep.nominal, "nominal", ball, &a.points)?;
-    if let Some(c) = &rep.corrected {
-        check_positive(c, "corrected", ball, &a.points)?;
-    }
-    let mut values: Vec<f64> = Vec::new();
-    for r in std::iter::once(&rep.nominal).chain(rep.corrected.as_ref()) {
-        values.extend([
-            r.diameter_mm,
-            r.centres_diameter_mm,
-            r.error_mm,
-            r.relative_error_pct,
-        ]);
-        values.extend(r.centre_mm);
-        values.extend(r.form_mm.into_iter().chain(r.std_diameter_mm));
-    }
+    check_verify_report(&rep, &a.points)?;
     ensure_finite(
         Path::new("standard output"),
         "a sphere diameter or centre",
-        values,
+        verify_values(&rep),
     )?;
     if a.json {
-        let v = json!({
-            "nominal_diameter_mm": rep.nominal_diameter_mm,
-            "ball_diameter_mm": rep.ball_diameter_mm,
-            "n_points": rep.n_points,
-            "nominal": to_json(&rep.nominal),
-            "corrected": rep.corrected.as_ref().map(to_json),
-        });
+        let v = verify_to_json(&rep);
         t.line(serde_json::to_string(&v)?);
         return Ok(());
     }

@@ -2,16 +2,17 @@
 //! `armcal simulate-test` (such logs from a virtual arm).
 
 use super::{name, shown};
-use crate::args::{SimulateTestArgs, TestArgs, UsageError};
+use crate::args::{SimulateTestArgs, TestArgs};
 use crate::report::TextTable;
 use crate::term::Term;
 use armcal::standards::simulate::{simulate_suite, TestSimOptions};
-use armcal::standards::{evaluate, TestKind};
+use armcal::standards::TestKind;
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::machine_toml::read_machine;
 use armcal_io::output::{ensure_finite, Outputs};
 use armcal_io::test_log::{
-    figure_values, figures_to_json, read_spec, read_test_log, test_log_to_csv,
+    evaluate_log, figure_values, figures_to_json, read_spec, read_test_log, suite_rows,
+    test_log_to_csv,
 };
 
 /// What a figure is, for the table.
@@ -44,29 +45,8 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
     let spec = a.spec.as_deref().map(read_spec).transpose()?;
     let log = read_test_log(&a.log, &m, &art)?;
     let suite = a.suite.suite();
-    let tests = suite.tests();
-    let used: usize = tests.iter().map(|k| log.count(*k)).sum();
-    if used == 0 {
-        return Err(UsageError(format!(
-            "{} has no rows of the {} tests ({})",
-            shown(&a.log),
-            suite.code(),
-            tests
-                .iter()
-                .map(|k| k.code())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ))
-        .into());
-    }
-    let f = evaluate(&m, &art.artefacts, &log.rows, &tests).map_err(|e| {
-        anyhow::Error::new(e).context(format!(
-            "cannot evaluate the {} tests of {} with machine `{}`",
-            suite.code(),
-            shown(&a.log),
-            name(m.name())
-        ))
-    })?;
+    let used = suite_rows(&log, &a.log, suite)?;
+    let f = evaluate_log(&m, &art, &log, &a.log, suite)?;
     let what = a.json.clone().unwrap_or_else(|| a.log.clone());
     ensure_finite(&what, "a test figure", figure_values(&f))?;
     let v = figures_to_json(&f, &art.artefacts, m.name(), suite.code(), spec.as_ref());

@@ -99,6 +99,14 @@ impl Suite {
         }
     }
 
+    /// The suite of a code (`iso10360-12`, `b89.4.22`), as [`Suite::code`] gives it.
+    pub fn from_code(s: &str) -> Option<Suite> {
+        Suite::ALL.into_iter().find(|k| k.code() == s)
+    }
+
+    /// Every suite.
+    pub const ALL: [Suite; 2] = [Suite::Iso10360_12, Suite::B89_4_22];
+
     /// The tests of the suite.
     pub fn tests(self) -> Vec<TestKind> {
         TestKind::ALL
