@@ -43,12 +43,12 @@ for k, q in enumerate(front):
     for j in range(7):
         data[f"theta{j + 1}_deg"] += list(q[:, j])
 
-# two sockets of unknown position, 50 mm apart (the printed tool's nominal, u = 0.05 mm)
-artefacts = Path(tempfile.mkdtemp()) / "mukca-artefacts.toml"
-artefacts.write_text(
-    '[[nest]]\nname = "hole_0"\n\n[[nest]]\nname = "hole_1"\n\n'
-    '[[length]]\nbetween = ["hole_0", "hole_1"]\nlength_mm = 50.0\nstd_mm = 0.05\n'
-)
+# two sockets of unknown position, 50 mm apart (the printed tool's nominal, u = 0.05 mm): the
+# artefacts file's tables as a dict (a path to the TOML works the same)
+artefacts = {
+    "nest": [{"name": "hole_0"}, {"name": "hole_1"}],
+    "length": [{"between": ["hole_0", "hole_1"], "length_mm": 50.0, "std_mm": 0.05}],
+}
 
 # %% identify
 r = armcal.identify(nominal, data, artefacts)
@@ -71,6 +71,22 @@ for name, m in [("nominal", nominal), ("identified", r.machine)]:
     d = spread(m, right)
     rms = [math.sqrt((x ** 2).mean()) for x in d]
     print(f"{name:>10} at right: spread {rms[0]:.3f} / {rms[1]:.3f} mm")
+
+# %% B89.4.22's single-point articulation at `right`: each socket a location (armcal test)
+log = {"test": [], "position": [], "articulation": [], "target": [],
+       **{f"theta{j + 1}_deg": [] for j in range(7)}}
+for k, q in enumerate(right):
+    log["test"] += ["spat"] * len(q)
+    log["position"] += [k + 1] * len(q)
+    log["articulation"] += [1] * len(q)
+    log["target"] += [f"hole_{k}"] * len(q)
+    for j in range(7):
+        log[f"theta{j + 1}_deg"] += list(q[:, j])
+for name, m in [("nominal", nominal), ("identified", r.machine)]:
+    f = armcal.standards_test(m, log, artefacts, "b89.4.22", spec={"spat_max_mm": 1.0})
+    per = " / ".join(f"{p['max_mm']:.3f}" for p in f["per_position"]["spat"])
+    verdict = "pass" if f["spec"]["spat_max_mm"]["pass"] else "FAIL"
+    print(f"{name:>10} SPAT max at right: {per} mm (limit 1 mm: {verdict})")
 
 # %% plots (optional)
 try:

@@ -21,7 +21,9 @@ use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::Artefacts;
 use armcal::machine::Machine;
-use armcal::standards::{evaluate, Figures, StandardsError, Suite, TestKind, TestRow, FIGURE_NAMES};
+use armcal::standards::{
+    evaluate, Figures, StandardsError, Suite, TestKind, TestRow, FIGURE_NAMES,
+};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -136,7 +138,11 @@ pub fn suite_rows(log: &TestLog, path: &Path, suite: Suite) -> Result<usize, For
             format!(
                 "no rows of the {} tests ({})",
                 suite.code(),
-                tests.iter().map(|k| k.code()).collect::<Vec<_>>().join(", ")
+                tests
+                    .iter()
+                    .map(|k| k.code())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         ));
     }

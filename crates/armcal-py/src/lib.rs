@@ -11,6 +11,7 @@
 //! above (the chunking of `Chain::fk_batch_par`, so the figures are the same to the bit).
 
 use anyhow::Context;
+use armcal::calib::verify::{verify as verify_sphere, PAPER_SPHERE_DIAMETER_MM};
 use armcal::calib::{check_plausible, model, paper, CalibError};
 use armcal::conventions::{rad_to_arcsec, rad_to_deg};
 use armcal::fit;
@@ -18,23 +19,22 @@ use armcal::identify::{identify as run_identify, IdentifyError, IdentifyOptions,
 use armcal::identify::{Identification, ParamSelection};
 use armcal::kinematics::Chain;
 use armcal::machine::Machine;
-use armcal::calib::verify::{verify as verify_sphere, PAPER_SPHERE_DIAMETER_MM};
 use armcal::standards::{StandardsError, Suite};
 use armcal_io::artefacts::{parse_artefacts, read_artefacts, ArtefactsFile};
 use armcal_io::calib_result::read_result;
-use armcal_io::output::ensure_finite;
-use armcal_io::poses::{angle_columns, parse_poses, read_poses};
-use armcal_io::test_log::{
-    evaluate_log, figure_values, figures_to_json, parse_spec, parse_test_log, read_spec,
-    read_test_log, suite_rows,
-};
-use armcal_io::verify_report::{check_verify_report, verify_to_json, verify_values};
 use armcal_io::error::{escape, escape_path};
 use armcal_io::ident_data::{add_table, read_ident_data, IdentData};
 use armcal_io::ident_result::{IdentInputs, IdentResult};
 use armcal_io::machine_toml::{machine_to_toml, read_machine, write_machine};
 use armcal_io::measurements::read_measurements_for;
+use armcal_io::output::ensure_finite;
+use armcal_io::poses::{angle_columns, parse_poses, read_poses};
 use armcal_io::table::{CsvOut, Table};
+use armcal_io::test_log::{
+    evaluate_log, figure_values, figures_to_json, parse_spec, parse_test_log, read_spec,
+    read_test_log, suite_rows,
+};
+use armcal_io::verify_report::{check_verify_report, verify_to_json, verify_values};
 use armcal_io::FormatError;
 use numpy::{
     PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
@@ -819,8 +819,7 @@ const WHOLE_FLOAT_MAX: f64 = 9_007_199_254_740_992.0;
 fn format_number(x: f64) -> String {
     if x.is_nan() {
         String::new()
-    } else if x.fract() == 0.0 && x.abs() < WHOLE_FLOAT_MAX && !(x == 0.0 && x.is_sign_negative())
-    {
+    } else if x.fract() == 0.0 && x.abs() < WHOLE_FLOAT_MAX && !(x == 0.0 && x.is_sign_negative()) {
         format!("{x:.0}")
     } else {
         format!("{x:?}")
@@ -1041,8 +1040,9 @@ fn dict_to_toml_text(d: &Bound<'_, PyAny>, what: &str) -> PyResult<String> {
         )));
     }
     match py_to_toml(d, what)? {
-        Some(v @ toml::Value::Table(_)) => toml::to_string(&v)
-            .map_err(|e| bad(format!("{what}: cannot be written as TOML: {e}"))),
+        Some(v @ toml::Value::Table(_)) => {
+            toml::to_string(&v).map_err(|e| bad(format!("{what}: cannot be written as TOML: {e}")))
+        }
         _ => Err(bad(format!("{what} must be a dict"))),
     }
 }
@@ -1119,7 +1119,11 @@ fn angle_array_table(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Table> {
     let heads = angle_columns(cols);
     let heads: Vec<&str> = heads.iter().map(String::as_str).collect();
     let mut w = CsvOut::new(&heads);
-    for row in a.as_slice().map_err(|e| bad(e.to_string()))?.chunks_exact(cols) {
+    for row in a
+        .as_slice()
+        .map_err(|e| bad(e.to_string()))?
+        .chunks_exact(cols)
+    {
         let cells: Vec<String> = row.iter().map(|v| format_number(*v)).collect();
         w.row_str(cells.iter().map(String::as_str));
     }
@@ -1173,8 +1177,10 @@ fn verify<'py>(
         }
         Some(c) => {
             let cal = c.extract::<PyRef<'_, PyCalibration>>().map_err(|_| {
-                bad("calibration must be a path to a calibration result (JSON) or an \
-                     armcal.Calibration")
+                bad(
+                    "calibration must be a path to a calibration result (JSON) or an \
+                     armcal.Calibration",
+                )
             })?;
             if !force && cal.nominal_name != nominal.name() {
                 return Err(bad(format!(

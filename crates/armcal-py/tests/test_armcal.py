@@ -328,6 +328,28 @@ def test_realdata_mukca_panda_identified_from_front_predicts_right(tmp_path):
         assert s[k] < s0[k] / 10
     assert abs(e) < 0.15
 
+    # B89.4.22's single-point articulation at `right`, each socket a location, through
+    # standards_test: the README's figures (crates/armcal/tests/realdata.rs prints them)
+    log = {"test": [], "position": [], "articulation": [], "target": [],
+           **{f"theta{j + 1}_deg": [] for j in range(7)}}
+    for k, q in enumerate(right):
+        log["test"] += ["spat"] * len(q)
+        log["position"] += [k + 1] * len(q)
+        log["articulation"] += [1] * len(q)
+        log["target"] += [f"hole_{k}"] * len(q)
+        for j in range(7):
+            log[f"theta{j + 1}_deg"] += list(q[:, j])
+    spat = {}
+    for name, m in [("nominal", nominal), ("identified", r.machine)]:
+        f = armcal.standards_test(m, log, art, "b89.4.22")
+        spat[name] = [p["max_mm"] for p in f["per_position"]["spat"]]
+        assert f["spat_max_mm"] == max(spat[name])
+    print("SPAT max at right, hole_0 / hole_1:", spat)
+    # README (3 decimals, half a unit of the last): nominal 8.69 / 9.81, armcal 0.631 / 0.519
+    README_HALF_UNIT_MM = 0.0005
+    assert np.allclose(spat["identified"], [0.631, 0.519], atol=README_HALF_UNIT_MM)
+    assert np.allclose(spat["nominal"], [8.69, 9.81], atol=10 * README_HALF_UNIT_MM)
+
 
 # --- artefacts as a dict ----------------------------------------------------------------------
 
@@ -374,19 +396,22 @@ def test_identify_from_an_artefacts_dict_is_bit_identical_to_the_file(arm7_data)
 
 # --- Monte Carlo --------------------------------------------------------------------------------
 
-# Trials of the Monte Carlo test: enough that a standard deviation is estimated to
-# 1/sqrt(2 (N - 1)) = 7 % (one sigma of the sample standard deviation of a normal variable),
-# few enough to run in seconds.
-MC_TRIALS = 100
-# Each parameter's Monte Carlo std must be within 4 sampling sigmas (28 %) of the covariance
-# std: the two agree but for the sampling error of N trials and the model's nonlinearity,
-# which at 2 arcsec / 5 um of noise is far below that. 4 sigmas: the chance that one of ~50
-# parameters exceeds it by sampling alone is ~0.3 % (and the seed is fixed, so the test is
-# deterministic; the bound says how lucky the seed need not be).
+# Trials of the Monte Carlo test: a standard deviation from N trials is estimated to
+# 1/sqrt(2 (N - 1)) = 3.5 % (one sigma of the sample standard deviation of a normal variable);
+# 400 trials of this 12-posture identification take about 0.4 s on 2 cores.
+MC_TRIALS = 400
+# Each free parameter's Monte Carlo std must be within 4 sampling sigmas (14 %) of its
+# covariance std. Both describe the same noise model at the same solution (the trials
+# re-simulate the data there), so they differ only by sampling and by the model's
+# nonlinearity, which at 2 arcsec / 5 um of noise is far smaller. 4 sigmas: the chance that
+# one of the 40 free parameters leaves the band by sampling alone is about 0.3 %; the seed is
+# fixed, so the test is deterministic. Measured (seed 7): ratios 0.91 to 1.075.
 MC_REL_TOL = 4 / math.sqrt(2 * (MC_TRIALS - 1))
-# The median ratio over all parameters averages the sampling error down (~sqrt(pi/2)/sqrt(P)
-# of one sigma for P independent parameters; correlated ones average less): 10 %.
-MC_MEDIAN_TOL = 0.10
+# The median ratio: sampling averages down over the parameters (1.25 x 3.5 % / sqrt(40) =
+# 0.7 % if they were independent; correlated ones average less), so 5 % catches a
+# systematic scale error of the covariance (e.g. a missing whitening factor) that 14 % per
+# parameter would let through. Measured (seed 7): 1.004.
+MC_MEDIAN_TOL = 0.05
 
 
 def test_identify_monte_carlo_agrees_with_the_covariance(arm7_data):
