@@ -13,66 +13,16 @@ use clap::Parser;
 use std::io::Write;
 use std::process::ExitCode;
 
-/// Exit codes of a fit's error: 1 if the computation failed (no convergence, a singular
-/// problem), 2 if the points cannot define the shape (too few, degenerate, a bad parameter).
-fn fit_exit_code(e: &armcal::fit::FitError) -> u8 {
-    use armcal::fit::FitError;
-    match e {
-        FitError::NotConverged { .. } | FitError::Singular { .. } => 1,
-        _ => 2,
-    }
-}
-
 /// Exit codes: 0 success, 1 a computation failed (did not converge, cannot be determined,
 /// an implausible or non-finite result) or the report could not be written, 2 bad input (a
 /// file, a value or an option, an output that may not be written).
 fn exit_code(e: &anyhow::Error) -> u8 {
-    use armcal::calib::CalibError;
-    use armcal::identify::IdentifyError;
-    use armcal_io::FormatError;
     for cause in e.chain() {
-        if let Some(f) = cause.downcast_ref::<FormatError>() {
-            return match f {
-                FormatError::NotFinite { .. } => 1,
-                _ => 2,
-            };
-        }
         if cause.downcast_ref::<args::UsageError>().is_some() {
             return 2;
         }
-        if let Some(f) = cause.downcast_ref::<armcal::fit::FitError>() {
-            return fit_exit_code(f);
-        }
-        if let Some(i) = cause.downcast_ref::<IdentifyError>() {
-            return match i {
-                IdentifyError::BadData(_)
-                | IdentifyError::InvalidOption(_)
-                | IdentifyError::Machine(_) => 2,
-                IdentifyError::NotConverged { .. }
-                | IdentifyError::Implausible { .. }
-                | IdentifyError::NothingIdentifiable(_)
-                | IdentifyError::Ik(_) => 1,
-            };
-        }
-        if let Some(s) = cause.downcast_ref::<armcal::standards::StandardsError>() {
-            use armcal::standards::StandardsError;
-            return match s {
-                StandardsError::Fit { source, .. } => fit_exit_code(source),
-                StandardsError::BadData(_)
-                | StandardsError::InvalidOption(_)
-                | StandardsError::Unreachable(_) => 2,
-            };
-        }
-        if let Some(c) = cause.downcast_ref::<CalibError>() {
-            return match c {
-                CalibError::TooFewPoints { .. }
-                | CalibError::OutOfRange { .. }
-                | CalibError::OutsideVolume { .. }
-                | CalibError::InvalidOption(_)
-                | CalibError::Machine(_) => 2,
-                CalibError::Fit { source, .. } => fit_exit_code(source),
-                _ => 1,
-            };
+        if let Some(code) = armcal_io::error::exit_code_of(cause) {
+            return code;
         }
     }
     1

@@ -206,3 +206,64 @@ pub fn read_text(path: &std::path::Path) -> Result<String, FormatError> {
         )
     })
 }
+
+/// Exit codes of a fit's error: 1 if the computation failed (no convergence, a singular
+/// problem), 2 if the points cannot define the shape (too few, degenerate, a bad parameter).
+fn fit_exit_code(e: &armcal::fit::FitError) -> u8 {
+    use armcal::fit::FitError;
+    match e {
+        FitError::NotConverged { .. } | FitError::Singular { .. } => 1,
+        _ => 2,
+    }
+}
+
+/// The exit code one error of a chain stands for, by the CLI's rule: `Some(2)` bad input (a
+/// file, a value, an option, an output that may not be written), `Some(1)` a failed
+/// computation (no convergence, undetermined, implausible or non-finite), `None` for an error
+/// that is not armcal's own (the caller looks further down the chain, and gives 1 at its
+/// end). One place for the CLI's exit code and the Python package's two exceptions.
+pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
+    use armcal::calib::CalibError;
+    use armcal::identify::IdentifyError;
+    use armcal::standards::StandardsError;
+    if let Some(f) = cause.downcast_ref::<FormatError>() {
+        return Some(match f {
+            FormatError::NotFinite { .. } => 1,
+            _ => 2,
+        });
+    }
+    if let Some(f) = cause.downcast_ref::<armcal::fit::FitError>() {
+        return Some(fit_exit_code(f));
+    }
+    if let Some(i) = cause.downcast_ref::<IdentifyError>() {
+        return Some(match i {
+            IdentifyError::BadData(_)
+            | IdentifyError::InvalidOption(_)
+            | IdentifyError::Machine(_) => 2,
+            IdentifyError::NotConverged { .. }
+            | IdentifyError::Implausible { .. }
+            | IdentifyError::NothingIdentifiable(_)
+            | IdentifyError::Ik(_) => 1,
+        });
+    }
+    if let Some(s) = cause.downcast_ref::<StandardsError>() {
+        return Some(match s {
+            StandardsError::Fit { source, .. } => fit_exit_code(source),
+            StandardsError::BadData(_)
+            | StandardsError::InvalidOption(_)
+            | StandardsError::Unreachable(_) => 2,
+        });
+    }
+    if let Some(c) = cause.downcast_ref::<CalibError>() {
+        return Some(match c {
+            CalibError::TooFewPoints { .. }
+            | CalibError::OutOfRange { .. }
+            | CalibError::OutsideVolume { .. }
+            | CalibError::InvalidOption(_)
+            | CalibError::Machine(_) => 2,
+            CalibError::Fit { source, .. } => fit_exit_code(source),
+            _ => 1,
+        });
+    }
+    None
+}

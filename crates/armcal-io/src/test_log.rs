@@ -151,14 +151,10 @@ pub fn suite_rows(log: &TestLog, path: &Path, suite: Suite) -> Result<usize, For
 
 /// A suite's tests could not be evaluated from a log: which, and why (the source).
 #[derive(Debug, thiserror::Error)]
-#[error("cannot evaluate the {suite} tests of {log} with machine `{machine}`")]
+#[error("{context}")]
 pub struct EvaluateError {
-    /// The suite's code.
-    pub suite: &'static str,
-    /// The log, as shown.
-    pub log: String,
-    /// The machine's name, escaped.
-    pub machine: String,
+    /// `cannot evaluate the SUITE tests of LOG with machine `NAME``.
+    pub context: String,
     /// Why.
     #[source]
     pub source: StandardsError,
@@ -178,9 +174,12 @@ pub fn evaluate_log(
     suite: Suite,
 ) -> Result<Figures, EvaluateError> {
     evaluate(m, &a.artefacts, &log.rows, &suite.tests()).map_err(|source| EvaluateError {
-        suite: suite.code(),
-        log: escape_path(path),
-        machine: crate::error::escape(m.name()),
+        context: format!(
+            "cannot evaluate the {} tests of {} with machine `{}`",
+            suite.code(),
+            escape_path(path),
+            crate::error::escape(m.name())
+        ),
         source,
     })
 }
@@ -513,6 +512,33 @@ mod tests {
             "{e}"
         );
         assert!(parse(HEAD).unwrap_err().to_string().contains("no rows"));
+    }
+
+    #[test]
+    fn a_log_of_the_other_suite_only() {
+        let text = format!("{HEAD}spat,1,1,n0,1,2,3,4,5,6,7\n");
+        let log = parse(&text).expect("parses");
+        let p = Path::new("log.csv");
+        for k in Suite::ALL {
+            assert_eq!(Suite::from_code(k.code()), Some(k));
+        }
+        assert_eq!(Suite::from_code("iso10360-2"), None);
+        assert_eq!(suite_rows(&log, p, Suite::B89_4_22).expect("b89 rows"), 1);
+        let e = suite_rows(&log, p, Suite::Iso10360_12)
+            .expect_err("no ISO rows")
+            .to_string();
+        assert_eq!(
+            e,
+            "log.csv: no rows of the iso10360-12 tests (p_size, l_dia, e_uni)"
+        );
+        // one spat row makes no statistic: the error names suite, log and machine
+        let (m, a) = setup();
+        let e = evaluate_log(&m, &a, &log, p, Suite::B89_4_22).expect_err("one row");
+        assert!(
+            e.to_string()
+                .starts_with("cannot evaluate the b89.4.22 tests of log.csv"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -92,3 +92,55 @@ pub fn verify_to_json(rep: &VerifyReport) -> Value {
         "corrected": rep.corrected.as_ref().map(sphere_json),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sphere(diameter_mm: Real) -> SphereResult {
+        SphereResult {
+            centres_diameter_mm: diameter_mm + 6.0,
+            diameter_mm,
+            error_mm: diameter_mm - 15.0,
+            relative_error_pct: (diameter_mm - 15.0).abs() / 15.0 * 100.0,
+            centre_mm: [1.0, 2.0, 3.0],
+            form_mm: None,
+            std_diameter_mm: Some(0.001),
+        }
+    }
+
+    fn report(nominal: Real, corrected: Option<Real>) -> VerifyReport {
+        VerifyReport {
+            nominal_diameter_mm: 15.0,
+            ball_diameter_mm: 6.0,
+            n_points: 4,
+            nominal: sphere(nominal),
+            corrected: corrected.map(sphere),
+        }
+    }
+
+    #[test]
+    fn json_keys_and_the_ball_check() {
+        let v = verify_to_json(&report(15.01, Some(14.99)));
+        assert_eq!(v["n_points"], 4);
+        assert_eq!(v["nominal"]["diameter_mm"], 15.01);
+        assert_eq!(v["corrected"]["form_mm"], Value::Null);
+        assert_eq!(
+            verify_to_json(&report(15.0, None))["corrected"],
+            Value::Null
+        );
+        assert_eq!(verify_values(&report(15.0, Some(15.0))).len(), 2 * 8);
+        assert!(check_verify_report(&report(15.0, Some(15.0)), Path::new("l.csv")).is_ok());
+        let e = check_verify_report(&report(15.0, Some(-1.0)), Path::new("l.csv"))
+            .expect_err("a negative diameter")
+            .to_string();
+        assert!(
+            e.starts_with("l.csv: with the corrected model")
+                && e.contains("sphere of 5.0000 mm")
+                && e.contains("probe ball (6 mm"),
+            "{e}"
+        );
+        let e = check_verify_report(&report(Real::NAN, None), Path::new("l.csv"));
+        assert!(e.is_err_and(|e| e.model == "nominal"));
+    }
+}

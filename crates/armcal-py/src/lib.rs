@@ -15,11 +15,11 @@ use armcal::calib::verify::{verify as verify_sphere, PAPER_SPHERE_DIAMETER_MM};
 use armcal::calib::{check_plausible, model, paper, CalibError};
 use armcal::conventions::{rad_to_arcsec, rad_to_deg};
 use armcal::fit;
-use armcal::identify::{identify as run_identify, IdentifyError, IdentifyOptions, NoiseModel};
+use armcal::identify::{identify as run_identify, IdentifyOptions, NoiseModel};
 use armcal::identify::{Identification, ParamSelection};
 use armcal::kinematics::Chain;
 use armcal::machine::Machine;
-use armcal::standards::{StandardsError, Suite};
+use armcal::standards::Suite;
 use armcal_io::artefacts::{parse_artefacts, read_artefacts, ArtefactsFile};
 use armcal_io::calib_result::read_result;
 use armcal_io::error::{escape, escape_path};
@@ -35,7 +35,6 @@ use armcal_io::test_log::{
     read_test_log, suite_rows,
 };
 use armcal_io::verify_report::{check_verify_report, verify_to_json, verify_values};
-use armcal_io::FormatError;
 use numpy::{
     PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
@@ -70,59 +69,18 @@ const PAR_CHUNK: usize = 4096;
 // errors
 
 /// Whether an error is bad input (the CLI's exit code 2) rather than a failed computation
-/// (exit code 1): the rule of the CLI's `exit_code`.
+/// (exit code 1): the CLI's rule (`armcal_io::error::exit_code_of`), this API's own usage
+/// errors being bad input.
 fn is_bad_input(e: &anyhow::Error) -> bool {
     for cause in e.chain() {
-        if let Some(f) = cause.downcast_ref::<FormatError>() {
-            return !matches!(f, FormatError::NotFinite { .. });
-        }
         if cause.downcast_ref::<BadInput>().is_some() {
             return true;
         }
-        if let Some(f) = cause.downcast_ref::<fit::FitError>() {
-            return fit_is_bad_input(f);
-        }
-        if let Some(i) = cause.downcast_ref::<IdentifyError>() {
-            return matches!(
-                i,
-                IdentifyError::BadData(_)
-                    | IdentifyError::InvalidOption(_)
-                    | IdentifyError::Machine(_)
-            );
-        }
-        if let Some(s) = cause.downcast_ref::<StandardsError>() {
-            return match s {
-                StandardsError::Fit { source, .. } => fit_is_bad_input(source),
-                StandardsError::BadData(_)
-                | StandardsError::InvalidOption(_)
-                | StandardsError::Unreachable(_) => true,
-            };
-        }
-        if let Some(c) = cause.downcast_ref::<CalibError>() {
-            return match c {
-                CalibError::TooFewPoints { .. }
-                | CalibError::OutOfRange { .. }
-                | CalibError::InvalidOption(_)
-                | CalibError::Machine(_) => true,
-                CalibError::Fit { source, .. } => fit_is_bad_input(source),
-                _ => false,
-            };
-        }
-        if cause
-            .downcast_ref::<armcal::machine::MachineError>()
-            .is_some()
-        {
-            return true;
+        if let Some(code) = armcal_io::error::exit_code_of(cause) {
+            return code == 2;
         }
     }
     false
-}
-
-fn fit_is_bad_input(e: &fit::FitError) -> bool {
-    !matches!(
-        e,
-        fit::FitError::NotConverged { .. } | fit::FitError::Singular { .. }
-    )
 }
 
 /// A usage error of the Python API (the CLI's `UsageError`).
@@ -322,6 +280,7 @@ impl PyMachine {
         let n = match shape.as_slice() {
             [k] if *k == dof => 1,
             [n, k] if *k == dof => *n,
+            [.., k] if shape.len() <= 2 && *k > 0 => return Err(joint_count_error(*k, dof)),
             _ => {
                 return Err(bad(format!(
                     "joint angles must be an (n, {dof}) array (or one pose of {dof}) in \
@@ -376,6 +335,23 @@ impl PyMachine {
             escape(self.m.name()),
             self.m.dof()
         )
+    }
+}
+
+/// The name an array of joint angles gets in `fk`'s messages.
+const Q_NAME: &str = "<q_deg>";
+
+/// The error of `k` angle columns for a `dof`-joint machine: the pose reader's for a file
+/// whose header has `theta1_deg..theta<k>_deg` (so `fk` says what `armcal fk` says).
+fn joint_count_error(k: usize, dof: usize) -> PyErr {
+    let header = angle_columns(k).join(",") + "\n";
+    let e = Table::parse(Path::new(Q_NAME), &header)
+        .and_then(|t| armcal_io::poses::angle_indices(&t, dof).map(|_| ()));
+    match e {
+        Err(e) => err(e),
+        Ok(()) => bad(format!(
+            "{Q_NAME}: {k} joint angles per pose, the machine has {dof} joints"
+        )),
     }
 }
 

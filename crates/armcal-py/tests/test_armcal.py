@@ -200,7 +200,7 @@ def test_a_bad_machine_file_raises_the_cli_message(cli, tmp_path):
 def test_bad_arrays_and_options_raise():
     m = armcal.Machine.from_toml(MACHINES / "romer-infinite-2.0.toml")
     with pytest.raises(armcal.ArmcalError, match=r"\(n, 6\)"):
-        m.fk(np.zeros((4, 7)))
+        m.fk(np.zeros((4, 2, 6)))
     with pytest.raises(armcal.ArmcalError, match="too few points"):
         armcal.fit_sphere(np.zeros((2, 3)))
     with pytest.raises(armcal.ArmcalError, match="collinear|degenerate"):
@@ -660,6 +660,18 @@ def test_error_wrong_shape(cli, tmp_path, romer_sphere):
     msg = same_fault(cli, tmp_path, lambda: armcal.verify(r, q),
                      ["verify", "--machine", rpath, "--points", f], f, "<points>")
     assert "joint 7" in msg and "6 joints" in msg
+    # fk: the message of `armcal fk` for a pose file with these columns
+    f7 = tmp_path / "poses.csv"
+    write_columns(f7, {f"theta{k}_deg": q[:, k - 1] for k in range(1, 8)})
+    same_fault(cli, tmp_path, lambda: r.fk(q), ["fk", "--machine", rpath, "--angles", f7],
+               f7, "<q_deg>")
+    same_fault(cli, tmp_path, lambda: r.fk(q[0]), ["fk", "--machine", rpath, "--angles", f7],
+               f7, "<q_deg>")
+    f5 = tmp_path / "poses5.csv"
+    write_columns(f5, {f"theta{k}_deg": q[:, k - 1] for k in range(1, 6)})
+    msg = same_fault(cli, tmp_path, lambda: r.fk(q[:, :5]),
+                     ["fk", "--machine", rpath, "--angles", f5], f5, "<q_deg>")
+    assert "missing column `theta6_deg`" in msg
     for bad in (np.zeros(6), np.zeros((2, 3, 6))):
         with pytest.raises(armcal.ArmcalError, match=r"\(n, dof\) array"):
             armcal.verify(r, bad)
