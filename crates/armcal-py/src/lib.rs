@@ -775,13 +775,23 @@ fn cell_text(v: &Bound<'_, PyAny>) -> PyResult<String> {
     if v.is_instance_of::<PyString>() || v.is_instance_of::<pyo3::types::PyBool>() {
         return Ok(v.str()?.to_string());
     }
-    if let Ok(i) = v.extract::<i64>() {
+    if let Some(i) = as_integer(v)? {
         return Ok(i.to_string());
     }
     match v.extract::<f64>() {
         Ok(x) => Ok(format_number(x)),
         Err(_) => Ok(v.str()?.to_string()),
     }
+}
+
+/// An integer (Python's, numpy's: what has `__index__`) as i64; `None` for anything else,
+/// floats in particular (on Python 3.9 `PyLong_AsLong` would still truncate a float through
+/// `__int__`).
+fn as_integer(v: &Bound<'_, PyAny>) -> PyResult<Option<i64>> {
+    if v.is_instance_of::<pyo3::types::PyFloat>() || !v.hasattr("__index__")? {
+        return Ok(None);
+    }
+    Ok(v.extract::<i64>().ok())
 }
 
 /// Below this magnitude a whole float is written as an integer (every integer up to 2^53 is
@@ -963,7 +973,7 @@ fn py_to_toml(v: &Bound<'_, PyAny>, at: &str) -> PyResult<Option<toml::Value>> {
     if v.is_instance_of::<PyString>() {
         return Ok(Some(Value::String(v.extract()?)));
     }
-    if let Ok(i) = v.extract::<i64>() {
+    if let Some(i) = as_integer(v)? {
         return Ok(Some(Value::Integer(i)));
     }
     if !v.hasattr("keys")? && !v.hasattr("__len__")? {
