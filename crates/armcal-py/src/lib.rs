@@ -812,15 +812,21 @@ fn format_number(x: f64) -> String {
     }
 }
 
-/// A table from Python columns (a DataFrame, a dict of sequences), parsed as the CSV file
-/// `name` would be: the header is line 1, row i is line i + 2.
-fn table_of_columns(data: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<Table> {
+/// The CSV text of Python columns (a DataFrame, a dict of sequences), `what` naming the
+/// argument in the message for anything else.
+fn columns_text(data: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<String> {
     if !data.hasattr("keys")? {
         return Err(bad(format!(
             "{what} must be a path to a CSV file, a pandas DataFrame or a dict of columns"
         )));
     }
-    let text = columns_to_csv(data, name)?;
+    columns_to_csv(data, name)
+}
+
+/// A table from Python columns, parsed as the CSV file `name` would be: the header is
+/// line 1, row i is line i + 2.
+fn table_of_columns(data: &Bound<'_, PyAny>, name: &str, what: &str) -> PyResult<Table> {
+    let text = columns_text(data, name, what)?;
     Table::parse(Path::new(name), &text).map_err(err)
 }
 
@@ -1086,11 +1092,11 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
 // ---------------------------------------------------------------------------------------
 // verify
 
-/// An `(n, dof)` array of joint angles in degrees as the CSV table `name` with the columns
+/// An `(n, dof)` array of joint angles in degrees as the CSV text of the file `name` with the columns
 /// `theta1_deg..` (as many as the array has), so the pose reader checks it as a file: a
 /// wrong joint count, a NaN (an empty cell) and an angle out of range get the file's
 /// message, the row i being line i + 2.
-fn angle_array_table(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Table> {
+fn angle_array_text(x: &Bound<'_, PyAny>, name: &str) -> PyResult<String> {
     let a = as_f64_array(x)?;
     let shape = a.shape().to_vec();
     let cols = match shape.as_slice() {
@@ -1113,8 +1119,7 @@ fn angle_array_table(x: &Bound<'_, PyAny>, name: &str) -> PyResult<Table> {
         let cells: Vec<String> = row.iter().map(|v| format_number(*v)).collect();
         w.row_str(cells.iter().map(String::as_str));
     }
-    let text = String::from_utf8(w.into_bytes()).map_err(|e| bad(e.to_string()))?;
-    Table::parse(Path::new(name), &text).map_err(err)
+    String::from_utf8(w.into_bytes()).map_err(|e| bad(e.to_string()))
 }
 
 /// Check a length argument as the CLI's `parse_length_mm` does.
@@ -1183,13 +1188,13 @@ fn verify<'py>(
         let p: PathBuf = points.extract()?;
         (read_poses(&p, nominal.dof()).map_err(err)?, p)
     } else {
-        let t = if points.hasattr("keys")? {
-            table_of_columns(points, POINTS_NAME, "points")?
+        let text = if points.hasattr("keys")? {
+            columns_text(points, POINTS_NAME, "points")?
         } else {
-            angle_array_table(points, POINTS_NAME)?
+            angle_array_text(points, POINTS_NAME)?
         };
         (
-            parse_poses(&t, nominal.dof()).map_err(err)?,
+            parse_poses(Path::new(POINTS_NAME), &text, nominal.dof()).map_err(err)?,
             PathBuf::from(POINTS_NAME),
         )
     };
