@@ -21,7 +21,9 @@ use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::Artefacts;
 use armcal::machine::Machine;
-use armcal::standards::{Figures, TestKind, TestRow, FIGURE_NAMES};
+use armcal::standards::{
+    evaluate, Figures, StandardsError, Suite, TestKind, TestRow, FIGURE_NAMES,
+};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -121,6 +123,65 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
         ));
     }
     Ok(log)
+}
+
+/// The rows of `log` that belong to `suite`'s tests (the others are not used).
+///
+/// # Errors
+/// [`FormatError::Invalid`] at `path` when there is none: the log holds only other tests.
+pub fn suite_rows(log: &TestLog, path: &Path, suite: Suite) -> Result<usize, FormatError> {
+    let tests = suite.tests();
+    let used: usize = tests.iter().map(|k| log.count(*k)).sum();
+    if used == 0 {
+        return Err(FormatError::invalid(
+            Location::file(path),
+            format!(
+                "no rows of the {} tests ({})",
+                suite.code(),
+                tests
+                    .iter()
+                    .map(|k| k.code())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
+    Ok(used)
+}
+
+/// A suite's tests could not be evaluated from a log: which, and why (the source).
+#[derive(Debug, thiserror::Error)]
+#[error("{context}")]
+pub struct EvaluateError {
+    /// `cannot evaluate the SUITE tests of LOG with machine `NAME``.
+    pub context: String,
+    /// Why.
+    #[source]
+    pub source: StandardsError,
+}
+
+/// The figures of `suite`'s tests from the log `log` (read from `path`) with machine `m`:
+/// [`suite_rows`] then [`armcal::standards::evaluate`], the error naming the suite, the log and
+/// the machine (`armcal test` and the Python package's `standards_test`).
+///
+/// # Errors
+/// [`EvaluateError`] when the rows do not make the tests or a fit fails.
+pub fn evaluate_log(
+    m: &Machine,
+    a: &ArtefactsFile,
+    log: &TestLog,
+    path: &Path,
+    suite: Suite,
+) -> Result<Figures, EvaluateError> {
+    evaluate(m, &a.artefacts, &log.rows, &suite.tests()).map_err(|source| EvaluateError {
+        context: format!(
+            "cannot evaluate the {} tests of {} with machine `{}`",
+            suite.code(),
+            escape_path(path),
+            crate::error::escape(m.name())
+        ),
+        source,
+    })
 }
 
 /// A test log as CSV: a `#` comment header, then the columns of the module documentation,
@@ -456,6 +517,33 @@ mod tests {
             "{e}"
         );
         assert!(parse(HEAD).unwrap_err().to_string().contains("no rows"));
+    }
+
+    #[test]
+    fn a_log_of_the_other_suite_only() {
+        let text = format!("{HEAD}spat,1,1,n0,1,2,3,4,5,6,7\n");
+        let log = parse(&text).expect("parses");
+        let p = Path::new("log.csv");
+        for k in Suite::ALL {
+            assert_eq!(Suite::from_code(k.code()), Some(k));
+        }
+        assert_eq!(Suite::from_code("iso10360-2"), None);
+        assert_eq!(suite_rows(&log, p, Suite::B89_4_22).expect("b89 rows"), 1);
+        let e = suite_rows(&log, p, Suite::Iso10360_12)
+            .expect_err("no ISO rows")
+            .to_string();
+        assert_eq!(
+            e,
+            "log.csv: no rows of the iso10360-12 tests (p_size, l_dia, e_uni)"
+        );
+        // one spat row makes no statistic: the error names suite, log and machine
+        let (m, a) = setup();
+        let e = evaluate_log(&m, &a, &log, p, Suite::B89_4_22).expect_err("one row");
+        assert!(
+            e.to_string()
+                .starts_with("cannot evaluate the b89.4.22 tests of log.csv"),
+            "{e}"
+        );
     }
 
     #[test]
