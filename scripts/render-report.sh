@@ -19,6 +19,11 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 abs=$(cd "$(dirname "$html")" && pwd)/$(basename "$html")
 out=$(cd "$(dirname "$png")" && pwd)/$(basename "$png")
-chromium --headless --no-sandbox --disable-gpu --hide-scrollbars \
+# a fresh profile, and no background connections (the machine's network is closed)
+profile=$(mktemp -d)
+trap 'rm -rf "$profile"' EXIT
+chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --disable-quic \
+  --no-first-run --disable-background-networking --disable-component-update --disable-sync \
+  --user-data-dir="$profile" \
   --screenshot="$out" --window-size=1200,"${HEIGHT:-3000}" "file://$abs" 2>/dev/null
 echo "render-report: $html -> $png"

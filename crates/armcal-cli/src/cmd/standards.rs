@@ -2,7 +2,7 @@
 //! `armcal simulate-test` (such logs from a virtual arm).
 
 use super::{name, shown};
-use crate::args::{SimulateTestArgs, TestArgs};
+use crate::args::{SimulateTestArgs, TestArgs, UsageError};
 use crate::report::TextTable;
 use crate::term::Term;
 use armcal::standards::layout::layout;
