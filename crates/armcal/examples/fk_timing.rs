@@ -44,7 +44,7 @@ fn main() {
     println!("fk_batch     1e6 poses: {:.1} ms (one core)", one * 1e3);
     println!("fk_batch_par 1e6 poses: {:.1} ms (rayon)", par * 1e3);
     println!(
-        "fk_batch_portable (baseline SSE2 kernel) 1e6 poses: {:.1} ms",
+        "fk_batch_portable (one pose at a time) 1e6 poses: {:.1} ms",
         portable * 1e3
     );
     println!("fk one pose at a time, 1e6 poses: {:.1} ms", single * 1e3);
