@@ -161,9 +161,7 @@ pub fn levenberg_marquardt(
                 drop(std::mem::replace(&mut j, DMatrix::zeros(0, 0)));
                 let Some((r_new, j_new)) = eval(&x_new) else {
                     // rare: the new point cannot be differentiated; stay, rebuild the old one
-                    let Some((_, j_old)) = eval(&x) else {
-                        return None;
-                    };
+                    let (_, j_old) = eval(&x)?;
                     j = j_old;
                     lambda *= nu;
                     nu *= 2.0;
