@@ -156,7 +156,15 @@ impl CalibrationResult {
 /// Read a result file (a UTF-8 byte-order mark at the start is accepted).
 pub fn read_result(path: &Path) -> Result<CalibrationResult, FormatError> {
     let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    parse_result(path, &text)
+}
+
+/// [`read_result`] on text; `path` is used only in messages.
+///
+/// # Errors
+/// [`FormatError::Invalid`] naming the line and column where the JSON is not such a result.
+pub fn parse_result(path: &Path, text: &str) -> Result<CalibrationResult, FormatError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     serde_json::from_str(text).map_err(|e| {
         FormatError::invalid(
             Location::file(path)

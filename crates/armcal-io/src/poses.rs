@@ -103,8 +103,20 @@ pub fn angles_of(t: &Table, dof: usize) -> Result<Vec<(Vec<Real>, usize)>, Forma
 
 /// Read a pose file for a `dof`-joint machine.
 pub fn read_poses(path: &Path, dof: usize) -> Result<PoseFile, FormatError> {
-    let t = Table::read(path)?;
-    let rows = angles_of(&t, dof)?;
+    poses_of(&Table::read(path)?, dof)
+}
+
+/// [`read_poses`] on text; `path` is used only in messages.
+///
+/// # Errors
+/// As [`read_poses`].
+pub fn parse_poses(path: &Path, text: &str, dof: usize) -> Result<PoseFile, FormatError> {
+    poses_of(&Table::parse(path, text)?, dof)
+}
+
+fn poses_of(t: &Table, dof: usize) -> Result<PoseFile, FormatError> {
+    let path = t.path();
+    let rows = angles_of(t, dof)?;
     if rows.is_empty() {
         return Err(FormatError::invalid(
             Location::file(path),

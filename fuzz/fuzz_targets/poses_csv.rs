@@ -1,0 +1,54 @@
+//! Pose files (CSV `theta1_deg..thetaN_deg` and pass-through columns): `parse_poses` for a
+//! 6- and a 7-joint machine, then the joint-range rule (`check_ranges`). Poses that parse
+//! have one finite angle per joint, one line per row (increasing), the pass-through values
+//! one per extra column; poses that pass the range rule lie within the ranges.
+#![no_main]
+#[path = "common.rs"]
+mod common;
+use armcal_io::limits::JOINT_RANGE_TOLERANCE_DEG;
+use libfuzzer_sys::fuzz_target;
+use std::path::Path;
+
+fuzz_target!(|data: &[u8]| {
+    let Some(text) = common::text(data) else {
+        return;
+    };
+    for m in [common::romer(), common::arm7()] {
+        let path = Path::new("fuzz.csv");
+        match armcal_io::poses::parse_poses(path, text, m.dof()) {
+            Ok(p) => {
+                assert!(!p.joints_deg.is_empty());
+                common::rows(p.joints_deg.len());
+                assert_eq!(p.lines.len(), p.joints_deg.len());
+                assert!(
+                    p.lines.windows(2).all(|w| w[0] < w[1]),
+                    "lines {:?}",
+                    p.lines
+                );
+                assert_eq!(p.extra_values.len(), p.joints_deg.len());
+                for (q, extra) in p.joints_deg.iter().zip(&p.extra_values) {
+                    assert_eq!(q.len(), m.dof());
+                    assert!(q.iter().all(|v| v.is_finite()), "{q:?}");
+                    assert_eq!(extra.len(), p.extra_headers.len());
+                }
+                if p.check_ranges(path, m).is_ok() {
+                    for q in &p.joints_deg {
+                        for (v, l) in q.iter().zip(m.links()) {
+                            let (lo, hi) = l.range_deg();
+                            let tol = JOINT_RANGE_TOLERANCE_DEG;
+                            assert!(*v >= lo - tol && *v <= hi + tol, "{v} outside [{lo}, {hi}]");
+                        }
+                    }
+                }
+                if let Some(b) = common::with_bom(text) {
+                    let back = armcal_io::poses::parse_poses(path, &b, m.dof())
+                        .unwrap_or_else(|e| panic!("a byte-order mark makes it fail: {e}"));
+                    assert_eq!(back.joints_deg, p.joints_deg);
+                    assert_eq!(back.lines, p.lines);
+                }
+                let (_, _) = p.without_columns(&["x_mm", "y_mm", "z_mm"]);
+            }
+            Err(e) => common::check_error(&e, "fuzz.csv"),
+        }
+    }
+});
