@@ -11,7 +11,7 @@
 //! in `shared/realdata/mukca`).
 
 use crate::error::{escape, FormatError, Location};
-use crate::limits::JOINT_RANGE_TOLERANCE_DEG;
+use crate::limits::{JOINT_RANGE_TOLERANCE_DEG, MAX_ROWS};
 use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{Real, MAX_JOINTS};
 use armcal::machine::Machine;
@@ -244,7 +244,8 @@ pub fn poses_to_csv(
 
 /// Read a headerless joint log: one configuration a line, exactly `dof` comma-separated
 /// finite numbers, **radians**, joint 1 first (as numpy's `savetxt(..., delimiter=",")`
-/// writes them). Blank lines and lines starting with `#` are skipped. Every error names the
+/// writes them). Blank lines and lines starting with `#` are skipped; a UTF-8 byte-order
+/// mark at the start is accepted; at most [`MAX_ROWS`] configurations. Every error names the
 /// file, the line and the 1-based field.
 ///
 /// ```no_run
@@ -263,6 +264,8 @@ pub fn parse_headerless_rad(
     text: &str,
     dof: usize,
 ) -> Result<Vec<Vec<Real>>, FormatError> {
+    // a UTF-8 byte-order mark is accepted, as in every text format (issue 10)
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut rows = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
@@ -271,6 +274,15 @@ pub fn parse_headerless_rad(
             continue;
         }
         let at = || Location::file(path).at_line(line);
+        if rows.len() == MAX_ROWS {
+            return Err(FormatError::invalid(
+                at(),
+                format!(
+                    "more than {MAX_ROWS} joint configurations, the most armcal reads from one \
+                     file (split the file)"
+                ),
+            ));
+        }
         if rows.is_empty()
             && t.chars()
                 .any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E')

@@ -7,7 +7,8 @@
 //! not read beyond its joints' names, parents and children). On the path:
 //!
 //! * `revolute` joints become links, their `<limit lower upper>` (rad) the joint ranges; a
-//!   revolute joint without `<limit>` is refused (URDF requires it);
+//!   revolute joint without `<limit>` is refused (URDF requires it), and so is a limit beyond
+//!   the +-360 deg of a machine file ([`MAX_MACHINE_ANGLE_DEG`]), which the import writes;
 //! * `continuous` joints become links with the range -180..180 deg;
 //! * `fixed` joints are multiplied into the constant transform they sit in: the base pose
 //!   (before the first moving joint), the link between two moving joints, or the probe tip
@@ -27,7 +28,8 @@
 //! URDF chain's to round-off.
 
 use crate::error::{FormatError, Location};
-use armcal::conventions::Real;
+use crate::limits::MAX_MACHINE_ANGLE_DEG;
+use armcal::conventions::{rad_to_deg, Real};
 use armcal::kinematics::urdf_chain::{chain_geometry, AxisJoint, ChainError};
 use armcal::machine::{Machine, MachineError, MAX_JOINTS, MIN_JOINTS};
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
@@ -494,20 +496,35 @@ pub fn parse_urdf(
                     )
                 })?;
                 let lim = |attr: &str| -> Result<Real, FormatError> {
-                    match l.attribute(attr) {
-                        None => Ok(0.0),
-                        Some(v) => plain_number(v.trim()).ok_or_else(|| {
-                            src.err_attr(
-                                l,
-                                attr,
-                                format!(
-                                    "joint `{}`: <limit {attr}> `{v}` is not a finite number \
-                                     (radians)",
-                                    j.name
-                                ),
-                            )
-                        }),
+                    let Some(v) = l.attribute(attr) else {
+                        return Ok(0.0);
+                    };
+                    let x = plain_number(v.trim()).ok_or_else(|| {
+                        src.err_attr(
+                            l,
+                            attr,
+                            format!(
+                                "joint `{}`: <limit {attr}> `{v}` is not a finite number \
+                                 (radians)",
+                                j.name
+                            ),
+                        )
+                    })?;
+                    // the machine file the import writes holds the range in degrees, within
+                    // +-360 (issue 10: a larger limit was imported, and its file refused)
+                    if rad_to_deg(x).abs() > MAX_MACHINE_ANGLE_DEG {
+                        return Err(src.err_attr(
+                            l,
+                            attr,
+                            format!(
+                                "joint `{}`: <limit {attr}> {x} rad ({} deg) is beyond the \
+                                 +-{MAX_MACHINE_ANGLE_DEG} deg of a joint range in a machine file",
+                                j.name,
+                                rad_to_deg(x)
+                            ),
+                        ));
                     }
+                    Ok(x)
                 };
                 let (lo, hi) = (lim("lower")?, lim("upper")?);
                 if lo > hi {
