@@ -2,8 +2,7 @@
 //! file read as point rows): `Table::parse` + `ident_data::add_table`, against the ROMER
 //! (6 joints) with its nests and the 7-axis arm with its. Rows that are added have one
 //! finite angle per joint inside the ranges, finite coordinates within the limit, targets
-//! that exist, one source per row; the data write back (`ident_data_to_csv`) and read
-//! again as the same rows.
+//! that exist, one source per row.
 #![no_main]
 #[path = "common.rs"]
 mod common;

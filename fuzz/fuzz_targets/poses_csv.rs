@@ -1,7 +1,8 @@
 //! Pose files (CSV `theta1_deg..thetaN_deg` and pass-through columns): `parse_poses` for a
 //! 6- and a 7-joint machine, then the joint-range rule (`check_ranges`). Poses that parse
 //! have one finite angle per joint, one line per row (increasing), the pass-through values
-//! one per extra column; poses that pass the range rule lie within the ranges.
+//! one per extra column; poses that pass the range rule lie within the ranges; poses written
+//! back (`poses_to_csv`) read as the same.
 #![no_main]
 #[path = "common.rs"]
 mod common;
@@ -46,6 +47,14 @@ fuzz_target!(|data: &[u8]| {
                     assert_eq!(back.joints_deg, p.joints_deg);
                     assert_eq!(back.lines, p.lines);
                 }
+                // written back (`poses_to_csv`, as `armcal fk` writes) it reads as the same
+                let out = armcal_io::poses::poses_to_csv(&p, &[], &[]);
+                let out = String::from_utf8(out).expect("CSV is UTF-8");
+                let back = armcal_io::poses::parse_poses(Path::new("rt.csv"), &out, m.dof())
+                    .unwrap_or_else(|e| panic!("written poses do not read back: {e}\n{out}"));
+                assert_eq!(back.joints_deg, p.joints_deg, "{out}");
+                assert_eq!(back.extra_headers, p.extra_headers, "{out}");
+                assert_eq!(back.extra_values, p.extra_values, "{out}");
                 let (_, _) = p.without_columns(&["x_mm", "y_mm", "z_mm"]);
             }
             Err(e) => common::check_error(&e, "fuzz.csv"),

@@ -2,12 +2,13 @@
 //! `Table::parse` + `test_log::parse_test_log` against the ROMER and the 7-axis arm with
 //! their artefacts; and, on the same input, test specifications (TOML): `parse_spec`.
 //! Rows that parse have one finite angle per joint inside the ranges and targets that
-//! exist; limits that parse are finite and > 0.
+//! exist, and the log written back (`test_log_to_csv`) reads as the same; limits that parse
+//! are finite and > 0.
 #![no_main]
 #[path = "common.rs"]
 mod common;
 use armcal_io::table::Table;
-use armcal_io::test_log::{parse_spec, parse_test_log};
+use armcal_io::test_log::{parse_spec, parse_test_log, test_log_to_csv};
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 
@@ -42,6 +43,26 @@ fuzz_target!(|data: &[u8]| {
             Ok(log) => {
                 assert_eq!(log.lines.len(), log.rows.len());
                 common::rows(log.rows.len());
+                if !log.rows.is_empty() {
+                    // written back (`test_log_to_csv`, as `armcal simulate-test` writes) it
+                    // reads as the same, up to the last bit of the degree/radian conversion
+                    let out = test_log_to_csv(Path::new("rt.csv"), &log.rows, &a.artefacts, "fuzz")
+                        .unwrap_or_else(|e| panic!("a log read cannot be written: {e}"));
+                    let out = String::from_utf8(out).expect("CSV is UTF-8");
+                    let back = Table::parse(Path::new("rt.csv"), &out)
+                        .and_then(|t| parse_test_log(&t, m, a))
+                        .unwrap_or_else(|e| panic!("written log does not read back: {e}\n{out}"));
+                    assert_eq!(back.rows.len(), log.rows.len(), "{out}");
+                    for (x, y) in log.rows.iter().zip(&back.rows) {
+                        assert_eq!(
+                            (x.test, x.position, x.articulation, x.target),
+                            (y.test, y.position, y.articulation, y.target)
+                        );
+                        for (p, q) in x.joints_rad.iter().zip(&y.joints_rad) {
+                            assert!((p - q).abs() <= 1e-15 * p.abs().max(1.0), "{p} {q}");
+                        }
+                    }
+                }
                 for r in &log.rows {
                     assert!(r.target < a.artefacts.targets.len());
                     assert_eq!(r.joints_rad.len(), m.dof());
