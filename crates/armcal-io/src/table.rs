@@ -298,7 +298,8 @@ impl CsvOut {
             self.buf.push(b'\n');
         }
     }
-    /// A row of text fields (quoted where needed).
+    /// A row of text fields (quoted where needed: a separator, quote or line break inside,
+    /// or a leading `#`, which would make the row a comment when read back: issue 10).
     pub fn row_str<'a>(&mut self, fields: impl IntoIterator<Item = &'a str>) {
         let mut first = true;
         for f in fields {
@@ -306,7 +307,7 @@ impl CsvOut {
                 self.buf.push(b',');
             }
             first = false;
-            if f.contains([',', '"', '\n', '\r']) {
+            if f.contains([',', '"', '\n', '\r']) || f.starts_with('#') {
                 self.buf.push(b'"');
                 self.buf
                     .extend_from_slice(f.replace('"', "\"\"").as_bytes());

@@ -5,7 +5,9 @@
 use armcal_io::calib_result::{parse_result, result_to_json, CalibrationResult, PoseJson};
 use armcal_io::ident_result::parse_ident_result;
 use armcal_io::machine_toml::{machine_to_toml, parse_machine};
-use armcal_io::poses::{parse_headerless_rad, read_headerless_rad};
+use armcal_io::poses::{
+    parse_headerless_rad, parse_poses, poses_to_csv, read_headerless_rad, read_poses,
+};
 use armcal_io::urdf::{parse_urdf, read_urdf};
 use std::path::{Path, PathBuf};
 
@@ -142,4 +144,23 @@ fn calibration_result_round_trips_exactly() {
     let json = String::from_utf8(json).unwrap_or_else(|e| panic!("{e}"));
     let back = parse_result(Path::new("r.json"), &json).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(back, r, "{json}");
+}
+
+/// poses_csv target's round trip: a pass-through value starting with `#` (a quoted label in
+/// the first column) was written unquoted by `poses_to_csv` (`armcal fk --output`), so the
+/// row read back as a comment and the written file had no poses.
+#[test]
+fn a_value_starting_with_a_hash_is_quoted_when_written() {
+    let name = "issue10_fuzz_poses_hash_label.csv";
+    let p = read_poses(&fixture(name), 6).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(p.extra_values, vec![vec!["#1 home".to_string()]]);
+    let out = String::from_utf8(poses_to_csv(&p, &["x_mm"], &[vec![1.0]]))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(out.contains("\"#1 home\",0.0"), "{out}");
+    let back = parse_poses(Path::new("out.csv"), &out, 6).unwrap_or_else(|e| panic!("{e}\n{out}"));
+    assert_eq!(back.joints_deg, p.joints_deg);
+    assert_eq!(
+        back.extra_values,
+        vec![vec!["#1 home".to_string(), "1.0".to_string()]]
+    );
 }

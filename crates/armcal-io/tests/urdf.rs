@@ -549,13 +549,15 @@ fn bad_values_are_located() {
     let (e, line, _) = refused_text(&t, "base", "tip");
     assert!(e.contains("revolute joint `j2` has no <limit"), "{e}");
     assert_eq!(line, Some(20));
+    // beyond the +-360 deg of the machine file the import writes: refused at the attribute
+    // (issue 10; before, only the library's ten-turn limit applied, at the joint)
     let t = text.replace("upper=\"2\"", "upper=\"1e9\"");
     let (e, line, _) = refused_text(&t, "base", "tip");
     assert!(
-        e.contains("joint `j2` (machine link 2)") && e.contains("implausible"),
+        e.contains("joint `j2`: <limit upper> 1000000000 rad") && e.contains("+-360 deg"),
         "{e}"
     );
-    assert_eq!(line, Some(20));
+    assert_eq!(line, Some(25));
     // a link defined twice, a joint without a child
     let t = text.replace("<link name=\"l2\"/>", "<link name=\"l1\"/>");
     let (e, line, _) = refused_text(&t, "base", "tip");
