@@ -299,7 +299,8 @@ impl CsvOut {
         }
     }
     /// A row of text fields (quoted where needed: a separator, quote or line break inside,
-    /// or a leading `#`, which would make the row a comment when read back: issue 10).
+    /// or a leading `#` or U+FEFF, which reading back would take for a comment or, at the
+    /// start of the file, a byte-order mark: issue 10).
     pub fn row_str<'a>(&mut self, fields: impl IntoIterator<Item = &'a str>) {
         let mut first = true;
         for f in fields {
@@ -307,7 +308,7 @@ impl CsvOut {
                 self.buf.push(b',');
             }
             first = false;
-            if f.contains([',', '"', '\n', '\r']) || f.starts_with('#') {
+            if f.contains([',', '"', '\n', '\r']) || f.starts_with(['#', '\u{feff}']) {
                 self.buf.push(b'"');
                 self.buf
                     .extend_from_slice(f.replace('"', "\"\"").as_bytes());

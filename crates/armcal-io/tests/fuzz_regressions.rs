@@ -164,3 +164,21 @@ fn a_value_starting_with_a_hash_is_quoted_when_written() {
         vec![vec!["#1 home".to_string(), "1.0".to_string()]]
     );
 }
+
+/// poses_csv target (minimised): a U+FEFF after a comment line (not a byte-order mark there,
+/// so part of the first column's name) was written first in the output, where reading back
+/// took it for a byte-order mark and the column's name changed.
+#[test]
+fn a_name_starting_with_u_feff_survives_writing() {
+    let name = "issue10_fuzz_poses_bom_in_header.csv";
+    let p = read_poses(&fixture(name), 6).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        p.extra_headers.first().map(String::as_str),
+        Some("\u{feff}d")
+    );
+    let out = String::from_utf8(poses_to_csv(&p, &[], &[])).unwrap_or_else(|e| panic!("{e}"));
+    let back = parse_poses(Path::new("out.csv"), &out, 6).unwrap_or_else(|e| panic!("{e}\n{out}"));
+    assert_eq!(back.extra_headers, p.extra_headers);
+    assert_eq!(back.extra_values, p.extra_values);
+    assert_eq!(back.joints_deg, p.joints_deg);
+}
