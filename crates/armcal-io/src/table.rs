@@ -439,7 +439,9 @@ impl CsvOut {
             self.buf.push(b'\n');
         }
     }
-    /// A row of text fields (quoted where needed).
+    /// A row of text fields (quoted where needed: a separator, quote or line break inside,
+    /// or a leading `#` or U+FEFF, which reading back would take for a comment or, at the
+    /// start of the file, a byte-order mark: issue 10).
     pub fn row_str<'a>(&mut self, fields: impl IntoIterator<Item = &'a str>) {
         let mut first = true;
         for f in fields {
@@ -447,7 +449,7 @@ impl CsvOut {
                 self.buf.push(b',');
             }
             first = false;
-            if f.contains([',', '"', '\n', '\r']) {
+            if f.contains([',', '"', '\n', '\r']) || f.starts_with(['#', '\u{feff}']) {
                 self.buf.push(b'"');
                 self.buf
                     .extend_from_slice(f.replace('"', "\"\"").as_bytes());
