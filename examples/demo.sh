@@ -82,7 +82,7 @@ for suite in iso10360-12 b89.4.22; do
   step "$suite: the operator's procedure (all of it in $out/arm7-$suite-procedure.md)"
   "$armcal" plan-test "$suite" --machine machines/arm7-2.5m.toml --artefacts "$A7" \
     --output "$out/arm7-$suite-procedure.md" --poses "$out/arm7-$suite-poses.csv"
-  grep '^## Step' "$out/arm7-$suite-procedure.md" | head -3
+  grep -m 3 '^## Step' "$out/arm7-$suite-procedure.md"
   step "$suite tests on the virtual 7-axis arm, placed as the procedure says: nominal model, then the identified one"
   "$armcal" simulate-test "$suite" --truth examples/truth/arm7-errors.toml --artefacts "$A7" \
     --machine machines/arm7-2.5m.toml --seed 2 --encoder-noise-arcsec 1 --probing-noise-mm 0.002 --output "$out/arm7-$suite.csv"
