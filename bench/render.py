@@ -33,9 +33,9 @@ IDENT_GOAL_RATIO = 20.0
 SINCOS_FMA_PIPE = 15 + 4  # 15 FMAs (reduction 3, sine 6, cosine 6) + 4 multiplies (z, r z, z/2, z z)
 SINCOS_ADD_PIPE = 1 + 5  # theta + theta0, then n, 1 - hz, (1 - w), - hz, w + ...
 SINCOS_LOGIC = 11  # quadrant: and / compare / blend / sign flips on the integer bits
-LINK_FMA_PIPE = 8  # RotX: 2 mul + 2 fma; RotZ: 2 mul + 2 fma
-LINK_ADD_PIPE = 3  # + (a, b, d)
-BASE_FMA_PIPE, BASE_ADD_PIPE = 9, 3
+LINK_FMA_PIPE = 8  # RotX with + (b, d) folded in: 4 fma; RotZ: 2 mul + 2 fma
+LINK_ADD_PIPE = 1  # x + a
+BASE_FMA_PIPE, BASE_ADD_PIPE = 9, 0  # each coordinate: 3 fma with the translation folded in
 FMA_PIPES, ALL_PIPES, LANES = 2, 4, 4
 
 

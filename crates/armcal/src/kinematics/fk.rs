@@ -18,11 +18,15 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use super::lanes::{sin_cos_kernel, Lanes};
+use super::lanes::{sin_cos_kernel, Fused, Lanes, Scalar};
 use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
+
+/// The largest |angle| (rad, exclusive) the fast sine/cosine kernel takes; beyond it, and for
+/// NaN, the standard library's reduction is used.
+const KERNEL_LIMIT_RAD: Real = 1e5;
 
 /// `(sin x, cos x)` to within about one ulp, several times faster than `f64::sin_cos` for the
 /// angles that joints take: the kernel of [`sin_cos_kernel`]. Arguments beyond 1e5 rad, and
@@ -30,36 +34,48 @@ use rayon::prelude::*;
 /// `f64::sin_cos` over a dense sweep.
 #[inline]
 pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
-    if x.is_nan() || x.abs() >= 1e5 {
+    if x.is_nan() || x.abs() >= KERNEL_LIMIT_RAD {
         return x.sin_cos();
     }
-    sin_cos_kernel(x)
+    let ([s], [c]) = sin_cos_kernel([x]);
+    (s, c)
 }
 
-/// Sines and cosines of `N` angles with the same kernel, free of branches so that the loop
-/// vectorises; `None` if any angle needs the standard library's reduction (|x| >= 1e5 rad or
-/// not finite).
-#[inline]
-pub(crate) fn sin_cos_lanes<const N: usize>(x: &[Real; N]) -> Option<([Real; N], [Real; N])> {
-    if !x.iter().all(|v| v.abs() < 1e5) {
-        return None;
-    }
-    let mut s = [0.0; N];
-    let mut c = [0.0; N];
-    for i in 0..N {
-        (s[i], c[i]) = sin_cos_kernel(x[i]);
-    }
-    Some((s, c))
-}
-
-/// The constant part of one link.
+/// The constant part of one link, in the kernel's number type (`f64`, or four lanes of it).
 #[derive(Debug, Clone, Copy, Default)]
-struct LinkConst {
-    theta_offset_rad: Real,
+struct LinkConst<V = Real> {
+    theta_offset_rad: V,
     /// (a, b, d): the translation TransZ(d) TransY(b) TransX(a) = (a, b, d).
-    t: [Real; 3],
-    cos_beta: Real,
-    sin_beta: Real,
+    t: [V; 3],
+    cos_beta: V,
+    sin_beta: V,
+    /// `-sin_beta`, so that the kernel's multiply-adds need no negation.
+    neg_sin_beta: V,
+}
+
+impl LinkConst {
+    /// Every constant in every lane.
+    #[inline(always)]
+    fn splat<V: Lanes>(&self) -> LinkConst<V> {
+        LinkConst {
+            theta_offset_rad: V::splat(self.theta_offset_rad),
+            t: self.t.map(V::splat),
+            cos_beta: V::splat(self.cos_beta),
+            sin_beta: V::splat(self.sin_beta),
+            neg_sin_beta: V::splat(self.neg_sin_beta),
+        }
+    }
+}
+
+/// Everything the kernel multiplies by, for `N` joints: built once per batch for the vector
+/// lanes, so that the loop reads its constants from memory instead of broadcasting them.
+#[derive(Clone, Copy)]
+struct Consts<V, const N: usize> {
+    links: [LinkConst<V>; N],
+    tip: [V; 3],
+    /// The base rotation, row-major.
+    r: [[V; 3]; 3],
+    t: [V; 3],
 }
 
 /// A machine prepared for fast forward kinematics.
@@ -107,7 +123,8 @@ impl Frames {
 /// data, and NaN cannot pass the finiteness checks downstream.
 const BAD_LENGTH: [Real; 3] = [Real::NAN; 3];
 
-/// Poses per block of the vector batch kernel: the four `f64` lanes of an AVX2 register.
+/// Poses per vector of the batch kernel: the four `f64` lanes of an AVX2 register (the
+/// kernel takes two vectors, eight poses, at a time, then a last four, then one by one).
 pub const BATCH_LANES: usize = 4;
 
 impl Chain {
@@ -121,6 +138,7 @@ impl Chain {
                 t: [l.a_mm, l.b_mm, l.d_mm],
                 cos_beta: beta.cos(),
                 sin_beta: beta.sin(),
+                neg_sin_beta: -beta.sin(),
             };
         }
         Chain {
@@ -142,30 +160,68 @@ impl Chain {
     ///
     /// `joints_rad` must hold exactly `dof()` angles; any other length gives NaN coordinates
     /// (the file readers check lengths, so this only guards against misuse).
+    ///
+    /// On x86-64 CPUs with FMA (asked at each call: one cached flag) the kernel's
+    /// multiply-adds are fused, as in [`Chain::fk_batch`]; see [`lanes`](super::lanes).
     #[inline]
     pub fn fk(&self, joints_rad: &[Real]) -> [Real; 3] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: `fk_fma` only needs FMA, which the CPU was just seen to have.
+            return unsafe { self.fk_fma(joints_rad) };
+        }
+        self.fk_with::<Real>(joints_rad)
+    }
+
+    /// [`Chain::fk`] with fused multiply-adds.
+    ///
+    /// # Safety
+    /// The CPU must support FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn fk_fma(&self, joints_rad: &[Real]) -> [Real; 3] {
+        self.fk_with::<Fused>(joints_rad)
+    }
+
+    #[inline(always)]
+    fn fk_with<V: Scalar>(&self, joints_rad: &[Real]) -> [Real; 3] {
         match (self.n, joints_rad.len()) {
-            (6, 6) => self.fk_n::<6>(joints_rad),
-            (7, 7) => self.fk_n::<7>(joints_rad),
+            (6, 6) => self.fk_n::<V, 6>(joints_rad),
+            (7, 7) => self.fk_n::<V, 7>(joints_rad),
             _ => BAD_LENGTH,
         }
     }
 
     #[inline(always)]
-    fn fk_n<const N: usize>(&self, q: &[Real]) -> [Real; 3] {
+    fn fk_n<V: Scalar, const N: usize>(&self, q: &[Real]) -> [Real; 3] {
         let Ok(q) = <&[Real; N]>::try_from(q) else {
             return BAD_LENGTH;
         };
-        let x: [Real; N] = std::array::from_fn(|k| q[k] + self.links[k].theta_offset_rad);
-        let (s, c) = sin_cos_lanes(&x).unwrap_or_else(|| {
-            let mut s = [0.0; N];
-            let mut c = [0.0; N];
+        let mut x = [0.0; N];
+        for k in 0..N {
+            x[k] = q[k] + self.links[k].theta_offset_rad;
+        }
+        let (mut s, mut c) = ([V::splat(0.0); N], [V::splat(0.0); N]);
+        if x.iter().all(|v| v.abs() < KERNEL_LIMIT_RAD) {
+            let mut v = [V::splat(0.0); N];
             for k in 0..N {
-                (s[k], c[k]) = sin_cos(x[k]);
+                v[k] = V::splat(x[k]);
             }
-            (s, c)
-        });
-        self.chain::<Real, N>(&s, &c)
+            (s, c) = sin_cos_kernel(v);
+        } else {
+            // an angle the kernel does not take: each angle on its own
+            for k in 0..N {
+                let (sk, ck) = if x[k].abs() < KERNEL_LIMIT_RAD {
+                    let ([sk], [ck]) = sin_cos_kernel([V::splat(x[k])]);
+                    (sk, ck)
+                } else {
+                    let (sk, ck) = x[k].sin_cos();
+                    (V::splat(sk), V::splat(ck))
+                };
+                (s[k], c[k]) = (sk, ck);
+            }
+        }
+        point(&self.consts::<V, N>(), |j| (s[j], c[j])).map(V::real)
     }
 
     /// Probe-ball centre for joint angles in degrees.
@@ -187,15 +243,18 @@ impl Chain {
     /// numpy `(n, dof)` array); pose `i` goes to `out[i]`. Extra poses or outputs on either
     /// side are ignored (the shorter count wins); a trailing partial pose is ignored.
     ///
-    /// On x86-64 CPUs with AVX2 (asked once per call), the poses are taken [`BATCH_LANES`] at
-    /// a time, one per lane of the vector registers, through the kernel of [`Chain::fk`]
+    /// On x86-64 CPUs with AVX2 and FMA (asked once per call), the poses are taken
+    /// [`BATCH_LANES`] at a time, one per lane of the vector registers, two such blocks side
+    /// by side so that their dependent chains overlap, through the kernel of [`Chain::fk`]
     /// written once over [`Lanes`](super::lanes); elsewhere one at a time. Both perform the
     /// same IEEE operations in the same order, so every pose gets the bits of a single `fk`
-    /// call on every CPU.
+    /// call on the same CPU.
     pub fn fk_batch(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `fk_batch_avx2` only needs AVX2, which the CPU was just seen to have.
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: `fk_batch_avx2` only needs AVX2 and FMA, which the CPU was just seen to
+            // have.
             unsafe { self.fk_batch_avx2(joints_rad, out) };
             return;
         }
@@ -211,12 +270,12 @@ impl Chain {
         }
     }
 
-    /// The batch on AVX2.
+    /// The batch on AVX2 with FMA.
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn fk_batch_avx2(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
         match self.n {
             6 => self.fk_batch_avx2_n::<6>(joints_rad, out),
@@ -228,71 +287,80 @@ impl Chain {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn fk_batch_avx2_n<const N: usize>(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
-        use super::lanes::avx2::F64x4;
+        use super::lanes::avx2::{self, F64x4};
+        use super::lanes::Pair;
         const L: usize = BATCH_LANES;
         let n = (joints_rad.len() / N).min(out.len());
         let (qs, outs) = (&joints_rad[..n * N], &mut out[..n]);
-        let mut chunks_q = qs.chunks_exact(L * N);
-        let mut chunks_o = outs.chunks_exact_mut(L);
+        let k4 = self.consts::<F64x4, N>();
+        let k8 = self.consts::<Pair<F64x4>, N>();
+        // two blocks side by side (eight poses), then a last block of four, then one by one
+        let mut chunks_q = qs.chunks_exact(2 * L * N);
+        let mut chunks_o = outs.chunks_exact_mut(2 * L);
         for (cq, co) in (&mut chunks_q).zip(&mut chunks_o) {
-            // joint k of the four poses, one per lane, with its offset
-            let x: [[Real; L]; N] = std::array::from_fn(|k| {
-                let off = self.links[k].theta_offset_rad;
-                std::array::from_fn(|l| cq[l * N + k] + off)
-            });
-            // NaN compares false; no early exit, the test is cheap
-            let in_range = x.iter().flatten().fold(true, |ok, v| ok & (v.abs() < 1e5));
-            if !in_range {
-                for (q, o) in cq.chunks_exact(N).zip(co.iter_mut()) {
-                    *o = self.fk_n::<N>(q);
+            let (q0, q1) = cq.split_at(L * N);
+            let (o0, o1) = co.split_at_mut(L);
+            match (avx2_angles(&k4, q0), avx2_angles(&k4, q1)) {
+                (Some(x0), Some(x1)) => {
+                    let mut x = [Pair(x0[0], x1[0]); N];
+                    for j in 0..N {
+                        x[j] = Pair(x0[j], x1[j]);
+                    }
+                    let (s, c) = sin_cos_kernel(x);
+                    let [px, py, pz] = point(&k8, |j| (s[j], c[j]));
+                    avx2::store_points([px.0, py.0, pz.0], o0);
+                    avx2::store_points([px.1, py.1, pz.1], o1);
                 }
-                continue;
-            }
-            let mut s = [F64x4::splat(0.0); N];
-            let mut c = [F64x4::splat(0.0); N];
-            for k in 0..N {
-                (s[k], c[k]) = sin_cos_kernel(F64x4::from_array(x[k]));
-            }
-            let p = self.chain::<F64x4, N>(&s, &c).map(F64x4::to_array);
-            for (l, o) in co.iter_mut().enumerate() {
-                *o = [p[0][l], p[1][l], p[2][l]];
+                _ => {
+                    self.avx2_block(&k4, q0, o0);
+                    self.avx2_block(&k4, q1, o1);
+                }
             }
         }
-        for (q, o) in chunks_q
-            .remainder()
-            .chunks_exact(N)
-            .zip(chunks_o.into_remainder())
-        {
-            *o = self.fk_n::<N>(q);
+        let mut rest_q = chunks_q.remainder().chunks_exact(L * N);
+        let mut rest_o = chunks_o.into_remainder().chunks_exact_mut(L);
+        for (cq, co) in (&mut rest_q).zip(&mut rest_o) {
+            self.avx2_block(&k4, cq, co);
+        }
+        self.one_by_one::<N>(rest_q.remainder(), rest_o.into_remainder());
+    }
+
+    /// Four poses on AVX2, or one by one if an angle is out of the kernel's range.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn avx2_block<const N: usize>(
+        &self,
+        k: &Consts<super::lanes::avx2::F64x4, N>,
+        cq: &[Real],
+        co: &mut [[Real; 3]],
+    ) {
+        match avx2_angles(k, cq) {
+            Some(x) => {
+                let (s, c) = sin_cos_kernel(x);
+                super::lanes::avx2::store_points(point(k, |j| (s[j], c[j])), co);
+            }
+            None => self.one_by_one::<N>(cq, co),
         }
     }
 
-    /// The chain for one pose (or one per lane) whose joint sines and cosines (of
-    /// `theta + theta0`) are given: the point is carried from the tip backwards
-    /// (`v <- L_k v`), then placed by the base pose.
+    /// `fk` of each pose.
     #[inline(always)]
-    fn chain<V: Lanes, const N: usize>(&self, s: &[V; N], c: &[V; N]) -> [V; 3] {
-        let k = V::splat;
-        let [mut x, mut y, mut z] = self.tip.map(k);
-        for j in (0..N).rev() {
-            let l = &self.links[j];
-            let (cb, sb) = (k(l.cos_beta), k(l.sin_beta));
-            let y1 = cb * y - sb * z;
-            let z1 = sb * y + cb * z;
-            let x2 = x + k(l.t[0]);
-            let y2 = y1 + k(l.t[1]);
-            let z2 = z1 + k(l.t[2]);
-            x = c[j] * x2 - s[j] * y2;
-            y = s[j] * x2 + c[j] * y2;
-            z = z2;
+    fn one_by_one<const N: usize>(&self, cq: &[Real], co: &mut [[Real; 3]]) {
+        for (q, o) in cq.chunks_exact(N).zip(co.iter_mut()) {
+            *o = self.fk_n::<Fused, N>(q);
         }
+    }
+
+    /// The constants of the first `N` links, the tip and the base, in `V`.
+    #[inline(always)]
+    fn consts<V: Lanes, const N: usize>(&self) -> Consts<V, N> {
         let r = &self.base_r;
-        let t = &self.base_t;
-        [
-            k(r[(0, 0)]) * x + k(r[(0, 1)]) * y + k(r[(0, 2)]) * z + k(t.x),
-            k(r[(1, 0)]) * x + k(r[(1, 1)]) * y + k(r[(1, 2)]) * z + k(t.y),
-            k(r[(2, 0)]) * x + k(r[(2, 1)]) * y + k(r[(2, 2)]) * z + k(t.z),
-        ]
+        Consts {
+            links: std::array::from_fn(|j| self.links[j].splat()),
+            tip: self.tip.map(V::splat),
+            r: std::array::from_fn(|i| std::array::from_fn(|j| V::splat(r[(i, j)]))),
+            t: [self.base_t.x, self.base_t.y, self.base_t.z].map(V::splat),
+        }
     }
 
     /// Forward kinematics of many poses (the layout of [`Chain::fk_batch`]), spread over the
@@ -340,6 +408,47 @@ impl Chain {
             tip,
         }
     }
+}
+
+/// Joint j of four poses stored one after another, one pose per lane, with its offset;
+/// `None` if the block is short or an angle is out of the kernel's range.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn avx2_angles<const N: usize>(
+    k: &Consts<super::lanes::avx2::F64x4, N>,
+    cq: &[Real],
+) -> Option<[super::lanes::avx2::F64x4; N]> {
+    use super::lanes::avx2;
+    let mut x = avx2::load_joints::<N>(cq)?;
+    for (xj, l) in x.iter_mut().zip(&k.links) {
+        *xj = *xj + l.theta_offset_rad;
+    }
+    avx2::all_abs_below(&x, KERNEL_LIMIT_RAD).then_some(x)
+}
+
+/// The chain for one pose (or one per lane), given the sine and cosine of each joint's
+/// `theta + theta0` by `sin_cos(j)`, asked once per joint from the last to the first: the
+/// point is carried from the tip backwards (`v <- L_k v`), then placed by the base pose.
+#[inline(always)]
+fn point<V: Lanes, const N: usize>(
+    k: &Consts<V, N>,
+    mut sin_cos: impl FnMut(usize) -> (V, V),
+) -> [V; 3] {
+    let [mut x, mut y, mut z] = k.tip;
+    for j in (0..N).rev() {
+        let l = &k.links[j];
+        let (s, c) = sin_cos(j);
+        // RotX(beta), then + (a, b, d), then RotZ(theta)
+        let y2 = l.cos_beta.mul_add(y, l.neg_sin_beta.mul_add(z, l.t[1]));
+        let z2 = l.sin_beta.mul_add(y, l.cos_beta.mul_add(z, l.t[2]));
+        let x2 = x + l.t[0];
+        x = c.mul_sub(x2, s * y2);
+        y = s.mul_add(x2, c * y2);
+        z = z2;
+    }
+    let (r, t) = (&k.r, &k.t);
+    let row = |i: usize| r[i][0].mul_add(x, r[i][1].mul_add(y, r[i][2].mul_add(z, t[i])));
+    [row(0), row(1), row(2)]
 }
 
 #[cfg(test)]
@@ -527,6 +636,17 @@ mod tests {
             worst = worst.max((s - s0).abs()).max((c - c0).abs());
         }
         assert!(worst < 2.3e-16, "worst {worst:e}");
+        // the fused kernel (fk and fk_batch on a CPU with FMA), to the same bound; fewer
+        // points, as `f64::mul_add` is a library call in this test build
+        let mut worst_fused: Real = 0.0;
+        let n = 200_000;
+        for i in 0..=n {
+            let x = -40.0 + 80.0 * i as Real / n as Real;
+            let ([s], [c]) = sin_cos_kernel([Fused(x)]);
+            let (s0, c0) = x.sin_cos();
+            worst_fused = worst_fused.max((s.0 - s0).abs()).max((c.0 - c0).abs());
+        }
+        assert!(worst_fused < 2.3e-16, "worst fused {worst_fused:e}");
         for x in [0.0, -0.0, 1e-300, 1e6, -3e7, Real::NAN, Real::INFINITY] {
             let (s, c) = sin_cos(x);
             let (s0, c0) = x.sin_cos();
@@ -582,6 +702,46 @@ mod tests {
                     assert_eq!(bits(b), bits(&one), "dof {dof}, n {n}, pose {i} (baseline)");
                 }
             }
+        }
+    }
+
+    /// Issue 10: the kernel with its multiply-adds fused (what `fk` and `fk_batch` use on a
+    /// CPU with FMA) and rounded apart (every other CPU) agree to rounding: below 1e-12 mm
+    /// (about 20 ulp of a 2 m coordinate; seven links of a few products each round a few
+    /// times), and both agree with the literal matrix product of the paper's Eq. 7 to 1e-9 mm
+    /// as the other tests require.
+    #[test]
+    fn fused_and_unfused_kernels_agree_to_rounding() {
+        const ROUNDING_MM: Real = 1e-12;
+        for m in [romer_like(), arm7_like()] {
+            let c = Chain::new(&m);
+            let dof = c.dof();
+            let mut worst: Real = 0.0;
+            for i in 0..2000 {
+                let q: Vec<Real> = (0..dof)
+                    .map(|k| ((i * dof + k) as Real * 0.618).sin() * 3.1)
+                    .collect();
+                let plain = c.fk_with::<Real>(&q);
+                let fused = c.fk_with::<Fused>(&q);
+                let reference = fk_reference(&m, &q);
+                for a in 0..3 {
+                    worst = worst.max((plain[a] - fused[a]).abs());
+                    assert!(
+                        (plain[a] - reference[a]).abs() < 1e-9,
+                        "dof {dof}, pose {i}"
+                    );
+                    assert!(
+                        (fused[a] - reference[a]).abs() < 1e-9,
+                        "dof {dof}, pose {i}"
+                    );
+                }
+            }
+            assert!(worst < ROUNDING_MM, "dof {dof}: {worst:e} mm");
+            // the two really are different arithmetic (else this test would prove nothing)
+            assert!(
+                worst > 0.0,
+                "dof {dof}: fused and unfused gave the same bits everywhere"
+            );
         }
     }
 
