@@ -287,13 +287,13 @@ impl Chain {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn fk_batch_avx2_n<const N: usize>(&self, joints_rad: &[Real], out: &mut [[Real; 3]]) {
-        use super::lanes::avx2::{self, F64x4};
+        use super::lanes::avx2::{self, F64x4Fma};
         use super::lanes::Pair;
         const L: usize = BATCH_LANES;
         let n = (joints_rad.len() / N).min(out.len());
         let (qs, outs) = (&joints_rad[..n * N], &mut out[..n]);
-        let k4 = self.consts::<F64x4, N>();
-        let k8 = self.consts::<Pair<F64x4>, N>();
+        let k4 = self.consts::<F64x4Fma, N>();
+        let k8 = self.consts::<Pair<F64x4Fma>, N>();
         // two blocks side by side (eight poses), then a last block of four, then one by one
         let mut chunks_q = qs.chunks_exact(2 * L * N);
         let mut chunks_o = outs.chunks_exact_mut(2 * L);
@@ -330,7 +330,7 @@ impl Chain {
     #[inline(always)]
     fn avx2_block<const N: usize>(
         &self,
-        k: &Consts<super::lanes::avx2::F64x4, N>,
+        k: &Consts<super::lanes::avx2::F64x4Fma, N>,
         cq: &[Real],
         co: &mut [[Real; 3]],
     ) {
@@ -415,9 +415,9 @@ impl Chain {
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn avx2_angles<const N: usize>(
-    k: &Consts<super::lanes::avx2::F64x4, N>,
+    k: &Consts<super::lanes::avx2::F64x4Fma, N>,
     cq: &[Real],
-) -> Option<[super::lanes::avx2::F64x4; N]> {
+) -> Option<[super::lanes::avx2::F64x4Fma; N]> {
     use super::lanes::avx2;
     let mut x = avx2::load_joints::<N>(cq)?;
     for (xj, l) in x.iter_mut().zip(&k.links) {

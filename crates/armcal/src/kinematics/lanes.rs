@@ -1,6 +1,6 @@
 //! The arithmetic the forward-kinematics kernel is written in, once: [`Lanes`] is one `f64`
 //! ([`Real`], products and sums rounded apart; [`Fused`], multiply-adds fused), four `f64`
-//! in an AVX2 register ([`avx2::F64x4`], fused), or two of any of these side by side
+//! in an AVX2 register ([`avx2::F64x4Fma`], fused), or two of any of these side by side
 //! ([`Pair`]).
 //!
 //! The kernel says where a product and a sum may fuse (`mul_add`, `mul_sub`) and never
@@ -9,7 +9,7 @@
 //!
 //! | CPU | `Chain::fk` (one pose) | `Chain::fk_batch` |
 //! |---|---|---|
-//! | x86-64 with AVX2 and FMA | [`Fused`] | [`avx2::F64x4`], 8 poses at a time as a [`Pair`] |
+//! | x86-64 with AVX2 and FMA | [`Fused`] | [`avx2::F64x4Fma`], 8 poses at a time as a [`Pair`] |
 //! | x86-64 with FMA, no AVX2 | [`Fused`] | one [`Fused`] pose at a time |
 //! | any other | [`Real`] | one [`Real`] pose at a time |
 //!
@@ -255,9 +255,9 @@ impl<V: Lanes> Lanes for Pair<V> {
     }
 }
 
-/// Four `f64` lanes in an AVX2 register, multiply-adds fused.
+/// Four `f64` lanes in an AVX2 register, and the loads and stores of the batch kernel.
 ///
-/// Its operations are `#[inline(always)]` wrappers of the AVX, AVX2 and FMA intrinsics; they
+/// The operations are `#[inline(always)]` wrappers of the AVX, AVX2 and FMA intrinsics; they
 /// are only used inside functions compiled with `#[target_feature(enable = "avx2,fma")]`,
 /// which are only called after the CPU was seen to have both (`fk_batch`).
 #[cfg(target_arch = "x86_64")]
@@ -267,83 +267,102 @@ pub(crate) mod avx2 {
     use std::arch::x86_64::*;
     use std::ops::{Add, Mul, Neg, Sub};
 
-    /// Four lanes.
-    #[derive(Clone, Copy)]
-    pub(crate) struct F64x4(__m256d);
+    // SAFETY (every `unsafe` block of this module): the intrinsics need AVX, AVX2 and, for
+    // the fused type, FMA; these functions are only reached from functions compiled with
+    // those features enabled (`Chain::fk_batch_avx2`: AVX2 and FMA), which are only called
+    // once `is_x86_feature_detected!` said yes to each; the loads and stores check the
+    // lengths of their slices first.
 
-    // SAFETY (every `unsafe` block of this module): the intrinsics need AVX, AVX2 and FMA,
-    // and these functions are only reached from `Chain::fk_batch_avx2`, which is compiled
-    // with AVX2 and FMA enabled and only called once `is_x86_feature_detected!` said yes to
-    // both; the loads and stores check the lengths of their slices first.
+    /// A type of four lanes in an AVX2 register; `$fused` says whether its multiply-adds
+    /// are fused.
+    macro_rules! four_lanes {
+        ($(#[$doc:meta])* $name:ident, fused: $fused:literal) => {
+            $(#[$doc])*
+            #[derive(Clone, Copy)]
+            pub(crate) struct $name(__m256d);
 
-    impl Add for F64x4 {
-        type Output = Self;
-        #[inline(always)]
-        fn add(self, o: Self) -> Self {
-            unsafe { F64x4(_mm256_add_pd(self.0, o.0)) }
-        }
-    }
-    impl Sub for F64x4 {
-        type Output = Self;
-        #[inline(always)]
-        fn sub(self, o: Self) -> Self {
-            unsafe { F64x4(_mm256_sub_pd(self.0, o.0)) }
-        }
-    }
-    impl Mul for F64x4 {
-        type Output = Self;
-        #[inline(always)]
-        fn mul(self, o: Self) -> Self {
-            unsafe { F64x4(_mm256_mul_pd(self.0, o.0)) }
-        }
-    }
-    impl Neg for F64x4 {
-        type Output = Self;
-        /// The sign bit flipped, as `-x` does for an `f64`.
-        #[inline(always)]
-        fn neg(self) -> Self {
-            unsafe { F64x4(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
-        }
-    }
-
-    impl Lanes for F64x4 {
-        #[inline(always)]
-        fn splat(v: Real) -> Self {
-            unsafe { F64x4(_mm256_set1_pd(v)) }
-        }
-        /// Fused, as [`super::Fused`].
-        #[inline(always)]
-        fn mul_add(self, b: Self, c: Self) -> Self {
-            unsafe { F64x4(_mm256_fmadd_pd(self.0, b.0, c.0)) }
-        }
-        #[inline(always)]
-        fn mul_sub(self, b: Self, c: Self) -> Self {
-            unsafe { F64x4(_mm256_fmsub_pd(self.0, b.0, c.0)) }
-        }
-        #[inline(always)]
-        fn quadrant(t: Self, s: Self, c: Self) -> (Self, Self) {
-            // blendv looks at the sign bit only, and a negation is a flip of the sign bit:
-            // shift the quadrant's bits there (the same bits as the scalar branches give)
-            unsafe {
-                let q = _mm256_castpd_si256(t.0);
-                let odd = _mm256_castsi256_pd(_mm256_slli_epi64::<63>(q));
-                let s1 = _mm256_blendv_pd(s.0, c.0, odd);
-                let c1 = _mm256_blendv_pd(c.0, s.0, odd);
-                let sign = _mm256_set1_pd(-0.0);
-                let sin_flip = _mm256_and_pd(_mm256_castsi256_pd(_mm256_slli_epi64::<62>(q)), sign);
-                let q1 = _mm256_add_epi64(q, _mm256_set1_epi64x(1));
-                let cos_flip =
-                    _mm256_and_pd(_mm256_castsi256_pd(_mm256_slli_epi64::<62>(q1)), sign);
-                (
-                    F64x4(_mm256_xor_pd(s1, sin_flip)),
-                    F64x4(_mm256_xor_pd(c1, cos_flip)),
-                )
+            impl Add for $name {
+                type Output = Self;
+                #[inline(always)]
+                fn add(self, o: Self) -> Self {
+                    unsafe { $name(_mm256_add_pd(self.0, o.0)) }
+                }
             }
+            impl Sub for $name {
+                type Output = Self;
+                #[inline(always)]
+                fn sub(self, o: Self) -> Self {
+                    unsafe { $name(_mm256_sub_pd(self.0, o.0)) }
+                }
+            }
+            impl Mul for $name {
+                type Output = Self;
+                #[inline(always)]
+                fn mul(self, o: Self) -> Self {
+                    unsafe { $name(_mm256_mul_pd(self.0, o.0)) }
+                }
+            }
+            impl Neg for $name {
+                type Output = Self;
+                /// The sign bit flipped, as `-x` does for an `f64`.
+                #[inline(always)]
+                fn neg(self) -> Self {
+                    unsafe { $name(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
+                }
+            }
+
+            impl Lanes for $name {
+                #[inline(always)]
+                fn splat(v: Real) -> Self {
+                    unsafe { $name(_mm256_set1_pd(v)) }
+                }
+                #[inline(always)]
+                fn mul_add(self, b: Self, c: Self) -> Self {
+                    unsafe {
+                        if $fused {
+                            $name(_mm256_fmadd_pd(self.0, b.0, c.0))
+                        } else {
+                            $name(_mm256_add_pd(_mm256_mul_pd(self.0, b.0), c.0))
+                        }
+                    }
+                }
+                #[inline(always)]
+                fn quadrant(t: Self, s: Self, c: Self) -> (Self, Self) {
+                    let (s, c) = quadrant(t.0, s.0, c.0);
+                    ($name(s), $name(c))
+                }
+            }
+        };
+    }
+
+    four_lanes!(
+        /// Four lanes, multiply-adds fused (`vfmadd`), as [`super::Fused`]: for functions
+        /// compiled with AVX2 and FMA.
+        F64x4Fma,
+        fused: true
+    );
+
+    /// The quadrant step of `sin_cos_kernel` on four lanes. blendv looks at the sign bit
+    /// only, and a negation is a flip of the sign bit: the quadrant's bits are shifted there
+    /// (the same bits as the scalar branches give).
+    #[inline(always)]
+    fn quadrant(t: __m256d, s: __m256d, c: __m256d) -> (__m256d, __m256d) {
+        unsafe {
+            let q = _mm256_castpd_si256(t);
+            let odd = _mm256_castsi256_pd(_mm256_slli_epi64::<63>(q));
+            let s1 = _mm256_blendv_pd(s, c, odd);
+            let c1 = _mm256_blendv_pd(c, s, odd);
+            let sign = _mm256_set1_pd(-0.0);
+            let sin_flip = _mm256_and_pd(_mm256_castsi256_pd(_mm256_slli_epi64::<62>(q)), sign);
+            let q1 = _mm256_add_epi64(q, _mm256_set1_epi64x(1));
+            let cos_flip = _mm256_and_pd(_mm256_castsi256_pd(_mm256_slli_epi64::<62>(q1)), sign);
+            (_mm256_xor_pd(s1, sin_flip), _mm256_xor_pd(c1, cos_flip))
         }
     }
+
     /// `true` if every lane of every vector has `|x| < limit` (NaN is not below anything).
     #[inline(always)]
-    pub(crate) fn all_abs_below<const N: usize>(x: &[F64x4; N], limit: Real) -> bool {
+    pub(crate) fn all_abs_below<const N: usize>(x: &[F64x4Fma; N], limit: Real) -> bool {
         unsafe {
             let lim = _mm256_set1_pd(limit);
             let sign = _mm256_set1_pd(-0.0);
@@ -377,7 +396,7 @@ pub(crate) mod avx2 {
     /// pose per lane: two 4 x 4 transposes, of joints `0..4` and of joints `N-4..N`. `None`
     /// unless `block` holds exactly `4 N` angles.
     #[inline(always)]
-    pub(crate) fn load_joints<const N: usize>(block: &[Real]) -> Option<[F64x4; N]> {
+    pub(crate) fn load_joints<const N: usize>(block: &[Real]) -> Option<[F64x4Fma; N]> {
         if block.len() != 4 * N || !(4..=8).contains(&N) {
             return None;
         }
@@ -388,7 +407,7 @@ pub(crate) mod avx2 {
         let head = transpose(rows(0));
         let tail = transpose(rows(N - 4));
         Some(std::array::from_fn(|k| {
-            F64x4(if k < 4 { head[k] } else { tail[k + 4 - N] })
+            F64x4Fma(if k < 4 { head[k] } else { tail[k + 4 - N] })
         }))
     }
 
@@ -396,7 +415,7 @@ pub(crate) mod avx2 {
     /// shuffles of the 12 coordinates into three vector stores. Nothing is written unless
     /// `out` holds exactly four points.
     #[inline(always)]
-    pub(crate) fn store_points(p: [F64x4; 3], out: &mut [[Real; 3]]) {
+    pub(crate) fn store_points(p: [F64x4Fma; 3], out: &mut [[Real; 3]]) {
         if out.len() != 4 {
             return;
         }
