@@ -16,11 +16,29 @@
 //! a noise model each row is whitened (`Sigma^-1/2 r`), so the solver sees unit-variance
 //! residuals.
 
+use super::solve::{NormalAccumulator, NormalEquations, RowQr};
 use super::{Artefacts, IdentifyError, NoiseModel, ObsKind, Observation, TargetKind};
 use crate::conventions::{arcsec_to_rad, Real};
 use crate::kinematics::{param_column, param_value, with_param, Chain, LinkParam, Param};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+
+/// Residual rows per block of [`Problem::normal_equations`] and [`Problem::r_factor`]: a
+/// block of 40 to 60 columns then takes 40 to 60 kB, which stays in the core's L2 cache.
+const BLOCK_ROWS: usize = 128;
+
+/// What the rows of one evaluation share ([`Problem::row`]).
+struct EvalContext {
+    s: State,
+    chain: Chain,
+    r: Matrix3<Real>,
+    axes: [Vector3<Real>; 3],
+    machine_cols: Vec<(usize, Param)>,
+    inst_cols: Vec<(usize, Unknown)>,
+    centre_cols: Vec<[Option<usize>; 3]>,
+    /// Scratch: the columns a row touches.
+    cols: Vec<(usize, Vector3<Real>)>,
+}
 
 /// One unknown of the identification.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -405,14 +423,10 @@ impl<'a> Problem<'a> {
         Some(res)
     }
 
-    /// Residuals and Jacobian (whitened if weighted) at `x`; `None` if the model cannot be
-    /// evaluated there (an invalid machine, non-finite values).
-    pub fn eval(&self, x: &DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)> {
+    /// What every row's evaluation at `x` shares: the state, its chain, the instrument
+    /// rotation and where each free unknown sits; `None` if `x` is not a valid state.
+    fn context(&self, x: &DVector<Real>) -> Option<EvalContext> {
         let s = self.state(x).ok()?;
-        let n = self.free.len();
-        let m = self.layout.n_residuals;
-        let mut res = DVector::zeros(m);
-        let mut jac = DMatrix::zeros(m, n);
         let chain = Chain::new(&s.machine);
         let (r, axes) = self.instrument_rotation(&s.inst_w);
         // where each free unknown sits, by kind
@@ -445,95 +459,36 @@ impl<'a> Problem<'a> {
         let centre_cols: Vec<[Option<usize>; 3]> = (0..self.artefacts.targets.len())
             .map(|t| [centre_col(t, 0), centre_col(t, 1), centre_col(t, 2)])
             .collect();
-        // the columns a row touches: (solution index, derivative); the rest stay zero
-        let mut cols: Vec<(usize, Vector3<Real>)> = Vec::with_capacity(machine_cols.len() + 6);
-        let jm = jac.as_mut_slice();
-        for (i, o) in self.data.iter().enumerate() {
-            let f = chain.frames(&o.joints_rad);
-            let p = f.tip;
-            cols.clear();
-            cols.extend(
-                machine_cols
-                    .iter()
-                    .map(|(j, prm)| (*j, param_column(&s.machine, &f, *prm))),
-            );
-            let row = self.layout.offsets[i];
-            let (e, size) = match &o.kind {
-                ObsKind::Point { point_mm } => {
-                    let x = Vector3::from(*point_mm);
-                    if self.has_instrument {
-                        for (_, c) in cols.iter_mut() {
-                            *c = r * *c;
-                        }
-                        let rp = r * p;
-                        for (j, u) in &inst_cols {
-                            let c = match u {
-                                Unknown::InstrumentTranslation(k) => {
-                                    let mut e = Vector3::zeros();
-                                    e[*k] = 1.0;
-                                    e
-                                }
-                                Unknown::InstrumentRotation(k) => axes[*k].cross(&rp),
-                                _ => Vector3::zeros(),
-                            };
-                            cols.push((*j, c));
-                        }
-                        (rp + s.inst_t - x, 3)
-                    } else {
-                        (p - x, 3)
-                    }
-                }
-                ObsKind::Nest { target } => {
-                    for (axis, c) in centre_cols[*target].iter().enumerate() {
-                        if let Some(j) = c {
-                            let mut e = Vector3::zeros();
-                            e[axis] = -1.0;
-                            cols.push((*j, e));
-                        }
-                    }
-                    (p - s.centres_mm[*target], 3)
-                }
-                ObsKind::Sphere { target } => {
-                    let d = p - s.centres_mm[*target];
-                    let dist = d.norm();
-                    if dist <= 0.0 {
-                        return None;
-                    }
-                    let u = d / dist;
-                    for (_, c) in cols.iter_mut() {
-                        *c = Vector3::new(u.dot(c), 0.0, 0.0);
-                    }
-                    for (axis, c) in centre_cols[*target].iter().enumerate() {
-                        if let Some(j) = c {
-                            cols.push((*j, Vector3::new(-u[axis], 0.0, 0.0)));
-                        }
-                    }
-                    let rho = self.sphere_radius(*target, &s.machine);
-                    (Vector3::new(dist - rho, 0.0, 0.0), 1)
-                }
-            };
-            let w = self.weights.as_ref().map(|w| w[i]);
-            let put = |v: Vector3<Real>| -> Vector3<Real> {
-                match w {
-                    Some(Whiten::M(l)) => l * v,
-                    Some(Whiten::S(k)) => v * k,
-                    None => v,
-                }
-            };
-            let ew = put(e);
-            for k in 0..size {
-                res[row + k] = ew[k];
-            }
-            // column-major: entry (row, j) is at j * m + row
-            for (j, c) in &cols {
-                let cw = put(*c);
-                let at = j * m + row;
-                jm[at..at + size].copy_from_slice(&cw.as_slice()[..size]);
-            }
-        }
+        let cols = Vec::with_capacity(machine_cols.len() + 6);
+        Some(EvalContext {
+            s,
+            chain,
+            r,
+            axes,
+            machine_cols,
+            inst_cols,
+            centre_cols,
+            cols,
+        })
+    }
+
+    /// The whitened residuals (`res`, up to 3) and Jacobian rows (`jac`, row-major, `n`
+    /// values per residual, zero where the row does not depend on an unknown: the caller
+    /// passes zeros) of row `i` (an observation, or a length for `i >= data.len()`). Returns
+    /// how many residuals the row has; `None` where the model cannot be evaluated (a probe
+    /// ball at a sphere's centre, two length targets at one place).
+    fn row(
+        &self,
+        ctx: &mut EvalContext,
+        i: usize,
+        res: &mut [Real; 3],
+        jac: &mut [Real],
+    ) -> Option<usize> {
+        let n = self.free.len();
         let nobs = self.data.len();
-        for (li, l) in self.artefacts.lengths.iter().enumerate() {
-            let row = self.layout.offsets[nobs + li];
+        let s = &ctx.s;
+        if i >= nobs {
+            let l = &self.artefacts.lengths[i - nobs];
             let [a, b] = l.between;
             let d = s.centres_mm[a] - s.centres_mm[b];
             let dist = d.norm();
@@ -541,17 +496,125 @@ impl<'a> Problem<'a> {
                 return None;
             }
             let u = d / dist;
-            let k = match self.weights.as_ref().map(|w| w[nobs + li]) {
+            let k = match self.weights.as_ref().map(|w| w[i]) {
                 Some(Whiten::S(k)) => k,
                 _ => 1.0,
             };
-            res[row] = k * (dist - l.length_mm);
+            res[0] = k * (dist - l.length_mm);
             for axis in 0..3 {
-                if let Some(j) = centre_cols[a][axis] {
-                    jac[(row, j)] += k * u[axis];
+                if let Some(j) = ctx.centre_cols[a][axis] {
+                    jac[j] += k * u[axis];
                 }
-                if let Some(j) = centre_cols[b][axis] {
-                    jac[(row, j)] -= k * u[axis];
+                if let Some(j) = ctx.centre_cols[b][axis] {
+                    jac[j] -= k * u[axis];
+                }
+            }
+            return Some(1);
+        }
+        let o = &self.data[i];
+        let f = ctx.chain.frames(&o.joints_rad);
+        let p = f.tip;
+        let cols = &mut ctx.cols;
+        cols.clear();
+        cols.extend(
+            ctx.machine_cols
+                .iter()
+                .map(|(j, prm)| (*j, param_column(&s.machine, &f, *prm))),
+        );
+        let r = &ctx.r;
+        let (e, size) = match &o.kind {
+            ObsKind::Point { point_mm } => {
+                let x = Vector3::from(*point_mm);
+                if self.has_instrument {
+                    for (_, c) in cols.iter_mut() {
+                        *c = r * *c;
+                    }
+                    let rp = r * p;
+                    for (j, u) in &ctx.inst_cols {
+                        let c = match u {
+                            Unknown::InstrumentTranslation(k) => {
+                                let mut e = Vector3::zeros();
+                                e[*k] = 1.0;
+                                e
+                            }
+                            Unknown::InstrumentRotation(k) => ctx.axes[*k].cross(&rp),
+                            _ => Vector3::zeros(),
+                        };
+                        cols.push((*j, c));
+                    }
+                    (rp + s.inst_t - x, 3)
+                } else {
+                    (p - x, 3)
+                }
+            }
+            ObsKind::Nest { target } => {
+                for (axis, c) in ctx.centre_cols[*target].iter().enumerate() {
+                    if let Some(j) = c {
+                        let mut e = Vector3::zeros();
+                        e[axis] = -1.0;
+                        cols.push((*j, e));
+                    }
+                }
+                (p - s.centres_mm[*target], 3)
+            }
+            ObsKind::Sphere { target } => {
+                let d = p - s.centres_mm[*target];
+                let dist = d.norm();
+                if dist <= 0.0 {
+                    return None;
+                }
+                let u = d / dist;
+                for (_, c) in cols.iter_mut() {
+                    *c = Vector3::new(u.dot(c), 0.0, 0.0);
+                }
+                for (axis, c) in ctx.centre_cols[*target].iter().enumerate() {
+                    if let Some(j) = c {
+                        cols.push((*j, Vector3::new(-u[axis], 0.0, 0.0)));
+                    }
+                }
+                let rho = self.sphere_radius(*target, &s.machine);
+                (Vector3::new(dist - rho, 0.0, 0.0), 1)
+            }
+        };
+        let w = self.weights.as_ref().map(|w| w[i]);
+        let put = |v: Vector3<Real>| -> Vector3<Real> {
+            match w {
+                Some(Whiten::M(l)) => l * v,
+                Some(Whiten::S(k)) => v * k,
+                None => v,
+            }
+        };
+        let ew = put(e);
+        res[..size].copy_from_slice(&ew.as_slice()[..size]);
+        for (j, c) in cols.iter() {
+            let cw = put(*c);
+            for k in 0..size {
+                jac[k * n + j] = cw[k];
+            }
+        }
+        Some(size)
+    }
+
+    /// Residuals and Jacobian (whitened if weighted) at `x`; `None` if the model cannot be
+    /// evaluated there (an invalid machine, non-finite values).
+    pub fn eval(&self, x: &DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)> {
+        let mut ctx = self.context(x)?;
+        let n = self.free.len();
+        let m = self.layout.n_residuals;
+        let mut res = DVector::zeros(m);
+        let mut jac = DMatrix::zeros(m, n);
+        let mut row_jac = vec![0.0; 3 * n];
+        let mut row_res = [0.0; 3];
+        let jm = jac.as_mut_slice();
+        for i in 0..self.layout.sizes.len() {
+            row_jac.iter_mut().for_each(|v| *v = 0.0);
+            let size = self.row(&mut ctx, i, &mut row_res, &mut row_jac)?;
+            let row = self.layout.offsets[i];
+            res.as_mut_slice()[row..row + size].copy_from_slice(&row_res[..size]);
+            // column-major: entry (row, j) is at j * m + row
+            for k in 0..size {
+                for j in 0..n {
+                    jm[j * m + row + k] = row_jac[k * n + j];
                 }
             }
         }
@@ -559,6 +622,72 @@ impl<'a> Problem<'a> {
         // by the machine's plausibility limits): a vectorised pass instead of a branch each
         let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
         (finite(res.as_slice()) && finite(jac.as_slice())).then_some((res, jac))
+    }
+
+    /// The residuals at `x` and the Jacobian's rows in blocks of at most [`BLOCK_ROWS`]
+    /// residuals: `sink(jac, res, rows)` gets each block (`jac` row-major, `n` values per
+    /// row, and writable: the block is the sink's to use). The Jacobian is never held whole.
+    /// `None` if the model cannot be evaluated at `x` or a value is not finite.
+    fn stream_rows(
+        &self,
+        x: &DVector<Real>,
+        mut sink: impl FnMut(&mut [Real], &[Real], usize),
+    ) -> Option<DVector<Real>> {
+        let mut ctx = self.context(x)?;
+        let n = self.free.len();
+        let m = self.layout.n_residuals;
+        let mut res = DVector::zeros(m);
+        let mut blk = vec![0.0; BLOCK_ROWS * n];
+        let mut blk_res = [0.0; BLOCK_ROWS];
+        let mut rows = 0;
+        let mut row_res = [0.0; 3];
+        let total = self.layout.sizes.len();
+        let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
+        for i in 0..total {
+            let size = self.row(
+                &mut ctx,
+                i,
+                &mut row_res,
+                &mut blk[rows * n..(rows + 3) * n],
+            )?;
+            let at = self.layout.offsets[i];
+            res.as_mut_slice()[at..at + size].copy_from_slice(&row_res[..size]);
+            blk_res[rows..rows + size].copy_from_slice(&row_res[..size]);
+            rows += size;
+            if rows + 3 > BLOCK_ROWS || i + 1 == total {
+                if !(finite(&blk[..rows * n]) && finite(&blk_res[..rows])) {
+                    return None;
+                }
+                sink(&mut blk[..rows * n], &blk_res[..rows], rows);
+                blk[..rows * n].iter_mut().for_each(|v| *v = 0.0);
+                rows = 0;
+            }
+        }
+        Some(res)
+    }
+
+    /// Residuals (whitened if weighted) and the normal equations `J^T J`, `J^T r` at `x`,
+    /// summed over blocks of rows without holding the Jacobian; `None` if the model cannot be
+    /// evaluated there.
+    pub fn normal_equations(&self, x: &DVector<Real>) -> Option<(DVector<Real>, NormalEquations)> {
+        // the leading artefact centres are sparse columns (the free unknowns list them first)
+        let n_sparse = self
+            .free
+            .iter()
+            .take_while(|u| matches!(u, Unknown::TargetCentre { .. }))
+            .count();
+        let mut acc = NormalAccumulator::new(self.free.len(), n_sparse);
+        let res = self.stream_rows(x, |jac, r, rows| acc.add_rows(jac, r, rows))?;
+        Some((res, acc.finish()))
+    }
+
+    /// The triangular factor `R` of the (whitened) Jacobian at `x` (`J = Q R`), by Householder
+    /// reflections block of rows by block of rows ([`RowQr`]) without holding the Jacobian;
+    /// `None` if the model cannot be evaluated there.
+    pub fn r_factor(&self, x: &DVector<Real>) -> Option<DMatrix<Real>> {
+        let mut qr = RowQr::new(self.free.len());
+        self.stream_rows(x, |jac, _, rows| qr.add_rows(jac, rows))?;
+        Some(qr.finish())
     }
 
     /// Whiten every row by a noise model, with the joint Jacobians of the state `s` (fixed

@@ -3,9 +3,7 @@
 
 use super::model::{ParamSelection, Problem, State, Unknown};
 use super::observe::{self, describe};
-use super::solve::{
-    levenberg_marquardt, normal_matrix, r_factor, r_from_normal, svd_square, LmOptions,
-};
+use super::solve::{levenberg_marquardt_normal, r_factor, r_from_normal, svd_square, LmOptions};
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
     Artefacts, DataKind, Identification, IdentifyError, NoiseModel, ObsKind, Observation,
@@ -395,18 +393,19 @@ pub fn identify(
         for _round in 0..3 {
             full.base = current.clone();
             let x_all = full.x0();
-            let (_, j_all) = full.eval(&x_all).ok_or_else(|| {
+            let cannot = || {
                 bad(
                     "the model cannot be evaluated (a probe ball at a sphere's centre, or \
                      non-finite values)",
                 )
-            })?;
+            };
             // a first choice from the normal matrix (cheap); the choice that stands is made
-            // on the accurate factor
+            // on the accurate factor (Householder, block of rows by block of rows); neither
+            // holds the Jacobian
             let r_all = if chosen.is_none() {
-                r_from_normal(&normal_matrix(&j_all))
+                r_from_normal(&full.normal_equations(&x_all).ok_or_else(cannot)?.1.a)
             } else {
-                r_factor(&j_all)
+                full.r_factor(&x_all).ok_or_else(cannot)?
             };
             let selection = observe::select(&r_all, &candidates, x_all.as_slice());
             let mut free: Vec<Unknown> = selection.free.iter().map(|i| candidates[*i]).collect();
@@ -453,12 +452,16 @@ pub fn identify(
             );
             problem.weights = weights.clone();
             let x0 = problem.x0();
-            // the previous round's solution is replaced by this one: free its Jacobian (the
-            // largest thing a run holds: 8 bytes x residuals x unknowns) before this round
-            // builds its own
+            // the solver works on the normal equations summed over blocks of rows: the
+            // Jacobian (8 bytes x residuals x unknowns) is never held whole
             drop(outcome.take());
-            let sol = levenberg_marquardt(|x| problem.eval(x), |x| problem.residuals(x), x0, &lm)
-                .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+            let sol = levenberg_marquardt_normal(
+                |x| problem.normal_equations(x),
+                |x| problem.residuals(x),
+                x0,
+                &lm,
+            )
+            .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
             current = problem.state(&sol.x)?;
             chosen = Some(free);
             outcome = Some((problem, sol, selection));
@@ -495,10 +498,14 @@ pub fn identify(
                 let sub = DMatrix::from_fn(r_all.nrows(), idx.len(), |i, k| r_all[(i, idx[k])]);
                 r_factor(&sub)
             }
-            None => match normal_matrix(&sol.jacobian).cholesky() {
-                Some(c) => c.l().transpose(),
-                None => r_factor(&sol.jacobian),
-            },
+            None => {
+                let cannot = || bad("the model cannot be evaluated at the solution");
+                let (_, ne) = problem.normal_equations(&sol.x).ok_or_else(cannot)?;
+                match ne.a.cholesky() {
+                    Some(c) => c.l().transpose(),
+                    None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
+                }
+            }
         };
         let norms: Vec<Real> = (0..n_free)
             .map(|k| r.column(k).norm().max(Real::MIN_POSITIVE))

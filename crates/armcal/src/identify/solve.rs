@@ -16,7 +16,7 @@
 //! from it.
 
 use crate::conventions::Real;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Dyn};
 
 /// Options of the solver.
 #[derive(Debug, Clone, Copy)]
@@ -58,24 +58,104 @@ pub struct LmResult {
     pub reason: String,
 }
 
+/// The normal equations of a Jacobian `J` and residuals `r` at a point: `J^T J`, `J^T r` and
+/// the column norms of `J` (what the solver needs of them; the Jacobian itself need not be
+/// held).
+#[derive(Debug, Clone)]
+pub struct NormalEquations {
+    /// `J^T J`, n x n.
+    pub a: DMatrix<Real>,
+    /// `J^T r`, n.
+    pub g: DVector<Real>,
+    /// `|J_k|` for every column k.
+    pub col_norms: Vec<Real>,
+}
+
+impl NormalEquations {
+    /// The normal equations of a dense Jacobian (the arithmetic of the dense solver:
+    /// [`normal_matrix`], `J^T r` and nalgebra's column norms).
+    pub fn from_dense(j: &DMatrix<Real>, r: &DVector<Real>) -> Self {
+        NormalEquations {
+            a: normal_matrix(j),
+            g: j.tr_mul(r),
+            col_norms: (0..j.ncols()).map(|k| j.column(k).norm()).collect(),
+        }
+    }
+}
+
+/// The end of a minimisation on normal equations ([`levenberg_marquardt_normal`]).
+#[derive(Debug, Clone)]
+pub struct LmNormalResult {
+    /// The unknowns.
+    pub x: DVector<Real>,
+    /// Residuals at `x`.
+    pub residuals: DVector<Real>,
+    /// Iterations (accepted or not).
+    pub iterations: usize,
+    /// Evaluations of the model.
+    pub evaluations: usize,
+    /// Whether a convergence criterion was met.
+    pub converged: bool,
+    /// Why it stopped.
+    pub reason: String,
+}
+
 /// Minimise `|r(x)|^2`; `eval` gives residuals and Jacobian, `residuals` the residuals alone
 /// (what a trial step needs; the Jacobian is evaluated only where a step is accepted). Either
 /// returns `None` where the model cannot be evaluated (the step is then rejected). Returns
 /// `None` if it cannot be evaluated at `x0` (or, after a step, no longer at the current
 /// point, which a deterministic model never does).
+///
+/// This is [`levenberg_marquardt_normal`] on the normal equations of the dense Jacobian, with
+/// the Jacobian evaluated once more at the end for [`LmResult::jacobian`].
 pub fn levenberg_marquardt(
     eval: impl Fn(&DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)>,
     residuals: impl Fn(&DVector<Real>) -> Option<DVector<Real>>,
     x0: DVector<Real>,
     opts: &LmOptions,
 ) -> Option<LmResult> {
+    let s = levenberg_marquardt_normal(
+        |x| {
+            eval(x).map(|(r, j)| {
+                let ne = NormalEquations::from_dense(&j, &r);
+                (r, ne)
+            })
+        },
+        residuals,
+        x0,
+        opts,
+    )?;
+    let (r, j) = eval(&s.x)?;
+    Some(LmResult {
+        x: s.x,
+        residuals: r,
+        jacobian: j,
+        iterations: s.iterations,
+        evaluations: s.evaluations,
+        converged: s.converged,
+        reason: s.reason,
+    })
+}
+
+/// Minimise `|r(x)|^2` with the normal equations `J^T J`, `J^T r` that `eval` gives (with
+/// the residuals); `residuals` gives the residuals alone, for trial steps. Neither needs to
+/// hold the Jacobian. The normal equations are evaluated where a step is accepted and the
+/// iteration goes on (not at the last point, where nothing uses them). Returns `None` if the
+/// model cannot be evaluated at `x0` (or, after a step, no longer at the current point,
+/// which a deterministic model never does).
+pub fn levenberg_marquardt_normal(
+    eval: impl Fn(&DVector<Real>) -> Option<(DVector<Real>, NormalEquations)>,
+    residuals: impl Fn(&DVector<Real>) -> Option<DVector<Real>>,
+    x0: DVector<Real>,
+    opts: &LmOptions,
+) -> Option<LmNormalResult> {
     let n = x0.len();
-    let (mut r, mut j) = eval(&x0)?;
+    let (mut r, mut ne) = eval(&x0)?;
     let mut evaluations = 1;
     let mut x = x0;
     let mut cost = r.norm_squared();
     // column scales: the largest column norm seen (MINPACK's rule), so scaling never shrinks
-    let mut scale: Vec<Real> = (0..n).map(|k| j.column(k).norm()).collect();
+    let mut scale: Vec<Real> = ne.col_norms.clone();
     for s in scale.iter_mut() {
         if *s == 0.0 {
             *s = 1.0;
@@ -89,10 +169,9 @@ pub fn levenberg_marquardt(
     let mut converged = false;
     let mut iterations = 0;
     if n == 0 {
-        return Some(LmResult {
+        return Some(LmNormalResult {
             x,
             residuals: r,
-            jacobian: j,
             iterations: 0,
             evaluations,
             converged: true,
@@ -107,14 +186,13 @@ pub fn levenberg_marquardt(
             reason = "the residuals vanished (noise-free data)".into();
             break;
         }
-        for (k, s) in scale.iter_mut().enumerate() {
-            let c = j.column(k).norm();
-            if c > *s {
-                *s = c;
+        for (s, c) in scale.iter_mut().zip(&ne.col_norms) {
+            if *c > *s {
+                *s = *c;
             }
         }
-        let mut a = normal_matrix(&j);
-        let mut g = j.tr_mul(&r);
+        let mut a = ne.a.clone();
+        let mut g = ne.g.clone();
         for i in 0..n {
             g[i] /= scale[i];
             for k in 0..n {
@@ -156,16 +234,23 @@ pub fn levenberg_marquardt(
             // predicted decrease of the linear model: dy^T (lambda dy - g)
             let predicted = dy.dot(&(dy.scale(lambda) - &g));
             if cost_new < cost {
-                // the step is taken: free the old Jacobian before the new one is built, so
-                // that a large problem holds one, not two
-                drop(std::mem::replace(&mut j, DMatrix::zeros(0, 0)));
-                let Some((r_new, j_new)) = eval(&x_new) else {
-                    // rare: the new point cannot be differentiated; stay, rebuild the old one
-                    let (_, j_old) = eval(&x)?;
-                    j = j_old;
-                    lambda *= nu;
-                    nu *= 2.0;
-                    continue;
+                let rel = (cost - cost_new) / cost;
+                let small_step = dy.norm() <= opts.step_tol * (y_norm + opts.step_tol);
+                let last = small_step || rel <= opts.cost_tol;
+                // the step is taken; the normal equations are needed at the new point only if
+                // the iteration goes on
+                let (r_new, ne_new) = if last {
+                    (r_new, None)
+                } else {
+                    match eval(&x_new) {
+                        Some((r_e, ne_e)) => (r_e, Some(ne_e)),
+                        None => {
+                            // rare: the new point cannot be differentiated; stay
+                            lambda *= nu;
+                            nu *= 2.0;
+                            continue;
+                        }
+                    }
                 };
                 let rho = if predicted > 0.0 {
                     (cost - cost_new) / predicted
@@ -175,11 +260,11 @@ pub fn levenberg_marquardt(
                 lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 10.0);
                 lambda = lambda.max(1e-15);
                 nu = 2.0;
-                let rel = (cost - cost_new) / cost;
-                let small_step = dy.norm() <= opts.step_tol * (y_norm + opts.step_tol);
                 x = x_new;
                 r = r_new;
-                j = j_new;
+                if let Some(ne_new) = ne_new {
+                    ne = ne_new;
+                }
                 cost = cost_new;
                 accepted = true;
                 if small_step {
@@ -210,10 +295,9 @@ pub fn levenberg_marquardt(
             break;
         }
     }
-    Some(LmResult {
+    Some(LmNormalResult {
         x,
         residuals: r,
-        jacobian: j,
         iterations,
         evaluations,
         converged,
@@ -263,6 +347,224 @@ pub fn r_factor(j: &DMatrix<Real>) -> DMatrix<Real> {
         r = full;
     }
     r
+}
+
+/// `J^T J` and `J^T r` summed over blocks of rows of `J` (row-major, `n` columns each), so
+/// that the Jacobian is never held whole. `J^T J` squares the condition number; that is
+/// harmless for the solver's steps (see the module documentation), and the choice of
+/// unknowns and the statistics use [`RowQr`] instead.
+///
+/// The first `n_sparse` columns may be *sparse* (an artefact centre: a row touches at most
+/// the three of its own target): the dense rest of each block adds `B_d^T B_d` by the
+/// cache-blocked matrix product (as [`normal_matrix`] does for a held Jacobian), and each
+/// non-zero entry of a sparse column adds its row's products to its row and column of
+/// `J^T J`. The zeros left out add exact zeros, so the sums are those of the dense product,
+/// up to the order of the additions.
+#[derive(Debug, Clone)]
+pub struct NormalAccumulator {
+    n: usize,
+    n_sparse: usize,
+    a: DMatrix<Real>,
+    g: Vec<Real>,
+}
+
+impl NormalAccumulator {
+    /// Zero sums for `n` unknowns of which the first `n_sparse` (at most `n`) are sparse.
+    pub fn new(n: usize, n_sparse: usize) -> Self {
+        NormalAccumulator {
+            n,
+            n_sparse: n_sparse.min(n),
+            a: DMatrix::zeros(n, n),
+            g: vec![0.0; n],
+        }
+    }
+
+    /// Add a block of `rows` rows: `jac` holds them row-major (`rows * n` values), `res` their
+    /// residuals.
+    pub fn add_rows(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+        let (n, ns) = (self.n, self.n_sparse);
+        if rows == 0 || n == 0 {
+            return;
+        }
+        let jac = &jac[..rows * n];
+        let nd = n - ns;
+        if nd > 0 {
+            // the dense columns of B (rows x nd, row-major) and their transpose, as strided
+            // views of the block
+            let d = &jac[ns..];
+            let b =
+                nalgebra::MatrixView::<Real, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+                    d,
+                    Dyn(rows),
+                    Dyn(nd),
+                    Dyn(n),
+                    Dyn(1),
+                );
+            let bt =
+                nalgebra::MatrixView::<Real, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+                    d,
+                    Dyn(nd),
+                    Dyn(rows),
+                    Dyn(1),
+                    Dyn(n),
+                );
+            self.a.view_mut((ns, ns), (nd, nd)).gemm(1.0, &bt, &b, 1.0);
+        }
+        let a = self.a.as_mut_slice();
+        for (p, rp) in res[..rows].iter().enumerate() {
+            let row = &jac[p * n..(p + 1) * n];
+            for (gk, jk) in self.g.iter_mut().zip(row) {
+                *gk += jk * rp;
+            }
+            // the sparse columns: A[s][k] and A[k][s] (column-major: A[(i, k)] at k * n + i)
+            for s in 0..ns {
+                let bs = row[s];
+                if bs == 0.0 {
+                    continue;
+                }
+                for (k, bk) in row.iter().enumerate() {
+                    let v = bs * bk;
+                    a[k * n + s] += v;
+                    if k >= ns {
+                        a[s * n + k] += v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The normal equations (column norms from the diagonal of `J^T J`).
+    pub fn finish(self) -> NormalEquations {
+        let col_norms = (0..self.n)
+            .map(|k| self.a[(k, k)].max(0.0).sqrt())
+            .collect();
+        NormalEquations {
+            a: self.a,
+            g: DVector::from_vec(self.g),
+            col_norms,
+        }
+    }
+}
+
+/// The upper-triangular factor `R` of `J = Q R` updated block of rows by block of rows
+/// (row-major, `n` columns each), so that the Jacobian is never held whole.
+///
+/// Each block `B` is annihilated into `R` by Householder reflections of the stacked
+/// `[R; B]`, one per column, each touching row `j` of `R` and the block only (`R` is already
+/// triangular: the "triangular-pentagonal" QR of LAPACK's `dtpqrt`). Orthogonal
+/// transformations only, so it is backward stable like any Householder QR (no squaring of the
+/// condition number), and `R^T R = J^T J` to round-off. Rows of a block that are zero in a
+/// column are skipped by that column's reflection (a nest's rows are zero in every other
+/// target's columns), which keeps the zeros.
+#[derive(Debug, Clone)]
+pub struct RowQr {
+    n: usize,
+    /// `R`, row-major, n x n.
+    r: Vec<Real>,
+    /// The Householder vector of the block part, one entry per row of the block.
+    v: Vec<Real>,
+    /// `w_k = R[j][k] + v^T B[:, k]`.
+    w: Vec<Real>,
+}
+
+impl RowQr {
+    /// `R = 0` for `n` unknowns.
+    pub fn new(n: usize) -> Self {
+        RowQr {
+            n,
+            r: vec![0.0; n * n],
+            v: Vec::new(),
+            w: vec![0.0; n],
+        }
+    }
+
+    /// Fold in a block of `rows` rows held row-major in `block` (`rows * n` values, which are
+    /// overwritten).
+    pub fn add_rows(&mut self, block: &mut [Real], rows: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `add_rows_avx2` only needs AVX2, which the CPU was just seen to have.
+            unsafe { self.add_rows_avx2(block, rows) };
+            return;
+        }
+        self.add_rows_portable(block, rows);
+    }
+
+    /// [`RowQr::add_rows`] compiled for AVX2 (no fused multiply-add: the same IEEE operations
+    /// in the same order as the portable build, so the same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn add_rows_avx2(&mut self, block: &mut [Real], rows: usize) {
+        self.add_rows_portable(block, rows);
+    }
+
+    #[inline(always)]
+    fn add_rows_portable(&mut self, block: &mut [Real], rows: usize) {
+        let n = self.n;
+        let b = &mut block[..rows * n];
+        self.v.clear();
+        self.v.resize(rows, 0.0);
+        for j in 0..n {
+            // the reflection that zeroes column j of the block into R[j][j] (LAPACK's dlarfg)
+            let mut xnorm2 = 0.0;
+            for p in 0..rows {
+                let x = b[p * n + j];
+                xnorm2 += x * x;
+            }
+            if xnorm2 == 0.0 {
+                continue;
+            }
+            let alpha = self.r[j * n + j];
+            let norm = alpha.hypot(xnorm2.sqrt());
+            let beta = if alpha >= 0.0 { -norm } else { norm };
+            let tau = (beta - alpha) / beta;
+            let scal = 1.0 / (alpha - beta);
+            for p in 0..rows {
+                let x = b[p * n + j];
+                self.v[p] = x * scal;
+                b[p * n + j] = 0.0;
+            }
+            self.r[j * n + j] = beta;
+            if j + 1 == n {
+                break;
+            }
+            // w = R[j][j+1..] + sum_p v_p B[p][j+1..]
+            let w = &mut self.w[j + 1..n];
+            w.copy_from_slice(&self.r[j * n + j + 1..(j + 1) * n]);
+            for p in 0..rows {
+                let vp = self.v[p];
+                if vp == 0.0 {
+                    continue;
+                }
+                let row = &b[p * n + j + 1..(p + 1) * n];
+                for (wk, bk) in w.iter_mut().zip(row) {
+                    *wk += vp * bk;
+                }
+            }
+            // R[j][k] -= tau w_k; B[p][k] -= tau v_p w_k
+            for (rk, wk) in self.r[j * n + j + 1..(j + 1) * n].iter_mut().zip(w.iter()) {
+                *rk -= tau * wk;
+            }
+            for p in 0..rows {
+                let tv = tau * self.v[p];
+                if tv == 0.0 {
+                    continue;
+                }
+                let row = &mut b[p * n + j + 1..(p + 1) * n];
+                for (bk, wk) in row.iter_mut().zip(w.iter()) {
+                    *bk -= tv * wk;
+                }
+            }
+        }
+    }
+
+    /// `R` (n x n, upper triangular).
+    pub fn finish(&self) -> DMatrix<Real> {
+        DMatrix::from_row_slice(self.n, self.n, &self.r)
+    }
 }
 
 /// An upper-triangular `R` with `R^T R = A` for a symmetric positive semi-definite `A` (the

@@ -14,7 +14,7 @@
 //!   deviation and 95 % interval (2.5 and 97.5 percentiles) are reported.
 
 use super::model::{Problem, State, Unknown};
-use super::solve::{levenberg_marquardt, LmOptions};
+use super::solve::{levenberg_marquardt_normal, LmOptions};
 use super::{IdentifyError, NoiseModel, ObsKind, Observation};
 use crate::conventions::{arcsec_to_rad, Real};
 use crate::kinematics::{param_column, solve_position, Chain, IkOptions};
@@ -275,8 +275,8 @@ pub fn monte_carlo(
                 layout: problem.layout.clone(),
                 weights: problem.weights.clone(),
             };
-            let out = levenberg_marquardt(
-                |x| trial_problem.eval(x),
+            let out = levenberg_marquardt_normal(
+                |x| trial_problem.normal_equations(x),
                 |x| trial_problem.residuals(x),
                 x_hat.clone(),
                 &lm,
