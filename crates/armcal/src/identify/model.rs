@@ -19,7 +19,7 @@
 use super::solve::{NormalAccumulator, NormalEquations, RowQr};
 use super::{Artefacts, IdentifyError, NoiseModel, ObsKind, Observation, TargetKind};
 use crate::conventions::{arcsec_to_rad, Real};
-use crate::kinematics::{param_column, param_value, with_param, Chain, LinkParam, Param};
+use crate::kinematics::{param_value, with_param, Chain, LinkParam, Param, ParamColumns};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 
@@ -30,7 +30,10 @@ const BLOCK_ROWS: usize = 128;
 /// What the rows of one evaluation share ([`Problem::row`]).
 struct EvalContext {
     s: State,
-    chain: Chain,
+    /// The columns of the free machine parameters (in `machine_cols` order), pose by pose.
+    kernel: ParamColumns,
+    /// Scratch: those columns for one pose.
+    machine_values: Vec<Vector3<Real>>,
     r: Matrix3<Real>,
     axes: [Vector3<Real>; 3],
     machine_cols: Vec<(usize, Param)>,
@@ -365,8 +368,28 @@ impl<'a> Problem<'a> {
         let chain = Chain::new(&s.machine);
         let (r, _) = self.instrument_rotation(&s.inst_w);
         let mut out = Vec::with_capacity(self.layout.sizes.len());
-        for o in self.data {
-            let p = Vector3::from(chain.fk(&o.joints_rad));
+        // the probe points by the batch kernel, a chunk of poses at a time (the same bits as
+        // one `fk` call per pose); a joint vector of the wrong length gets NaN, as from `fk`
+        const CHUNK: usize = 256;
+        let dof = chain.dof();
+        let mut q = Vec::with_capacity(CHUNK * dof);
+        let mut pts = vec![[0.0; 3]; CHUNK];
+        let mut chunk_of: Vec<[Real; 3]> = Vec::with_capacity(self.data.len());
+        for rows in self.data.chunks(CHUNK) {
+            q.clear();
+            let all_fit = rows.iter().all(|o| o.joints_rad.len() == dof);
+            if all_fit {
+                for o in rows {
+                    q.extend_from_slice(&o.joints_rad);
+                }
+                chain.fk_batch(&q, &mut pts[..rows.len()]);
+                chunk_of.extend_from_slice(&pts[..rows.len()]);
+            } else {
+                chunk_of.extend(rows.iter().map(|o| chain.fk(&o.joints_rad)));
+            }
+        }
+        for (o, p) in self.data.iter().zip(&chunk_of) {
+            let p = Vector3::from(*p);
             let e = match &o.kind {
                 ObsKind::Point { point_mm } => {
                     let x = Vector3::from(*point_mm);
@@ -427,7 +450,6 @@ impl<'a> Problem<'a> {
     /// rotation and where each free unknown sits; `None` if `x` is not a valid state.
     fn context(&self, x: &DVector<Real>) -> Option<EvalContext> {
         let s = self.state(x).ok()?;
-        let chain = Chain::new(&s.machine);
         let (r, axes) = self.instrument_rotation(&s.inst_w);
         // where each free unknown sits, by kind
         let machine_cols: Vec<(usize, Param)> = self
@@ -460,9 +482,13 @@ impl<'a> Problem<'a> {
             .map(|t| [centre_col(t, 0), centre_col(t, 1), centre_col(t, 2)])
             .collect();
         let cols = Vec::with_capacity(machine_cols.len() + 6);
+        let params: Vec<Param> = machine_cols.iter().map(|(_, p)| *p).collect();
+        let kernel = ParamColumns::new(&s.machine, &params);
+        let machine_values = vec![Vector3::zeros(); params.len()];
         Some(EvalContext {
             s,
-            chain,
+            kernel,
+            machine_values,
             r,
             axes,
             machine_cols,
@@ -512,14 +538,14 @@ impl<'a> Problem<'a> {
             return Some(1);
         }
         let o = &self.data[i];
-        let f = ctx.chain.frames(&o.joints_rad);
-        let p = f.tip;
+        let p = ctx.kernel.eval(&o.joints_rad, &mut ctx.machine_values);
         let cols = &mut ctx.cols;
         cols.clear();
         cols.extend(
             ctx.machine_cols
                 .iter()
-                .map(|(j, prm)| (*j, param_column(&s.machine, &f, *prm))),
+                .zip(&ctx.machine_values)
+                .map(|((j, _), c)| (*j, *c)),
         );
         let r = &ctx.r;
         let (e, size) = match &o.kind {

@@ -3,7 +3,9 @@
 
 use super::model::{ParamSelection, Problem, State, Unknown};
 use super::observe::{self, describe};
-use super::solve::{levenberg_marquardt_normal, r_factor, r_from_normal, svd_square, LmOptions};
+use super::solve::{
+    levenberg_marquardt_normal_from, r_factor, r_from_normal, svd_square, LmOptions,
+};
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
     Artefacts, DataKind, Identification, IdentifyError, NoiseModel, ObsKind, Observation,
@@ -402,8 +404,14 @@ pub fn identify(
             // a first choice from the normal matrix (cheap); the choice that stands is made
             // on the accurate factor (Householder, block of rows by block of rows); neither
             // holds the Jacobian
+            // the normal equations of all candidates at the start: the solver's first
+            // evaluation is a part of them when the state it starts from is this one
+            let mut at_start = None;
             let r_all = if chosen.is_none() {
-                r_from_normal(&full.normal_equations(&x_all).ok_or_else(cannot)?.1.a)
+                let (res, ne) = full.normal_equations(&x_all).ok_or_else(cannot)?;
+                let r = r_from_normal(&ne.a);
+                at_start = Some((res, ne));
+                r
             } else {
                 full.r_factor(&x_all).ok_or_else(cannot)?
             };
@@ -439,9 +447,23 @@ pub fn identify(
                 ));
             }
             // held unknowns go back to their nominal values
+            let mut moved = false;
             for u in candidates.iter().filter(|u| !free.contains(u)) {
+                moved |= current.get(*u).to_bits() != start.get(*u).to_bits();
                 current = set_unknown(&current, *u, start.get(*u))?;
             }
+            // where nothing moved, the free unknowns' normal equations at the start are a
+            // part of all the candidates'
+            let first = match at_start.take() {
+                Some((res, ne)) if !moved => {
+                    let idx: Vec<usize> = free
+                        .iter()
+                        .filter_map(|u| candidates.iter().position(|c| c == u))
+                        .collect();
+                    (idx.len() == free.len()).then(|| (res, ne.select(&idx)))
+                }
+                _ => None,
+            };
             let mut problem = Problem::new(
                 artefacts,
                 data,
@@ -455,10 +477,11 @@ pub fn identify(
             // the solver works on the normal equations summed over blocks of rows: the
             // Jacobian (8 bytes x residuals x unknowns) is never held whole
             drop(outcome.take());
-            let sol = levenberg_marquardt_normal(
+            let sol = levenberg_marquardt_normal_from(
                 |x| problem.normal_equations(x),
                 |x| problem.residuals(x),
                 x0,
+                first,
                 &lm,
             )
             .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;

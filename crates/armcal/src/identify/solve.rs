@@ -83,6 +83,18 @@ impl NormalEquations {
     }
 }
 
+impl NormalEquations {
+    /// The normal equations of the columns `idx` of the same Jacobian (its rows and columns
+    /// `idx` of `J^T J`, entries `idx` of `J^T r`).
+    pub fn select(&self, idx: &[usize]) -> Self {
+        NormalEquations {
+            a: DMatrix::from_fn(idx.len(), idx.len(), |i, k| self.a[(idx[i], idx[k])]),
+            g: DVector::from_iterator(idx.len(), idx.iter().map(|i| self.g[*i])),
+            col_norms: idx.iter().map(|i| self.col_norms[*i]).collect(),
+        }
+    }
+}
+
 /// The end of a minimisation on normal equations ([`levenberg_marquardt_normal`]).
 #[derive(Debug, Clone)]
 pub struct LmNormalResult {
@@ -149,8 +161,23 @@ pub fn levenberg_marquardt_normal(
     x0: DVector<Real>,
     opts: &LmOptions,
 ) -> Option<LmNormalResult> {
+    levenberg_marquardt_normal_from(eval, residuals, x0, None, opts)
+}
+
+/// [`levenberg_marquardt_normal`] with, optionally, the residuals and normal equations at
+/// `x0` already at hand (what `eval(x0)` would give), so that they are not evaluated again.
+pub fn levenberg_marquardt_normal_from(
+    eval: impl Fn(&DVector<Real>) -> Option<(DVector<Real>, NormalEquations)>,
+    residuals: impl Fn(&DVector<Real>) -> Option<DVector<Real>>,
+    x0: DVector<Real>,
+    at_x0: Option<(DVector<Real>, NormalEquations)>,
+    opts: &LmOptions,
+) -> Option<LmNormalResult> {
     let n = x0.len();
-    let (mut r, mut ne) = eval(&x0)?;
+    let (mut r, mut ne) = match at_x0 {
+        Some(e) => e,
+        None => eval(&x0)?,
+    };
     let mut evaluations = 1;
     let mut x = x0;
     let mut cost = r.norm_squared();
@@ -366,6 +393,8 @@ pub struct NormalAccumulator {
     n_sparse: usize,
     a: DMatrix<Real>,
     g: Vec<Real>,
+    /// Rows `0..n_sparse` of `J^T J`, row-major.
+    sparse_rows: Vec<Real>,
 }
 
 impl NormalAccumulator {
@@ -376,6 +405,7 @@ impl NormalAccumulator {
             n_sparse: n_sparse.min(n),
             a: DMatrix::zeros(n, n),
             g: vec![0.0; n],
+            sparse_rows: vec![0.0; n_sparse.min(n) * n],
         }
     }
 
@@ -410,34 +440,37 @@ impl NormalAccumulator {
                 );
             self.a.view_mut((ns, ns), (nd, nd)).gemm(1.0, &bt, &b, 1.0);
         }
-        let a = self.a.as_mut_slice();
         for (p, rp) in res[..rows].iter().enumerate() {
             let row = &jac[p * n..(p + 1) * n];
             for (gk, jk) in self.g.iter_mut().zip(row) {
                 *gk += jk * rp;
             }
-            // the sparse columns: A[s][k] and A[k][s] (column-major: A[(i, k)] at k * n + i)
-            for s in 0..ns {
-                let bs = row[s];
-                if bs == 0.0 {
+            // the sparse columns: row s of J^T J, contiguous (mirrored into column s at the end)
+            for (s, bs) in row[..ns].iter().enumerate() {
+                if *bs == 0.0 {
                     continue;
                 }
-                for (k, bk) in row.iter().enumerate() {
-                    let v = bs * bk;
-                    a[k * n + s] += v;
-                    if k >= ns {
-                        a[s * n + k] += v;
-                    }
+                let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
+                for (ak, bk) in sr.iter_mut().zip(row) {
+                    *ak += bs * bk;
                 }
             }
         }
     }
 
     /// The normal equations (column norms from the diagonal of `J^T J`).
-    pub fn finish(self) -> NormalEquations {
-        let col_norms = (0..self.n)
-            .map(|k| self.a[(k, k)].max(0.0).sqrt())
-            .collect();
+    pub fn finish(mut self) -> NormalEquations {
+        let (n, ns) = (self.n, self.n_sparse);
+        for s in 0..ns {
+            for k in 0..n {
+                let v = self.sparse_rows[s * n + k];
+                self.a[(s, k)] = v;
+                if k >= ns {
+                    self.a[(k, s)] = v;
+                }
+            }
+        }
+        let col_norms = (0..n).map(|k| self.a[(k, k)].max(0.0).sqrt()).collect();
         NormalEquations {
             a: self.a,
             g: DVector::from_vec(self.g),

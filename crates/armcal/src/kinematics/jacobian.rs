@@ -6,8 +6,8 @@
 //! `Z_k, Y_k', X_k'`; `alpha, dalpha` turn about `X_(k+1)` through `o_(k+1)`. Units: mm per rad
 //! for angles, mm per mm for lengths. Checked against central finite differences in the tests.
 
-use super::fk::Chain;
-use crate::conventions::Real;
+use super::fk::{sin_cos, Chain};
+use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, OMatrix, Vector3, U3};
 
@@ -244,6 +244,114 @@ pub fn param_column(m: &Machine, f: &super::Frames, p: Param) -> Vector3<Real> {
     }
 }
 
+/// The parameter columns of many poses of one machine, for a fixed list of parameters: what
+/// [`param_column`] gives from [`Chain::frames`], computed in one pass per pose that keeps
+/// only what the columns read (no [`super::Frames`] to fill and copy, no per-column look-up
+/// of the machine). Every value is computed by the same operations in the same order as
+/// `frames` and `param_column`, so the columns are the same bits (the tests check it).
+#[derive(Debug, Clone)]
+pub(crate) struct ParamColumns {
+    n: usize,
+    /// Per link: theta offset, (a, b, d), cos and sin of alpha + dalpha.
+    links: [(Real, [Real; 3], Real, Real); MAX_JOINTS],
+    tip: Vector3<Real>,
+    base_r: Matrix3<Real>,
+    base_t: Vector3<Real>,
+    /// The axes of the base rotation unknowns (rx, ry, rz).
+    base_axes: [Vector3<Real>; 3],
+    params: Vec<Param>,
+}
+
+impl ParamColumns {
+    /// Prepare the columns of `params` for machine `m`.
+    pub(crate) fn new(m: &Machine, params: &[Param]) -> Self {
+        let mut links = [(0.0, [0.0; 3], 1.0, 0.0); MAX_JOINTS];
+        for (c, l) in links.iter_mut().zip(m.links()) {
+            // as `Chain::new`
+            let beta = l.alpha_rad + l.dalpha_rad;
+            *c = (
+                l.theta_offset_rad,
+                [l.a_mm, l.b_mm, l.d_mm],
+                beta.cos(),
+                beta.sin(),
+            );
+        }
+        // as `param_column` for `Param::BaseRotation`
+        let [_, ry, rz] = m.base().rotation_rad;
+        let rot_z = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), rz);
+        let rot_y = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), ry);
+        let base_axes = [
+            rot_z * rot_y * Vector3::x(),
+            rot_z * Vector3::y(),
+            Vector3::z(),
+        ];
+        ParamColumns {
+            n: m.dof().min(MAX_JOINTS),
+            links,
+            tip: Vector3::from(m.probe().tip_mm),
+            base_r: m.base().rotation(),
+            base_t: Vector3::from(m.base().translation_mm),
+            base_axes,
+            params: params.to_vec(),
+        }
+    }
+
+    /// The tip (mm) at `joints_rad` and the columns of the parameters, in their order, into
+    /// `out` (which must hold one per parameter). Angles beyond the machine's joints are
+    /// ignored; missing ones count as zero (as in [`Chain::frames`]).
+    pub(crate) fn eval(&self, joints_rad: &[Real], out: &mut [Vector3<Real>]) -> Vector3<Real> {
+        let n = self.n;
+        // per link k: its origin o_k, the turned axes X_k', Y_k', the axis Z_k, and o_(k+1)
+        let mut origin = [Vector3::zeros(); MAX_JOINTS + 1];
+        let mut xs = [Vector3::zeros(); MAX_JOINTS];
+        let mut ys = [Vector3::zeros(); MAX_JOINTS];
+        let mut zs = [Vector3::zeros(); MAX_JOINTS];
+        let mut x: Vector3<Real> = self.base_r.column(0).into_owned();
+        let mut y: Vector3<Real> = self.base_r.column(1).into_owned();
+        let mut z: Vector3<Real> = self.base_r.column(2).into_owned();
+        origin[0] = self.base_t;
+        for k in 0..n {
+            let (theta0, t, cb, sb) = self.links[k];
+            let q = joints_rad.get(k).copied().unwrap_or(0.0);
+            let (s, c) = sin_cos(q + theta0);
+            let xt = x * c + y * s;
+            let yt = y * c - x * s;
+            xs[k] = xt;
+            ys[k] = yt;
+            zs[k] = z;
+            origin[k + 1] = origin[k] + xt * t[0] + yt * t[1] + z * t[2];
+            let (y1, z1) = (yt * cb + z * sb, z * cb - yt * sb);
+            x = xt;
+            y = y1;
+            z = z1;
+        }
+        let probe_rot = Matrix3::from_columns(&[x, y, z]);
+        let tip = origin[n] + probe_rot * self.tip;
+        for (o, p) in out.iter_mut().zip(&self.params) {
+            *o = match *p {
+                Param::Link(k, lp) => {
+                    let k = k.min(n.max(1) - 1);
+                    match lp {
+                        LinkParam::ThetaOffset => zs[k].cross(&(tip - origin[k])),
+                        LinkParam::D => zs[k],
+                        LinkParam::B => ys[k],
+                        LinkParam::A => xs[k],
+                        LinkParam::Alpha | LinkParam::DAlpha => xs[k].cross(&(tip - origin[k + 1])),
+                    }
+                }
+                Param::Tip(i) => probe_rot.column(i.min(2)).into_owned(),
+                Param::BaseTranslation(i) => {
+                    let mut e = Vector3::zeros();
+                    e[i.min(2)] = 1.0;
+                    e
+                }
+                Param::BaseRotation(i) => self.base_axes[i.min(2)].cross(&(tip - self.base_t)),
+            };
+        }
+        tip
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -296,6 +404,38 @@ mod tests {
                     - Vector3::from(Chain::new(&mm).fk(&q)))
                     / (2.0 * h);
                 assert!((fd - col).norm() < FD_TOL, "{}: {fd} vs {col}", p.name());
+            }
+        }
+    }
+
+    /// The one-pass columns are the bits of `frames` + `param_column`, for 6 and 7 axes and
+    /// every parameter (base pose included).
+    #[test]
+    fn param_columns_are_bit_identical_to_param_column() {
+        let m7 = crate::test_machines::arm7_like()
+            .with_base(Pose::from_deg([10.0, 20.0, -30.0], [1.0, -2.0, 30.0]))
+            .unwrap();
+        for m in [test_machine(), m7] {
+            let c = Chain::new(&m);
+            let params = Param::all(m.dof());
+            let kernel = ParamColumns::new(&m, &params);
+            let mut out = vec![Vector3::zeros(); params.len()];
+            for i in 0..20 {
+                let q: Vec<Real> = (0..m.dof())
+                    .map(|k| ((i * 7 + k * 3) as Real * 0.37).sin() * 2.5)
+                    .collect();
+                let tip = kernel.eval(&q, &mut out);
+                let f = c.frames(&q);
+                assert_eq!(tip.map(Real::to_bits), f.tip.map(Real::to_bits));
+                for (p, col) in params.iter().zip(&out) {
+                    let want = param_column(&m, &f, *p);
+                    assert_eq!(
+                        col.map(Real::to_bits),
+                        want.map(Real::to_bits),
+                        "{}",
+                        p.name()
+                    );
+                }
             }
         }
     }

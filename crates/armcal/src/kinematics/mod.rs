@@ -10,6 +10,7 @@ pub mod urdf_chain;
 
 pub use fk::{Chain, Frames};
 pub use ik::{solve_position, IkError, IkOptions, IkSolution};
+pub(crate) use jacobian::ParamColumns;
 pub use jacobian::{
     param_column, param_jacobian, param_value, with_param, JointJacobian, LinkParam, Param,
 };
