@@ -32,8 +32,6 @@ struct EvalContext {
     s: State,
     /// The columns of the free machine parameters (in `machine_cols` order), pose by pose.
     kernel: ParamColumns,
-    /// Scratch: those columns for one pose.
-    machine_values: Vec<Vector3<Real>>,
     r: Matrix3<Real>,
     axes: [Vector3<Real>; 3],
     machine_cols: Vec<(usize, Param)>,
@@ -484,11 +482,9 @@ impl<'a> Problem<'a> {
         let cols = Vec::with_capacity(machine_cols.len() + 6);
         let params: Vec<Param> = machine_cols.iter().map(|(_, p)| *p).collect();
         let kernel = ParamColumns::new(&s.machine, &params);
-        let machine_values = vec![Vector3::zeros(); params.len()];
         Some(EvalContext {
             s,
             kernel,
-            machine_values,
             r,
             axes,
             machine_cols,
@@ -507,6 +503,7 @@ impl<'a> Problem<'a> {
         &self,
         ctx: &mut EvalContext,
         i: usize,
+        pose: (Vector3<Real>, &mut [Vector3<Real>]),
         res: &mut [Real; 3],
         jac: &mut [Real],
     ) -> Option<usize> {
@@ -538,23 +535,22 @@ impl<'a> Problem<'a> {
             return Some(1);
         }
         let o = &self.data[i];
-        let p = ctx.kernel.eval(&o.joints_rad, &mut ctx.machine_values);
-        let cols = &mut ctx.cols;
-        cols.clear();
-        cols.extend(
-            ctx.machine_cols
-                .iter()
-                .zip(&ctx.machine_values)
-                .map(|((j, _), c)| (*j, *c)),
-        );
+        // the probe point and the machine's columns at this row's pose
+        let (p, machine_values) = pose;
+        // the other columns the row touches (instrument or centre), after the machine's
+        let extra = &mut ctx.cols;
+        extra.clear();
         let r = &ctx.r;
-        let (e, size) = match &o.kind {
+        // how the machine's columns (derivatives of the tip) become the row's
+        enum Tip {
+            Same,
+            Turned,
+            Along(Vector3<Real>),
+        }
+        let (e, size, tf) = match &o.kind {
             ObsKind::Point { point_mm } => {
                 let x = Vector3::from(*point_mm);
                 if self.has_instrument {
-                    for (_, c) in cols.iter_mut() {
-                        *c = r * *c;
-                    }
                     let rp = r * p;
                     for (j, u) in &ctx.inst_cols {
                         let c = match u {
@@ -566,11 +562,11 @@ impl<'a> Problem<'a> {
                             Unknown::InstrumentRotation(k) => ctx.axes[*k].cross(&rp),
                             _ => Vector3::zeros(),
                         };
-                        cols.push((*j, c));
+                        extra.push((*j, c));
                     }
-                    (rp + s.inst_t - x, 3)
+                    (rp + s.inst_t - x, 3, Tip::Turned)
                 } else {
-                    (p - x, 3)
+                    (p - x, 3, Tip::Same)
                 }
             }
             ObsKind::Nest { target } => {
@@ -578,10 +574,10 @@ impl<'a> Problem<'a> {
                     if let Some(j) = c {
                         let mut e = Vector3::zeros();
                         e[axis] = -1.0;
-                        cols.push((*j, e));
+                        extra.push((*j, e));
                     }
                 }
-                (p - s.centres_mm[*target], 3)
+                (p - s.centres_mm[*target], 3, Tip::Same)
             }
             ObsKind::Sphere { target } => {
                 let d = p - s.centres_mm[*target];
@@ -590,16 +586,13 @@ impl<'a> Problem<'a> {
                     return None;
                 }
                 let u = d / dist;
-                for (_, c) in cols.iter_mut() {
-                    *c = Vector3::new(u.dot(c), 0.0, 0.0);
-                }
                 for (axis, c) in ctx.centre_cols[*target].iter().enumerate() {
                     if let Some(j) = c {
-                        cols.push((*j, Vector3::new(-u[axis], 0.0, 0.0)));
+                        extra.push((*j, Vector3::new(-u[axis], 0.0, 0.0)));
                     }
                 }
                 let rho = self.sphere_radius(*target, &s.machine);
-                (Vector3::new(dist - rho, 0.0, 0.0), 1)
+                (Vector3::new(dist - rho, 0.0, 0.0), 1, Tip::Along(u))
             }
         };
         let w = self.weights.as_ref().map(|w| w[i]);
@@ -612,7 +605,25 @@ impl<'a> Problem<'a> {
         };
         let ew = put(e);
         res[..size].copy_from_slice(&ew.as_slice()[..size]);
-        for (j, c) in cols.iter() {
+        match &tf {
+            Tip::Same => {}
+            Tip::Turned => {
+                for c in machine_values.iter_mut() {
+                    *c = r * *c;
+                }
+            }
+            Tip::Along(u) => {
+                for c in machine_values.iter_mut() {
+                    *c = Vector3::new(u.dot(c), 0.0, 0.0);
+                }
+            }
+        }
+        let machine = ctx
+            .machine_cols
+            .iter()
+            .map(|(j, _)| j)
+            .zip(machine_values.iter());
+        for (j, c) in machine.chain(extra.iter().map(|(j, c)| (j, c))) {
             let cw = put(*c);
             for k in 0..size {
                 jac[k * n + j] = cw[k];
@@ -631,10 +642,15 @@ impl<'a> Problem<'a> {
         let mut jac = DMatrix::zeros(m, n);
         let mut row_jac = vec![0.0; 3 * n];
         let mut row_res = [0.0; 3];
+        let mut values = vec![Vector3::zeros(); ctx.kernel.len()];
         let jm = jac.as_mut_slice();
         for i in 0..self.layout.sizes.len() {
             row_jac.iter_mut().for_each(|v| *v = 0.0);
-            let size = self.row(&mut ctx, i, &mut row_res, &mut row_jac)?;
+            let tip = match self.data.get(i) {
+                Some(o) => ctx.kernel.eval(&o.joints_rad, &mut values),
+                None => Vector3::zeros(),
+            };
+            let size = self.row(&mut ctx, i, (tip, &mut values), &mut row_res, &mut row_jac)?;
             let row = self.layout.offsets[i];
             res.as_mut_slice()[row..row + size].copy_from_slice(&row_res[..size]);
             // column-major: entry (row, j) is at j * m + row
@@ -669,10 +685,32 @@ impl<'a> Problem<'a> {
         let mut row_res = [0.0; 3];
         let total = self.layout.sizes.len();
         let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
+        // the machine's columns four poses at a time
+        let np = ctx.kernel.len();
+        let mut values = vec![Vector3::zeros(); 4 * np];
+        let mut tips = [Vector3::zeros(); 4];
+        let nobs = self.data.len();
         for i in 0..total {
+            let l = i % 4;
+            if i < nobs && l == 0 {
+                if i + 4 <= nobs {
+                    let q = |d: usize| self.data[i + d].joints_rad.as_slice();
+                    ctx.kernel
+                        .eval4([q(0), q(1), q(2), q(3)], &mut values, &mut tips);
+                } else {
+                    for d in 0..nobs - i {
+                        tips[d] = ctx.kernel.eval(
+                            &self.data[i + d].joints_rad,
+                            &mut values[d * np..(d + 1) * np],
+                        );
+                    }
+                }
+            }
+            let pose = (tips[l], &mut values[l * np..(l + 1) * np]);
             let size = self.row(
                 &mut ctx,
                 i,
+                pose,
                 &mut row_res,
                 &mut blk[rows * n..(rows + 3) * n],
             )?;

@@ -440,6 +440,31 @@ impl NormalAccumulator {
                 );
             self.a.view_mut((ns, ns), (nd, nd)).gemm(1.0, &bt, &b, 1.0);
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `sparse_and_gradient_avx2` only needs AVX2, which the CPU was just seen
+            // to have.
+            unsafe { self.sparse_and_gradient_avx2(jac, res, rows) };
+            return;
+        }
+        self.sparse_and_gradient(jac, res, rows);
+    }
+
+    /// [`NormalAccumulator::sparse_and_gradient`] compiled for AVX2 (no fused multiply-add:
+    /// the same IEEE operations in the same order as the portable build, so the same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sparse_and_gradient_avx2(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+        self.sparse_and_gradient(jac, res, rows);
+    }
+
+    /// `J^T r` and the sparse columns' rows of `J^T J` of a block.
+    #[inline(always)]
+    fn sparse_and_gradient(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+        let (n, ns) = (self.n, self.n_sparse);
         for (p, rp) in res[..rows].iter().enumerate() {
             let row = &jac[p * n..(p + 1) * n];
             for (gk, jk) in self.g.iter_mut().zip(row) {
@@ -479,6 +504,40 @@ impl NormalAccumulator {
     }
 }
 
+/// Apply the reflection `I - tau [1; v] [1; v]^T` to columns `k..k + W` of the stacked
+/// `[R row j; B]` (`rj` the row of `R`, `b` the block row-major, `nz` the non-zero entries of
+/// `v` with their rows' offsets in `b`).
+#[inline(always)]
+fn reflect_cols<const W: usize>(
+    rj: &mut [Real],
+    b: &mut [Real],
+    nz: &[(usize, Real)],
+    k: usize,
+    tau: Real,
+) {
+    let mut w = [0.0; W];
+    w.copy_from_slice(&rj[k..k + W]);
+    for (at, vp) in nz {
+        let row = &b[at + k..at + k + W];
+        for (wl, bl) in w.iter_mut().zip(row) {
+            *wl += vp * bl;
+        }
+    }
+    for (rl, wl) in rj[k..k + W].iter_mut().zip(&w) {
+        *rl -= tau * wl;
+    }
+    for (at, vp) in nz {
+        let tv = tau * vp;
+        if tv == 0.0 {
+            continue;
+        }
+        let row = &mut b[at + k..at + k + W];
+        for (bl, wl) in row.iter_mut().zip(&w) {
+            *bl -= tv * wl;
+        }
+    }
+}
+
 /// The upper-triangular factor `R` of `J = Q R` updated block of rows by block of rows
 /// (row-major, `n` columns each), so that the Jacobian is never held whole.
 ///
@@ -494,10 +553,9 @@ pub struct RowQr {
     n: usize,
     /// `R`, row-major, n x n.
     r: Vec<Real>,
-    /// The Householder vector of the block part, one entry per row of the block.
-    v: Vec<Real>,
-    /// `w_k = R[j][k] + v^T B[:, k]`.
-    w: Vec<Real>,
+    /// The non-zero entries of the Householder vector of the block part: (the row's offset
+    /// in the block, the entry).
+    nz: Vec<(usize, Real)>,
 }
 
 impl RowQr {
@@ -506,8 +564,7 @@ impl RowQr {
         RowQr {
             n,
             r: vec![0.0; n * n],
-            v: Vec::new(),
-            w: vec![0.0; n],
+            nz: Vec::new(),
         }
     }
 
@@ -538,8 +595,6 @@ impl RowQr {
     fn add_rows_portable(&mut self, block: &mut [Real], rows: usize) {
         let n = self.n;
         let b = &mut block[..rows * n];
-        self.v.clear();
-        self.v.resize(rows, 0.0);
         for j in 0..n {
             // the reflection that zeroes column j of the block into R[j][j] (LAPACK's dlarfg)
             let mut xnorm2 = 0.0;
@@ -555,41 +610,40 @@ impl RowQr {
             let beta = if alpha >= 0.0 { -norm } else { norm };
             let tau = (beta - alpha) / beta;
             let scal = 1.0 / (alpha - beta);
+            self.nz.clear();
             for p in 0..rows {
                 let x = b[p * n + j];
-                self.v[p] = x * scal;
+                let vp = x * scal;
+                if vp != 0.0 {
+                    self.nz.push((p * n, vp));
+                }
                 b[p * n + j] = 0.0;
             }
             self.r[j * n + j] = beta;
             if j + 1 == n {
                 break;
             }
-            // w = R[j][j+1..] + sum_p v_p B[p][j+1..]
-            let w = &mut self.w[j + 1..n];
-            w.copy_from_slice(&self.r[j * n + j + 1..(j + 1) * n]);
-            for p in 0..rows {
-                let vp = self.v[p];
-                if vp == 0.0 {
-                    continue;
-                }
-                let row = &b[p * n + j + 1..(p + 1) * n];
-                for (wk, bk) in w.iter_mut().zip(row) {
-                    *wk += vp * bk;
-                }
+            // w = R[j][j+1..] + sum_p v_p B[p][j+1..], then R[j][k] -= tau w_k and
+            // B[p][k] -= tau v_p w_k: a few columns at a time, their w held in registers
+            // while the rows go by (each entry sums its terms in row order either way)
+            let rj = &mut self.r[j * n..(j + 1) * n];
+            let nz = &self.nz;
+            let mut k = j + 1;
+            while k + 16 <= n {
+                reflect_cols::<16>(rj, b, nz, k, tau);
+                k += 16;
             }
-            // R[j][k] -= tau w_k; B[p][k] -= tau v_p w_k
-            for (rk, wk) in self.r[j * n + j + 1..(j + 1) * n].iter_mut().zip(w.iter()) {
-                *rk -= tau * wk;
+            if k + 8 <= n {
+                reflect_cols::<8>(rj, b, nz, k, tau);
+                k += 8;
             }
-            for p in 0..rows {
-                let tv = tau * self.v[p];
-                if tv == 0.0 {
-                    continue;
-                }
-                let row = &mut b[p * n + j + 1..(p + 1) * n];
-                for (bk, wk) in row.iter_mut().zip(w.iter()) {
-                    *bk -= tv * wk;
-                }
+            if k + 4 <= n {
+                reflect_cols::<4>(rj, b, nz, k, tau);
+                k += 4;
+            }
+            while k < n {
+                reflect_cols::<1>(rj, b, nz, k, tau);
+                k += 1;
             }
         }
     }

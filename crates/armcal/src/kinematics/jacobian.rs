@@ -7,6 +7,7 @@
 //! for angles, mm per mm for lengths. Checked against central finite differences in the tests.
 
 use super::fk::{sin_cos, Chain};
+use super::lanes::Lanes;
 use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, OMatrix, Vector3, U3};
@@ -296,57 +297,204 @@ impl ParamColumns {
         }
     }
 
+    /// The number of parameters (columns per pose).
+    pub(crate) fn len(&self) -> usize {
+        self.params.len()
+    }
+
     /// The tip (mm) at `joints_rad` and the columns of the parameters, in their order, into
     /// `out` (which must hold one per parameter). Angles beyond the machine's joints are
     /// ignored; missing ones count as zero (as in [`Chain::frames`]).
     pub(crate) fn eval(&self, joints_rad: &[Real], out: &mut [Vector3<Real>]) -> Vector3<Real> {
         let n = self.n;
-        // per link k: its origin o_k, the turned axes X_k', Y_k', the axis Z_k, and o_(k+1)
-        let mut origin = [Vector3::zeros(); MAX_JOINTS + 1];
-        let mut xs = [Vector3::zeros(); MAX_JOINTS];
-        let mut ys = [Vector3::zeros(); MAX_JOINTS];
-        let mut zs = [Vector3::zeros(); MAX_JOINTS];
-        let mut x: Vector3<Real> = self.base_r.column(0).into_owned();
-        let mut y: Vector3<Real> = self.base_r.column(1).into_owned();
-        let mut z: Vector3<Real> = self.base_r.column(2).into_owned();
-        origin[0] = self.base_t;
+        let mut s = [0.0; MAX_JOINTS];
+        let mut c = [0.0; MAX_JOINTS];
         for k in 0..n {
-            let (theta0, t, cb, sb) = self.links[k];
             let q = joints_rad.get(k).copied().unwrap_or(0.0);
-            let (s, c) = sin_cos(q + theta0);
-            let xt = x * c + y * s;
-            let yt = y * c - x * s;
-            xs[k] = xt;
-            ys[k] = yt;
-            zs[k] = z;
-            origin[k + 1] = origin[k] + xt * t[0] + yt * t[1] + z * t[2];
-            let (y1, z1) = (yt * cb + z * sb, z * cb - yt * sb);
+            (s[k], c[k]) = sin_cos(q + self.links[k].0);
+        }
+        let tip = self.lanes::<Real>(&s, &c, |i, v| out[i] = Vector3::from(v));
+        Vector3::from(tip)
+    }
+
+    /// [`ParamColumns::eval`] of four poses at once, one per lane of the AVX2 registers where
+    /// the CPU has them (the same IEEE operations in the same order: the same bits): the
+    /// columns of pose `l` go to `out[l * len()..(l + 1) * len()]`, its tip to `tips[l]`.
+    pub(crate) fn eval4(
+        &self,
+        joints_rad: [&[Real]; 4],
+        out: &mut [Vector3<Real>],
+        tips: &mut [Vector3<Real>; 4],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `eval4_avx2` only needs AVX2, which the CPU was just seen to have.
+            unsafe { self.eval4_avx2(joints_rad, out, tips) };
+            return;
+        }
+        let np = self.params.len();
+        for (l, q) in joints_rad.iter().enumerate() {
+            tips[l] = self.eval(q, &mut out[l * np..(l + 1) * np]);
+        }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn eval4_avx2(
+        &self,
+        joints_rad: [&[Real]; 4],
+        out: &mut [Vector3<Real>],
+        tips: &mut [Vector3<Real>; 4],
+    ) {
+        use super::lanes::{avx2::F64x4, sin_cos_kernel};
+        let n = self.n;
+        let np = self.params.len();
+        let x: [[Real; 4]; MAX_JOINTS] = std::array::from_fn(|k| {
+            std::array::from_fn(|l| {
+                if k < n {
+                    joints_rad[l].get(k).copied().unwrap_or(0.0) + self.links[k].0
+                } else {
+                    0.0
+                }
+            })
+        });
+        // NaN compares false: such poses take the scalar path with its fallback
+        let in_range = x[..n]
+            .iter()
+            .flatten()
+            .fold(true, |ok, v| ok & (v.abs() < 1e5));
+        if !in_range {
+            for (l, q) in joints_rad.iter().enumerate() {
+                tips[l] = self.eval(q, &mut out[l * np..(l + 1) * np]);
+            }
+            return;
+        }
+        let mut s = [F64x4::splat(0.0); MAX_JOINTS];
+        let mut c = [F64x4::splat(0.0); MAX_JOINTS];
+        for k in 0..n {
+            (s[k], c[k]) = sin_cos_kernel(F64x4::from_array(x[k]));
+        }
+        let tip = self.lanes::<F64x4>(&s, &c, |i, v| {
+            let (a, b, c) = (v[0].to_array(), v[1].to_array(), v[2].to_array());
+            out[i] = Vector3::new(a[0], b[0], c[0]);
+            out[np + i] = Vector3::new(a[1], b[1], c[1]);
+            out[2 * np + i] = Vector3::new(a[2], b[2], c[2]);
+            out[3 * np + i] = Vector3::new(a[3], b[3], c[3]);
+        });
+        let tip = tip.map(F64x4::to_array);
+        for (l, t) in tips.iter_mut().enumerate() {
+            *t = Vector3::new(tip[0][l], tip[1][l], tip[2][l]);
+        }
+    }
+
+    /// The frames and columns of one pose per lane from the joints' sines and cosines (of
+    /// `theta + theta0`): `put(i, column)` for every parameter `i`; returns the tip. The
+    /// operations are those of `Chain::frames`, `param_column` and nalgebra's `Vector3`
+    /// arithmetic, in their order.
+    #[inline(always)]
+    fn lanes<V: Lanes>(
+        &self,
+        s: &[V; MAX_JOINTS],
+        c: &[V; MAX_JOINTS],
+        mut put: impl FnMut(usize, [V; 3]),
+    ) -> [V; 3] {
+        type V3<V> = [V; 3];
+        let k = V::splat;
+        let n = self.n;
+        let sub = |a: V3<V>, b: V3<V>| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let cross = |a: V3<V>, b: V3<V>| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        let col = |m: &Matrix3<Real>, j: usize| [k(m[(0, j)]), k(m[(1, j)]), k(m[(2, j)])];
+        let zero = [k(0.0); 3];
+        let mut origin = [zero; MAX_JOINTS + 1];
+        let mut xs = [zero; MAX_JOINTS];
+        let mut ys = [zero; MAX_JOINTS];
+        let mut zs = [zero; MAX_JOINTS];
+        let mut x = col(&self.base_r, 0);
+        let mut y = col(&self.base_r, 1);
+        let mut z = col(&self.base_r, 2);
+        origin[0] = [k(self.base_t.x), k(self.base_t.y), k(self.base_t.z)];
+        for j in 0..n {
+            let (_, t, cb, sb) = self.links[j];
+            let (sj, cj) = (s[j], c[j]);
+            let xt = [
+                x[0] * cj + y[0] * sj,
+                x[1] * cj + y[1] * sj,
+                x[2] * cj + y[2] * sj,
+            ];
+            let yt = [
+                y[0] * cj - x[0] * sj,
+                y[1] * cj - x[1] * sj,
+                y[2] * cj - x[2] * sj,
+            ];
+            xs[j] = xt;
+            ys[j] = yt;
+            zs[j] = z;
+            let o = origin[j];
+            let (ta, tb, td) = (k(t[0]), k(t[1]), k(t[2]));
+            origin[j + 1] = [
+                o[0] + xt[0] * ta + yt[0] * tb + z[0] * td,
+                o[1] + xt[1] * ta + yt[1] * tb + z[1] * td,
+                o[2] + xt[2] * ta + yt[2] * tb + z[2] * td,
+            ];
+            let (cb, sb) = (k(cb), k(sb));
+            let y1 = [
+                yt[0] * cb + z[0] * sb,
+                yt[1] * cb + z[1] * sb,
+                yt[2] * cb + z[2] * sb,
+            ];
+            let z1 = [
+                z[0] * cb - yt[0] * sb,
+                z[1] * cb - yt[1] * sb,
+                z[2] * cb - yt[2] * sb,
+            ];
             x = xt;
             y = y1;
             z = z1;
         }
-        let probe_rot = Matrix3::from_columns(&[x, y, z]);
-        let tip = origin[n] + probe_rot * self.tip;
-        for (o, p) in out.iter_mut().zip(&self.params) {
-            *o = match *p {
-                Param::Link(k, lp) => {
-                    let k = k.min(n.max(1) - 1);
+        let (t0, t1, t2) = (k(self.tip.x), k(self.tip.y), k(self.tip.z));
+        let on = origin[n];
+        let tip = [
+            on[0] + (x[0] * t0 + y[0] * t1 + z[0] * t2),
+            on[1] + (x[1] * t0 + y[1] * t1 + z[1] * t2),
+            on[2] + (x[2] * t0 + y[2] * t1 + z[2] * t2),
+        ];
+        let base_t = [k(self.base_t.x), k(self.base_t.y), k(self.base_t.z)];
+        for (i, p) in self.params.iter().enumerate() {
+            let v = match *p {
+                Param::Link(j, lp) => {
+                    let j = j.min(n.max(1) - 1);
                     match lp {
-                        LinkParam::ThetaOffset => zs[k].cross(&(tip - origin[k])),
-                        LinkParam::D => zs[k],
-                        LinkParam::B => ys[k],
-                        LinkParam::A => xs[k],
-                        LinkParam::Alpha | LinkParam::DAlpha => xs[k].cross(&(tip - origin[k + 1])),
+                        LinkParam::ThetaOffset => cross(zs[j], sub(tip, origin[j])),
+                        LinkParam::D => zs[j],
+                        LinkParam::B => ys[j],
+                        LinkParam::A => xs[j],
+                        LinkParam::Alpha | LinkParam::DAlpha => {
+                            cross(xs[j], sub(tip, origin[j + 1]))
+                        }
                     }
                 }
-                Param::Tip(i) => probe_rot.column(i.min(2)).into_owned(),
-                Param::BaseTranslation(i) => {
-                    let mut e = Vector3::zeros();
-                    e[i.min(2)] = 1.0;
+                Param::Tip(0) => x,
+                Param::Tip(1) => y,
+                Param::Tip(_) => z,
+                Param::BaseTranslation(a) => {
+                    let mut e = zero;
+                    e[a.min(2)] = k(1.0);
                     e
                 }
-                Param::BaseRotation(i) => self.base_axes[i.min(2)].cross(&(tip - self.base_t)),
+                Param::BaseRotation(a) => {
+                    let ax = self.base_axes[a.min(2)];
+                    cross([k(ax.x), k(ax.y), k(ax.z)], sub(tip, base_t))
+                }
             };
+            put(i, v);
         }
         tip
     }
@@ -425,6 +573,16 @@ mod tests {
                     .map(|k| ((i * 7 + k * 3) as Real * 0.37).sin() * 2.5)
                     .collect();
                 let tip = kernel.eval(&q, &mut out);
+                // four poses at once (this one in lane 2): the same bits
+                let q1: Vec<Real> = q.iter().map(|v| v * 0.5 - 0.1).collect();
+                let mut out4 = vec![Vector3::zeros(); 4 * params.len()];
+                let mut tips = [Vector3::zeros(); 4];
+                kernel.eval4([&q1, &q1, &q, &q1], &mut out4, &mut tips);
+                assert_eq!(tips[2].map(Real::to_bits), tip.map(Real::to_bits));
+                let np = params.len();
+                for (a, b) in out4[2 * np..3 * np].iter().zip(&out) {
+                    assert_eq!(a.map(Real::to_bits), b.map(Real::to_bits));
+                }
                 let f = c.frames(&q);
                 assert_eq!(tip.map(Real::to_bits), f.tip.map(Real::to_bits));
                 for (p, col) in params.iter().zip(&out) {
