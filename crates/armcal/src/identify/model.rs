@@ -815,3 +815,268 @@ impl<'a> Problem<'a> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::observe;
+    use crate::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
+    use crate::identify::solve::{
+        levenberg_marquardt, levenberg_marquardt_normal, r_factor, LmOptions,
+    };
+    use crate::identify::{Length, Target};
+    use crate::test_machines::arm7_like;
+
+    /// A sum of `m` products computed in another order differs from the dense product's by
+    /// at most about `m * eps` times the sum of the terms' magnitudes (`m` is 600 here, so
+    /// about 7e-14); 1e-12 leaves room for the fused multiply-adds of the matrix product.
+    const SUM_TOL: Real = 1e-12;
+
+    /// The 7-axis arm with errors in every parameter (0.05 to 0.3 mm, 0.005 to 0.04 deg).
+    fn truth() -> Machine {
+        let mut m = arm7_like();
+        for (i, p) in ParamSelection::all(7).params().iter().enumerate() {
+            let d = if p.is_angle() {
+                (0.005 + 0.005 * (i % 7) as Real).to_radians()
+            } else {
+                0.05 + 0.03 * (i % 9) as Real
+            };
+            let s = if i % 3 == 0 { -1.0 } else { 1.0 };
+            m = with_param(&m, *p, param_value(&m, *p) + s * d).unwrap();
+        }
+        m
+    }
+
+    /// Three nests, a sphere, a length and reference points: every row kind, and the
+    /// artefacts as the problem sees them (positions unknown).
+    fn artefacts(known: bool) -> Artefacts {
+        let at = |p: [Real; 3]| known.then_some(p);
+        let nests = [
+            [1000.0, 200.0, 300.0],
+            [800.0, -650.0, 150.0],
+            [1050.0, 300.0, 650.0],
+        ];
+        let mut targets: Vec<Target> = nests
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Target {
+                name: format!("n{i}"),
+                kind: TargetKind::Nest,
+                position_mm: at(*p),
+            })
+            .collect();
+        targets.push(Target {
+            name: "s".into(),
+            kind: TargetKind::Sphere { diameter_mm: 25.0 },
+            position_mm: at([1050.0, -200.0, 450.0]),
+        });
+        let d01 = (Vector3::from(nests[0]) - Vector3::from(nests[1])).norm();
+        Artefacts {
+            targets,
+            lengths: vec![Length {
+                between: [0, 1],
+                length_mm: d01,
+                std_mm: 0.001,
+            }],
+            instrument_is_base: false,
+        }
+    }
+
+    fn data() -> Vec<Observation> {
+        let opts = ArtefactSimOptions {
+            postures: 40,
+            reference_points: 40,
+            encoder_noise_arcsec: 2.0,
+            probing_noise_mm: 0.005,
+            seed: 3,
+            ..ArtefactSimOptions::default()
+        };
+        simulate_artefacts(&truth(), &artefacts(true), &opts).unwrap()
+    }
+
+    /// Every candidate unknown (centres first, as `identify` orders them), and the start: the
+    /// nominal machine, the centres 0.3 mm off.
+    fn candidates_and_start(a: &Artefacts) -> (Vec<Unknown>, State) {
+        let mut u: Vec<Unknown> = (0..a.targets.len())
+            .flat_map(|target| (0..3).map(move |axis| Unknown::TargetCentre { target, axis }))
+            .collect();
+        u.extend((0..3).map(Unknown::InstrumentTranslation));
+        u.extend((0..3).map(Unknown::InstrumentRotation));
+        u.extend(
+            ParamSelection::all(7)
+                .params()
+                .iter()
+                .map(|p| Unknown::Machine(*p)),
+        );
+        let known = artefacts(true);
+        let centres = known
+            .targets
+            .iter()
+            .map(|t| Vector3::from(t.position_mm.unwrap()) + Vector3::new(0.3, -0.2, 0.1))
+            .collect();
+        let start = State {
+            machine: arm7_like(),
+            centres_mm: centres,
+            inst_t: Vector3::zeros(),
+            inst_w: [0.0; 3],
+        };
+        (u, start)
+    }
+
+    fn problems<'a>(a: &'a Artefacts, d: &'a [Observation]) -> Vec<Problem<'a>> {
+        let (cands, start) = candidates_and_start(a);
+        let plain = Problem::new(
+            a,
+            d,
+            cands.clone(),
+            start.clone(),
+            Matrix3::identity(),
+            true,
+        );
+        let mut weighted = Problem::new(a, d, cands, start, Matrix3::identity(), true);
+        weighted
+            .set_noise(&NoiseModel {
+                instrument_mm: 0.005,
+                encoder_arcsec: 2.0,
+            })
+            .unwrap();
+        vec![plain, weighted]
+    }
+
+    /// The normal equations summed over blocks of rows (sparse centre columns apart) are the
+    /// dense Jacobian's `J^T J`, `J^T r` and column norms, and the residuals are the same bits.
+    #[test]
+    fn streamed_normal_equations_equal_the_dense_product() {
+        let (a, d) = (artefacts(false), data());
+        for p in problems(&a, &d) {
+            let x = p.x0();
+            let (r, j) = p.eval(&x).unwrap();
+            let (rs, ne) = p.normal_equations(&x).unwrap();
+            assert_eq!(r.len(), p.n_residuals());
+            assert!(r.len() > 400, "{}", r.len());
+            assert!(r
+                .iter()
+                .zip(rs.iter())
+                .all(|(u, v)| u.to_bits() == v.to_bits()));
+            let dense = NormalEquations::from_dense(&j, &r);
+            let n = j.ncols();
+            let (aj, ar) = (j.abs(), r.abs());
+            let bound_a = aj.tr_mul(&aj);
+            let bound_g = aj.tr_mul(&ar);
+            for i in 0..n {
+                let dg = (ne.g[i] - dense.g[i]).abs();
+                assert!(dg <= SUM_TOL * bound_g[i], "g[{i}]: {dg:e}");
+                let dn = (ne.col_norms[i] - dense.col_norms[i]).abs();
+                assert!(dn <= SUM_TOL * dense.col_norms[i], "norm {i}: {dn:e}");
+                for k in 0..n {
+                    let da = (ne.a[(i, k)] - dense.a[(i, k)]).abs();
+                    assert!(da <= SUM_TOL * bound_a[(i, k)], "a[{i}, {k}]: {da:e}");
+                    assert_eq!(ne.a[(i, k)].to_bits(), ne.a[(k, i)].to_bits());
+                }
+            }
+        }
+    }
+
+    /// The triangular factor by Householder row updates has `R^T R = J^T J` to round-off,
+    /// the diagonal of the dense TSQR factor up to signs, and gives the same choice of
+    /// unknowns.
+    #[test]
+    fn streamed_r_factor_equals_the_dense_qr() {
+        let (a, d) = (artefacts(false), data());
+        for p in problems(&a, &d) {
+            let x = p.x0();
+            let (_, j) = p.eval(&x).unwrap();
+            let dense = r_factor(&j);
+            let r = p.r_factor(&x).unwrap();
+            let n = j.ncols();
+            for i in 0..n {
+                for k in 0..i {
+                    assert_eq!(r[(i, k)], 0.0);
+                }
+            }
+            let rr = r.tr_mul(&r);
+            let jj = j.tr_mul(&j);
+            assert!((rr - &jj).norm() <= 1e-13 * j.norm_squared());
+            // R is unique (up to the signs of its rows) up to the first dependent column; after
+            // it, the rows depend on the round-off that the dependent pivot turned
+            let dmax = (0..n).map(|i| dense[(i, i)].abs()).fold(0.0, Real::max);
+            for i in 0..n {
+                let (u, v) = (r[(i, i)].abs(), dense[(i, i)].abs());
+                if v <= 1e-6 * dmax {
+                    assert!(u <= 1e-6 * dmax, "R[{i}, {i}]: {u:e} vs {v:e}");
+                    break;
+                }
+                assert!((u - v).abs() <= 1e-9 * v, "R[{i}, {i}]: {u:e} vs {v:e}");
+            }
+            let values: Vec<Real> = x.iter().copied().collect();
+            let s_new = observe::select(&r, &p.free, &values);
+            let s_old = observe::select(&dense, &p.free, &values);
+            assert_eq!(s_new.free, s_old.free);
+            assert!(
+                s_new.free.len() > 30 && s_new.free.len() < n,
+                "{}",
+                s_new.free.len()
+            );
+        }
+    }
+
+    /// The solver on the streamed normal equations reaches the solution of the solver on the
+    /// dense Jacobian (the previous algorithm) on the free unknowns `identify` would choose,
+    /// to within what the solver's own stopping rules resolve.
+    ///
+    /// Both stop where no step lowers the cost by more than round-off (`4 eps` of it) or the
+    /// cost stops decreasing, so either stops anywhere within `|J dx|^2 <~ 4 eps |r|^2` of the
+    /// minimum: `|dx_k| <~ std_k sqrt(4 eps m)`, about 5e-7 standard uncertainties for the
+    /// 521 residuals here (the two differ by a few 1e-8 mm on the centres). Two orders of
+    /// summation may differ by twice that; the bound asserted is 1e-5 standard uncertainties.
+    /// (On the benchmark's 3,000 rows the two agree to 3e-14 mm.)
+    #[test]
+    fn streamed_solution_equals_the_dense_solution() {
+        let (a, d) = (artefacts(false), data());
+        // the unweighted problem (the whitened rows are checked above)
+        for full in problems(&a, &d).into_iter().take(1) {
+            let x_all = full.x0();
+            let r = full.r_factor(&x_all).unwrap();
+            let values: Vec<Real> = x_all.iter().copied().collect();
+            let sel = observe::select(&r, &full.free, &values);
+            let free: Vec<Unknown> = sel.free.iter().map(|i| full.free[*i]).collect();
+            let mut p = Problem::new(&a, &d, free, full.base.clone(), full.r0, true);
+            p.weights = full.weights.clone();
+            let lm = LmOptions::default();
+            let dense =
+                levenberg_marquardt(|x| p.eval(x), |x| p.residuals(x), p.x0(), &lm).unwrap();
+            let streamed = levenberg_marquardt_normal(
+                |x| p.normal_equations(x),
+                |x| p.residuals(x),
+                p.x0(),
+                &lm,
+            )
+            .unwrap();
+            assert!(
+                dense.converged && streamed.converged,
+                "{} ({} it) | {} ({} it)",
+                dense.reason,
+                dense.iterations,
+                streamed.reason,
+                streamed.iterations
+            );
+            // the start is 0.1 to 0.5 mm off: the solution moved
+            let moved = (&dense.x - p.x0()).amax();
+            assert!(moved > 1e-2, "{moved}");
+            // standard uncertainties from the dense Jacobian at the solution
+            let jj = dense.jacobian.tr_mul(&dense.jacobian);
+            let inv = jj.try_inverse().unwrap();
+            let dof = (dense.residuals.len() - p.free.len()) as Real;
+            let s2 = if p.weights.is_some() {
+                1.0
+            } else {
+                dense.residuals.norm_squared() / dof
+            };
+            for (k, u) in p.free.iter().enumerate() {
+                let std = (s2 * inv[(k, k)]).sqrt();
+                let dx = (dense.x[k] - streamed.x[k]).abs();
+                assert!(dx <= 1e-5 * std, "{}: {dx:e} (std {std:e})", u.name(&a));
+            }
+        }
+    }
+}
