@@ -313,7 +313,7 @@ impl ParamColumns {
             let q = joints_rad.get(k).copied().unwrap_or(0.0);
             (s[k], c[k]) = sin_cos(q + self.links[k].0);
         }
-        let tip = self.lanes::<Real>(&s, &c, |i, v| out[i] = Vector3::from(v));
+        let tip = self.lanes::<Real>(&s, &c, &mut OnePose(out));
         Vector3::from(tip)
     }
 
@@ -376,13 +376,7 @@ impl ParamColumns {
         for k in 0..n {
             (s[k], c[k]) = sin_cos_kernel(F64x4::from_array(x[k]));
         }
-        let tip = self.lanes::<F64x4>(&s, &c, |i, v| {
-            let (a, b, c) = (v[0].to_array(), v[1].to_array(), v[2].to_array());
-            out[i] = Vector3::new(a[0], b[0], c[0]);
-            out[np + i] = Vector3::new(a[1], b[1], c[1]);
-            out[2 * np + i] = Vector3::new(a[2], b[2], c[2]);
-            out[3 * np + i] = Vector3::new(a[3], b[3], c[3]);
-        });
+        let tip = self.lanes::<F64x4>(&s, &c, &mut FourPoses { out, np });
         let tip = tip.map(F64x4::to_array);
         for (l, t) in tips.iter_mut().enumerate() {
             *t = Vector3::new(tip[0][l], tip[1][l], tip[2][l]);
@@ -393,33 +387,26 @@ impl ParamColumns {
     /// `theta + theta0`): `put(i, column)` for every parameter `i`; returns the tip. The
     /// operations are those of `Chain::frames`, `param_column` and nalgebra's `Vector3`
     /// arithmetic, in their order.
+    // no closures inside: a closure is compiled without the AVX2 of its caller, and its
+    // vector operations would become calls
     #[inline(always)]
     fn lanes<V: Lanes>(
         &self,
         s: &[V; MAX_JOINTS],
         c: &[V; MAX_JOINTS],
-        mut put: impl FnMut(usize, [V; 3]),
+        put: &mut impl ColumnSink<V>,
     ) -> [V; 3] {
-        type V3<V> = [V; 3];
         let k = V::splat;
         let n = self.n;
-        let sub = |a: V3<V>, b: V3<V>| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-        let cross = |a: V3<V>, b: V3<V>| {
-            [
-                a[1] * b[2] - a[2] * b[1],
-                a[2] * b[0] - a[0] * b[2],
-                a[0] * b[1] - a[1] * b[0],
-            ]
-        };
-        let col = |m: &Matrix3<Real>, j: usize| [k(m[(0, j)]), k(m[(1, j)]), k(m[(2, j)])];
         let zero = [k(0.0); 3];
         let mut origin = [zero; MAX_JOINTS + 1];
         let mut xs = [zero; MAX_JOINTS];
         let mut ys = [zero; MAX_JOINTS];
         let mut zs = [zero; MAX_JOINTS];
-        let mut x = col(&self.base_r, 0);
-        let mut y = col(&self.base_r, 1);
-        let mut z = col(&self.base_r, 2);
+        let m = &self.base_r;
+        let mut x = [k(m[(0, 0)]), k(m[(1, 0)]), k(m[(2, 0)])];
+        let mut y = [k(m[(0, 1)]), k(m[(1, 1)]), k(m[(2, 1)])];
+        let mut z = [k(m[(0, 2)]), k(m[(1, 2)]), k(m[(2, 2)])];
         origin[0] = [k(self.base_t.x), k(self.base_t.y), k(self.base_t.z)];
         for j in 0..n {
             let (_, t, cb, sb) = self.links[j];
@@ -472,12 +459,12 @@ impl ParamColumns {
                 Param::Link(j, lp) => {
                     let j = j.min(n.max(1) - 1);
                     match lp {
-                        LinkParam::ThetaOffset => cross(zs[j], sub(tip, origin[j])),
+                        LinkParam::ThetaOffset => cross3(zs[j], sub3(tip, origin[j])),
                         LinkParam::D => zs[j],
                         LinkParam::B => ys[j],
                         LinkParam::A => xs[j],
                         LinkParam::Alpha | LinkParam::DAlpha => {
-                            cross(xs[j], sub(tip, origin[j + 1]))
+                            cross3(xs[j], sub3(tip, origin[j + 1]))
                         }
                     }
                 }
@@ -491,13 +478,65 @@ impl ParamColumns {
                 }
                 Param::BaseRotation(a) => {
                     let ax = self.base_axes[a.min(2)];
-                    cross([k(ax.x), k(ax.y), k(ax.z)], sub(tip, base_t))
+                    cross3([k(ax.x), k(ax.y), k(ax.z)], sub3(tip, base_t))
                 }
             };
-            put(i, v);
+            put.put(i, v);
         }
         tip
     }
+}
+
+/// Where [`ParamColumns`] puts the columns (a trait, not a closure: a closure is compiled
+/// without the AVX2 of its caller).
+trait ColumnSink<V> {
+    fn put(&mut self, i: usize, v: [V; 3]);
+}
+
+/// The columns of one pose.
+struct OnePose<'a>(&'a mut [Vector3<Real>]);
+
+impl ColumnSink<Real> for OnePose<'_> {
+    #[inline(always)]
+    fn put(&mut self, i: usize, v: [Real; 3]) {
+        self.0[i] = Vector3::from(v);
+    }
+}
+
+/// The columns of four poses, one per lane: pose `l`'s at `out[l * np..]`.
+#[cfg(target_arch = "x86_64")]
+struct FourPoses<'a> {
+    out: &'a mut [Vector3<Real>],
+    np: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl ColumnSink<super::lanes::avx2::F64x4> for FourPoses<'_> {
+    #[inline(always)]
+    fn put(&mut self, i: usize, v: [super::lanes::avx2::F64x4; 3]) {
+        let (a, b, c) = (v[0].to_array(), v[1].to_array(), v[2].to_array());
+        let np = self.np;
+        self.out[i] = Vector3::new(a[0], b[0], c[0]);
+        self.out[np + i] = Vector3::new(a[1], b[1], c[1]);
+        self.out[2 * np + i] = Vector3::new(a[2], b[2], c[2]);
+        self.out[3 * np + i] = Vector3::new(a[3], b[3], c[3]);
+    }
+}
+
+/// `a - b` per lane.
+#[inline(always)]
+fn sub3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `a x b` per lane, in the order of nalgebra's `Vector3::cross`.
+#[inline(always)]
+fn cross3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[cfg(test)]
