@@ -14,6 +14,15 @@
 //! of rows is stacked under the current factor and re-factored by Householder QR), which is
 //! accurate where `J^T J` is not: the identifiability decision and the singular values come
 //! from it.
+//!
+//! The identification never holds its Jacobian (8 bytes x residuals x unknowns): the model
+//! hands its rows over in blocks ([`super::model::Problem::normal_equations`],
+//! [`super::model::Problem::r_factor`]), and [`NormalAccumulator`] sums `J^T J` and `J^T r`
+//! over them while [`RowQr`] folds them into `R` by Householder reflections of the stacked
+//! `[R; B]` (backward stable like any Householder QR: the triangular factor is as accurate as
+//! the dense one's, without squaring the condition number). The solver works on the normal
+//! equations alone ([`levenberg_marquardt_normal`]); [`levenberg_marquardt`] is the same
+//! iteration on a dense Jacobian.
 
 use crate::conventions::Real;
 use nalgebra::{DMatrix, DVector, Dyn};
