@@ -27,6 +27,30 @@ use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 /// block of 40 to 60 columns then takes 40 to 60 kB, which stays in the core's L2 cache.
 const BLOCK_ROWS: usize = 128;
 
+/// The probe points of the rows (mm) by the batch kernel, a chunk of poses at a time: the
+/// same bits as one [`Chain::fk`] call per row (a joint vector of the wrong length gets NaN,
+/// as from `fk`).
+pub(crate) fn probe_points(chain: &Chain, data: &[Observation]) -> Vec<[Real; 3]> {
+    const CHUNK: usize = 256;
+    let dof = chain.dof();
+    let mut q = Vec::with_capacity(CHUNK * dof);
+    let mut pts = vec![[0.0; 3]; CHUNK];
+    let mut out: Vec<[Real; 3]> = Vec::with_capacity(data.len());
+    for rows in data.chunks(CHUNK) {
+        if rows.iter().all(|o| o.joints_rad.len() == dof) {
+            q.clear();
+            for o in rows {
+                q.extend_from_slice(&o.joints_rad);
+            }
+            chain.fk_batch(&q, &mut pts[..rows.len()]);
+            out.extend_from_slice(&pts[..rows.len()]);
+        } else {
+            out.extend(rows.iter().map(|o| chain.fk(&o.joints_rad)));
+        }
+    }
+    out
+}
+
 /// What the rows of one evaluation share ([`Problem::row`]).
 struct EvalContext {
     s: State,
@@ -366,26 +390,7 @@ impl<'a> Problem<'a> {
         let chain = Chain::new(&s.machine);
         let (r, _) = self.instrument_rotation(&s.inst_w);
         let mut out = Vec::with_capacity(self.layout.sizes.len());
-        // the probe points by the batch kernel, a chunk of poses at a time (the same bits as
-        // one `fk` call per pose); a joint vector of the wrong length gets NaN, as from `fk`
-        const CHUNK: usize = 256;
-        let dof = chain.dof();
-        let mut q = Vec::with_capacity(CHUNK * dof);
-        let mut pts = vec![[0.0; 3]; CHUNK];
-        let mut chunk_of: Vec<[Real; 3]> = Vec::with_capacity(self.data.len());
-        for rows in self.data.chunks(CHUNK) {
-            q.clear();
-            let all_fit = rows.iter().all(|o| o.joints_rad.len() == dof);
-            if all_fit {
-                for o in rows {
-                    q.extend_from_slice(&o.joints_rad);
-                }
-                chain.fk_batch(&q, &mut pts[..rows.len()]);
-                chunk_of.extend_from_slice(&pts[..rows.len()]);
-            } else {
-                chunk_of.extend(rows.iter().map(|o| chain.fk(&o.joints_rad)));
-            }
-        }
+        let chunk_of = probe_points(&chain, self.data);
         for (o, p) in self.data.iter().zip(&chunk_of) {
             let p = Vector3::from(*p);
             let e = match &o.kind {

@@ -175,9 +175,9 @@ fn start_state(
     has_instrument: bool,
 ) -> Result<(State, Matrix3<Real>), IdentifyError> {
     let chain = Chain::new(nominal);
-    let pts: Vec<Vector3<Real>> = data
-        .iter()
-        .map(|o| Vector3::from(chain.fk(&o.joints_rad)))
+    let pts: Vec<Vector3<Real>> = super::model::probe_points(&chain, data)
+        .into_iter()
+        .map(Vector3::from)
         .collect();
     let mut centres = Vec::with_capacity(artefacts.targets.len());
     for (t, tg) in artefacts.targets.iter().enumerate() {
@@ -273,7 +273,7 @@ pub fn identify(
         .filter(|o| matches!(o.kind, ObsKind::Point { .. }))
         .count();
     let has_instrument = n_points > 0 && !artefacts.instrument_is_base;
-    let (mut start, _) = start_state(nominal, artefacts, data, has_instrument)?;
+    let (mut start, r0_nominal) = start_state(nominal, artefacts, data, has_instrument)?;
     // Sphere rows are the least forgiving of a poor start (a model off by more than the
     // sphere's radius puts its points anywhere around it): with other rows to lean on, solve
     // without the spheres first and start from there.
@@ -281,15 +281,19 @@ pub fn identify(
         .iter()
         .filter(|o| matches!(o.kind, ObsKind::Sphere { .. }))
         .count();
-    let init_machine = if sphere_rows > 0
+    let presolved = if sphere_rows > 0
         && sphere_rows < data.len()
         && spheres_off_at_start(nominal, artefacts, data, &start)
     {
-        presolve_without_spheres(nominal, artefacts, data, opts).unwrap_or_else(|| nominal.clone())
+        presolve_without_spheres(nominal, artefacts, data, opts)
     } else {
-        nominal.clone()
+        None
     };
-    let (init, r0) = start_state(&init_machine, artefacts, data, has_instrument)?;
+    // from the nominal machine, the start values are the ones just found
+    let (init, r0) = match &presolved {
+        Some(m) => start_state(m, artefacts, data, has_instrument)?,
+        None => (start.clone(), r0_nominal),
+    };
     // the artefacts' and the instrument's start values are the ones found there; the machine's
     // nominal values stay the nominal machine's (what held parameters are held at)
     start.centres_mm = init.centres_mm.clone();
