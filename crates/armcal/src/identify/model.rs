@@ -16,11 +16,54 @@
 //! a noise model each row is whitened (`Sigma^-1/2 r`), so the solver sees unit-variance
 //! residuals.
 
+use super::solve::{NormalAccumulator, NormalEquations, RowQr};
 use super::{Artefacts, IdentifyError, NoiseModel, ObsKind, Observation, TargetKind};
 use crate::conventions::{arcsec_to_rad, Real};
-use crate::kinematics::{param_column, param_value, with_param, Chain, LinkParam, Param};
+use crate::kinematics::{param_value, with_param, Chain, LinkParam, Param, ParamColumns};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+
+/// Residual rows per block of [`Problem::normal_equations`] and [`Problem::r_factor`]: a
+/// block of 40 to 60 columns then takes 40 to 60 kB, which stays in the core's L2 cache.
+const BLOCK_ROWS: usize = 128;
+
+/// The probe points of the rows (mm) by the batch kernel, a chunk of poses at a time: the
+/// same bits as one [`Chain::fk`] call per row (a joint vector of the wrong length gets NaN,
+/// as from `fk`).
+pub(crate) fn probe_points(chain: &Chain, data: &[Observation]) -> Vec<[Real; 3]> {
+    const CHUNK: usize = 256;
+    let dof = chain.dof();
+    let mut q = Vec::with_capacity(CHUNK * dof);
+    let mut pts = vec![[0.0; 3]; CHUNK];
+    let mut out: Vec<[Real; 3]> = Vec::with_capacity(data.len());
+    for rows in data.chunks(CHUNK) {
+        if rows.iter().all(|o| o.joints_rad.len() == dof) {
+            q.clear();
+            for o in rows {
+                q.extend_from_slice(&o.joints_rad);
+            }
+            chain.fk_batch(&q, &mut pts[..rows.len()]);
+            out.extend_from_slice(&pts[..rows.len()]);
+        } else {
+            out.extend(rows.iter().map(|o| chain.fk(&o.joints_rad)));
+        }
+    }
+    out
+}
+
+/// What the rows of one evaluation share ([`Problem::row`]).
+struct EvalContext {
+    s: State,
+    /// The columns of the free machine parameters (in `machine_cols` order), pose by pose.
+    kernel: ParamColumns,
+    r: Matrix3<Real>,
+    axes: [Vector3<Real>; 3],
+    machine_cols: Vec<(usize, Param)>,
+    inst_cols: Vec<(usize, Unknown)>,
+    centre_cols: Vec<[Option<usize>; 3]>,
+    /// Scratch: the columns a row touches.
+    cols: Vec<(usize, Vector3<Real>)>,
+}
 
 /// One unknown of the identification.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -347,8 +390,9 @@ impl<'a> Problem<'a> {
         let chain = Chain::new(&s.machine);
         let (r, _) = self.instrument_rotation(&s.inst_w);
         let mut out = Vec::with_capacity(self.layout.sizes.len());
-        for o in self.data {
-            let p = Vector3::from(chain.fk(&o.joints_rad));
+        let chunk_of = probe_points(&chain, self.data);
+        for (o, p) in self.data.iter().zip(&chunk_of) {
+            let p = Vector3::from(*p);
             let e = match &o.kind {
                 ObsKind::Point { point_mm } => {
                     let x = Vector3::from(*point_mm);
@@ -405,15 +449,10 @@ impl<'a> Problem<'a> {
         Some(res)
     }
 
-    /// Residuals and Jacobian (whitened if weighted) at `x`; `None` if the model cannot be
-    /// evaluated there (an invalid machine, non-finite values).
-    pub fn eval(&self, x: &DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)> {
+    /// What every row's evaluation at `x` shares: the state, its chain, the instrument
+    /// rotation and where each free unknown sits; `None` if `x` is not a valid state.
+    fn context(&self, x: &DVector<Real>) -> Option<EvalContext> {
         let s = self.state(x).ok()?;
-        let n = self.free.len();
-        let m = self.layout.n_residuals;
-        let mut res = DVector::zeros(m);
-        let mut jac = DMatrix::zeros(m, n);
-        let chain = Chain::new(&s.machine);
         let (r, axes) = self.instrument_rotation(&s.inst_w);
         // where each free unknown sits, by kind
         let machine_cols: Vec<(usize, Param)> = self
@@ -445,95 +484,39 @@ impl<'a> Problem<'a> {
         let centre_cols: Vec<[Option<usize>; 3]> = (0..self.artefacts.targets.len())
             .map(|t| [centre_col(t, 0), centre_col(t, 1), centre_col(t, 2)])
             .collect();
-        // the columns a row touches: (solution index, derivative); the rest stay zero
-        let mut cols: Vec<(usize, Vector3<Real>)> = Vec::with_capacity(machine_cols.len() + 6);
-        let jm = jac.as_mut_slice();
-        for (i, o) in self.data.iter().enumerate() {
-            let f = chain.frames(&o.joints_rad);
-            let p = f.tip;
-            cols.clear();
-            cols.extend(
-                machine_cols
-                    .iter()
-                    .map(|(j, prm)| (*j, param_column(&s.machine, &f, *prm))),
-            );
-            let row = self.layout.offsets[i];
-            let (e, size) = match &o.kind {
-                ObsKind::Point { point_mm } => {
-                    let x = Vector3::from(*point_mm);
-                    if self.has_instrument {
-                        for (_, c) in cols.iter_mut() {
-                            *c = r * *c;
-                        }
-                        let rp = r * p;
-                        for (j, u) in &inst_cols {
-                            let c = match u {
-                                Unknown::InstrumentTranslation(k) => {
-                                    let mut e = Vector3::zeros();
-                                    e[*k] = 1.0;
-                                    e
-                                }
-                                Unknown::InstrumentRotation(k) => axes[*k].cross(&rp),
-                                _ => Vector3::zeros(),
-                            };
-                            cols.push((*j, c));
-                        }
-                        (rp + s.inst_t - x, 3)
-                    } else {
-                        (p - x, 3)
-                    }
-                }
-                ObsKind::Nest { target } => {
-                    for (axis, c) in centre_cols[*target].iter().enumerate() {
-                        if let Some(j) = c {
-                            let mut e = Vector3::zeros();
-                            e[axis] = -1.0;
-                            cols.push((*j, e));
-                        }
-                    }
-                    (p - s.centres_mm[*target], 3)
-                }
-                ObsKind::Sphere { target } => {
-                    let d = p - s.centres_mm[*target];
-                    let dist = d.norm();
-                    if dist <= 0.0 {
-                        return None;
-                    }
-                    let u = d / dist;
-                    for (_, c) in cols.iter_mut() {
-                        *c = Vector3::new(u.dot(c), 0.0, 0.0);
-                    }
-                    for (axis, c) in centre_cols[*target].iter().enumerate() {
-                        if let Some(j) = c {
-                            cols.push((*j, Vector3::new(-u[axis], 0.0, 0.0)));
-                        }
-                    }
-                    let rho = self.sphere_radius(*target, &s.machine);
-                    (Vector3::new(dist - rho, 0.0, 0.0), 1)
-                }
-            };
-            let w = self.weights.as_ref().map(|w| w[i]);
-            let put = |v: Vector3<Real>| -> Vector3<Real> {
-                match w {
-                    Some(Whiten::M(l)) => l * v,
-                    Some(Whiten::S(k)) => v * k,
-                    None => v,
-                }
-            };
-            let ew = put(e);
-            for k in 0..size {
-                res[row + k] = ew[k];
-            }
-            // column-major: entry (row, j) is at j * m + row
-            for (j, c) in &cols {
-                let cw = put(*c);
-                let at = j * m + row;
-                jm[at..at + size].copy_from_slice(&cw.as_slice()[..size]);
-            }
-        }
+        let cols = Vec::with_capacity(machine_cols.len() + 6);
+        let params: Vec<Param> = machine_cols.iter().map(|(_, p)| *p).collect();
+        let kernel = ParamColumns::new(&s.machine, &params);
+        Some(EvalContext {
+            s,
+            kernel,
+            r,
+            axes,
+            machine_cols,
+            inst_cols,
+            centre_cols,
+            cols,
+        })
+    }
+
+    /// The whitened residuals (`res`, up to 3) and Jacobian rows (`jac`, row-major, `n`
+    /// values per residual, zero where the row does not depend on an unknown: the caller
+    /// passes zeros) of row `i` (an observation, or a length for `i >= data.len()`). Returns
+    /// how many residuals the row has; `None` where the model cannot be evaluated (a probe
+    /// ball at a sphere's centre, two length targets at one place).
+    fn row(
+        &self,
+        ctx: &mut EvalContext,
+        i: usize,
+        pose: (Vector3<Real>, &mut [Vector3<Real>]),
+        res: &mut [Real; 3],
+        jac: &mut [Real],
+    ) -> Option<usize> {
+        let n = self.free.len();
         let nobs = self.data.len();
-        for (li, l) in self.artefacts.lengths.iter().enumerate() {
-            let row = self.layout.offsets[nobs + li];
+        let s = &ctx.s;
+        if i >= nobs {
+            let l = &self.artefacts.lengths[i - nobs];
             let [a, b] = l.between;
             let d = s.centres_mm[a] - s.centres_mm[b];
             let dist = d.norm();
@@ -541,17 +524,144 @@ impl<'a> Problem<'a> {
                 return None;
             }
             let u = d / dist;
-            let k = match self.weights.as_ref().map(|w| w[nobs + li]) {
+            let k = match self.weights.as_ref().map(|w| w[i]) {
                 Some(Whiten::S(k)) => k,
                 _ => 1.0,
             };
-            res[row] = k * (dist - l.length_mm);
+            res[0] = k * (dist - l.length_mm);
             for axis in 0..3 {
-                if let Some(j) = centre_cols[a][axis] {
-                    jac[(row, j)] += k * u[axis];
+                if let Some(j) = ctx.centre_cols[a][axis] {
+                    jac[j] += k * u[axis];
                 }
-                if let Some(j) = centre_cols[b][axis] {
-                    jac[(row, j)] -= k * u[axis];
+                if let Some(j) = ctx.centre_cols[b][axis] {
+                    jac[j] -= k * u[axis];
+                }
+            }
+            return Some(1);
+        }
+        let o = &self.data[i];
+        // the probe point and the machine's columns at this row's pose
+        let (p, machine_values) = pose;
+        // the other columns the row touches (instrument or centre), after the machine's
+        let extra = &mut ctx.cols;
+        extra.clear();
+        let r = &ctx.r;
+        // how the machine's columns (derivatives of the tip) become the row's
+        enum Tip {
+            Same,
+            Turned,
+            Along(Vector3<Real>),
+        }
+        let (e, size, tf) = match &o.kind {
+            ObsKind::Point { point_mm } => {
+                let x = Vector3::from(*point_mm);
+                if self.has_instrument {
+                    let rp = r * p;
+                    for (j, u) in &ctx.inst_cols {
+                        let c = match u {
+                            Unknown::InstrumentTranslation(k) => {
+                                let mut e = Vector3::zeros();
+                                e[*k] = 1.0;
+                                e
+                            }
+                            Unknown::InstrumentRotation(k) => ctx.axes[*k].cross(&rp),
+                            _ => Vector3::zeros(),
+                        };
+                        extra.push((*j, c));
+                    }
+                    (rp + s.inst_t - x, 3, Tip::Turned)
+                } else {
+                    (p - x, 3, Tip::Same)
+                }
+            }
+            ObsKind::Nest { target } => {
+                for (axis, c) in ctx.centre_cols[*target].iter().enumerate() {
+                    if let Some(j) = c {
+                        let mut e = Vector3::zeros();
+                        e[axis] = -1.0;
+                        extra.push((*j, e));
+                    }
+                }
+                (p - s.centres_mm[*target], 3, Tip::Same)
+            }
+            ObsKind::Sphere { target } => {
+                let d = p - s.centres_mm[*target];
+                let dist = d.norm();
+                if dist <= 0.0 {
+                    return None;
+                }
+                let u = d / dist;
+                for (axis, c) in ctx.centre_cols[*target].iter().enumerate() {
+                    if let Some(j) = c {
+                        extra.push((*j, Vector3::new(-u[axis], 0.0, 0.0)));
+                    }
+                }
+                let rho = self.sphere_radius(*target, &s.machine);
+                (Vector3::new(dist - rho, 0.0, 0.0), 1, Tip::Along(u))
+            }
+        };
+        let w = self.weights.as_ref().map(|w| w[i]);
+        let put = |v: Vector3<Real>| -> Vector3<Real> {
+            match w {
+                Some(Whiten::M(l)) => l * v,
+                Some(Whiten::S(k)) => v * k,
+                None => v,
+            }
+        };
+        let ew = put(e);
+        res[..size].copy_from_slice(&ew.as_slice()[..size]);
+        match &tf {
+            Tip::Same => {}
+            Tip::Turned => {
+                for c in machine_values.iter_mut() {
+                    *c = r * *c;
+                }
+            }
+            Tip::Along(u) => {
+                for c in machine_values.iter_mut() {
+                    *c = Vector3::new(u.dot(c), 0.0, 0.0);
+                }
+            }
+        }
+        let machine = ctx
+            .machine_cols
+            .iter()
+            .map(|(j, _)| j)
+            .zip(machine_values.iter());
+        for (j, c) in machine.chain(extra.iter().map(|(j, c)| (j, c))) {
+            let cw = put(*c);
+            for k in 0..size {
+                jac[k * n + j] = cw[k];
+            }
+        }
+        Some(size)
+    }
+
+    /// Residuals and Jacobian (whitened if weighted) at `x`; `None` if the model cannot be
+    /// evaluated there (an invalid machine, non-finite values).
+    pub fn eval(&self, x: &DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)> {
+        let mut ctx = self.context(x)?;
+        let n = self.free.len();
+        let m = self.layout.n_residuals;
+        let mut res = DVector::zeros(m);
+        let mut jac = DMatrix::zeros(m, n);
+        let mut row_jac = vec![0.0; 3 * n];
+        let mut row_res = [0.0; 3];
+        let mut values = vec![Vector3::zeros(); ctx.kernel.len()];
+        let jm = jac.as_mut_slice();
+        for i in 0..self.layout.sizes.len() {
+            row_jac.iter_mut().for_each(|v| *v = 0.0);
+            let tip = match self.data.get(i) {
+                Some(o) => ctx.kernel.eval(&o.joints_rad, &mut values),
+                None => Vector3::zeros(),
+            };
+            let size = self.row(&mut ctx, i, (tip, &mut values), &mut row_res, &mut row_jac)?;
+            let row = self.layout.offsets[i];
+            res.as_mut_slice()[row..row + size].copy_from_slice(&row_res[..size]);
+            // column-major: entry (row, j) is at j * m + row
+            for k in 0..size {
+                for j in 0..n {
+                    jm[j * m + row + k] = row_jac[k * n + j];
                 }
             }
         }
@@ -559,6 +669,94 @@ impl<'a> Problem<'a> {
         // by the machine's plausibility limits): a vectorised pass instead of a branch each
         let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
         (finite(res.as_slice()) && finite(jac.as_slice())).then_some((res, jac))
+    }
+
+    /// The residuals at `x` and the Jacobian's rows in blocks of at most [`BLOCK_ROWS`]
+    /// residuals: `sink(jac, res, rows)` gets each block (`jac` row-major, `n` values per
+    /// row, and writable: the block is the sink's to use). The Jacobian is never held whole.
+    /// `None` if the model cannot be evaluated at `x` or a value is not finite.
+    fn stream_rows(
+        &self,
+        x: &DVector<Real>,
+        mut sink: impl FnMut(&mut [Real], &[Real], usize),
+    ) -> Option<DVector<Real>> {
+        let mut ctx = self.context(x)?;
+        let n = self.free.len();
+        let m = self.layout.n_residuals;
+        let mut res = DVector::zeros(m);
+        let mut blk = vec![0.0; BLOCK_ROWS * n];
+        let mut blk_res = [0.0; BLOCK_ROWS];
+        let mut rows = 0;
+        let mut row_res = [0.0; 3];
+        let total = self.layout.sizes.len();
+        let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
+        // the machine's columns four poses at a time
+        let np = ctx.kernel.len();
+        let mut values = vec![Vector3::zeros(); 4 * np];
+        let mut tips = [Vector3::zeros(); 4];
+        let nobs = self.data.len();
+        for i in 0..total {
+            let l = i % 4;
+            if i < nobs && l == 0 {
+                if i + 4 <= nobs {
+                    let q = |d: usize| self.data[i + d].joints_rad.as_slice();
+                    ctx.kernel
+                        .eval4([q(0), q(1), q(2), q(3)], &mut values, &mut tips);
+                } else {
+                    for d in 0..nobs - i {
+                        tips[d] = ctx.kernel.eval(
+                            &self.data[i + d].joints_rad,
+                            &mut values[d * np..(d + 1) * np],
+                        );
+                    }
+                }
+            }
+            let pose = (tips[l], &mut values[l * np..(l + 1) * np]);
+            let size = self.row(
+                &mut ctx,
+                i,
+                pose,
+                &mut row_res,
+                &mut blk[rows * n..(rows + 3) * n],
+            )?;
+            let at = self.layout.offsets[i];
+            res.as_mut_slice()[at..at + size].copy_from_slice(&row_res[..size]);
+            blk_res[rows..rows + size].copy_from_slice(&row_res[..size]);
+            rows += size;
+            if rows + 3 > BLOCK_ROWS || i + 1 == total {
+                if !(finite(&blk[..rows * n]) && finite(&blk_res[..rows])) {
+                    return None;
+                }
+                sink(&mut blk[..rows * n], &blk_res[..rows], rows);
+                blk[..rows * n].iter_mut().for_each(|v| *v = 0.0);
+                rows = 0;
+            }
+        }
+        Some(res)
+    }
+
+    /// Residuals (whitened if weighted) and the normal equations `J^T J`, `J^T r` at `x`,
+    /// summed over blocks of rows without holding the Jacobian; `None` if the model cannot be
+    /// evaluated there.
+    pub fn normal_equations(&self, x: &DVector<Real>) -> Option<(DVector<Real>, NormalEquations)> {
+        // the leading artefact centres are sparse columns (the free unknowns list them first)
+        let n_sparse = self
+            .free
+            .iter()
+            .take_while(|u| matches!(u, Unknown::TargetCentre { .. }))
+            .count();
+        let mut acc = NormalAccumulator::new(self.free.len(), n_sparse);
+        let res = self.stream_rows(x, |jac, r, rows| acc.add_rows(jac, r, rows))?;
+        Some((res, acc.finish()))
+    }
+
+    /// The triangular factor `R` of the (whitened) Jacobian at `x` (`J = Q R`), by Householder
+    /// reflections block of rows by block of rows ([`RowQr`]) without holding the Jacobian;
+    /// `None` if the model cannot be evaluated there.
+    pub fn r_factor(&self, x: &DVector<Real>) -> Option<DMatrix<Real>> {
+        let mut qr = RowQr::new(self.free.len());
+        self.stream_rows(x, |jac, _, rows| qr.add_rows(jac, rows))?;
+        Some(qr.finish())
     }
 
     /// Whiten every row by a noise model, with the joint Jacobians of the state `s` (fixed
@@ -620,5 +818,270 @@ impl<'a> Problem<'a> {
         }
         self.weights = Some(w);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::observe;
+    use crate::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
+    use crate::identify::solve::{
+        levenberg_marquardt, levenberg_marquardt_normal, r_factor, LmOptions,
+    };
+    use crate::identify::{Length, Target};
+    use crate::test_machines::arm7_like;
+
+    /// A sum of `m` products computed in another order differs from the dense product's by
+    /// at most about `m * eps` times the sum of the terms' magnitudes (`m` is 600 here, so
+    /// about 7e-14); 1e-12 leaves room for the fused multiply-adds of the matrix product.
+    const SUM_TOL: Real = 1e-12;
+
+    /// The 7-axis arm with errors in every parameter (0.05 to 0.3 mm, 0.005 to 0.04 deg).
+    fn truth() -> Machine {
+        let mut m = arm7_like();
+        for (i, p) in ParamSelection::all(7).params().iter().enumerate() {
+            let d = if p.is_angle() {
+                (0.005 + 0.005 * (i % 7) as Real).to_radians()
+            } else {
+                0.05 + 0.03 * (i % 9) as Real
+            };
+            let s = if i % 3 == 0 { -1.0 } else { 1.0 };
+            m = with_param(&m, *p, param_value(&m, *p) + s * d).unwrap();
+        }
+        m
+    }
+
+    /// Three nests, a sphere, a length and reference points: every row kind, and the
+    /// artefacts as the problem sees them (positions unknown).
+    fn artefacts(known: bool) -> Artefacts {
+        let at = |p: [Real; 3]| known.then_some(p);
+        let nests = [
+            [1000.0, 200.0, 300.0],
+            [800.0, -650.0, 150.0],
+            [1050.0, 300.0, 650.0],
+        ];
+        let mut targets: Vec<Target> = nests
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Target {
+                name: format!("n{i}"),
+                kind: TargetKind::Nest,
+                position_mm: at(*p),
+            })
+            .collect();
+        targets.push(Target {
+            name: "s".into(),
+            kind: TargetKind::Sphere { diameter_mm: 25.0 },
+            position_mm: at([1050.0, -200.0, 450.0]),
+        });
+        let d01 = (Vector3::from(nests[0]) - Vector3::from(nests[1])).norm();
+        Artefacts {
+            targets,
+            lengths: vec![Length {
+                between: [0, 1],
+                length_mm: d01,
+                std_mm: 0.001,
+            }],
+            instrument_is_base: false,
+        }
+    }
+
+    fn data() -> Vec<Observation> {
+        let opts = ArtefactSimOptions {
+            postures: 40,
+            reference_points: 40,
+            encoder_noise_arcsec: 2.0,
+            probing_noise_mm: 0.005,
+            seed: 3,
+            ..ArtefactSimOptions::default()
+        };
+        simulate_artefacts(&truth(), &artefacts(true), &opts).unwrap()
+    }
+
+    /// Every candidate unknown (centres first, as `identify` orders them), and the start: the
+    /// nominal machine, the centres 0.3 mm off.
+    fn candidates_and_start(a: &Artefacts) -> (Vec<Unknown>, State) {
+        let mut u: Vec<Unknown> = (0..a.targets.len())
+            .flat_map(|target| (0..3).map(move |axis| Unknown::TargetCentre { target, axis }))
+            .collect();
+        u.extend((0..3).map(Unknown::InstrumentTranslation));
+        u.extend((0..3).map(Unknown::InstrumentRotation));
+        u.extend(
+            ParamSelection::all(7)
+                .params()
+                .iter()
+                .map(|p| Unknown::Machine(*p)),
+        );
+        let known = artefacts(true);
+        let centres = known
+            .targets
+            .iter()
+            .map(|t| Vector3::from(t.position_mm.unwrap()) + Vector3::new(0.3, -0.2, 0.1))
+            .collect();
+        let start = State {
+            machine: arm7_like(),
+            centres_mm: centres,
+            inst_t: Vector3::zeros(),
+            inst_w: [0.0; 3],
+        };
+        (u, start)
+    }
+
+    fn problems<'a>(a: &'a Artefacts, d: &'a [Observation]) -> Vec<Problem<'a>> {
+        let (cands, start) = candidates_and_start(a);
+        let plain = Problem::new(
+            a,
+            d,
+            cands.clone(),
+            start.clone(),
+            Matrix3::identity(),
+            true,
+        );
+        let mut weighted = Problem::new(a, d, cands, start, Matrix3::identity(), true);
+        weighted
+            .set_noise(&NoiseModel {
+                instrument_mm: 0.005,
+                encoder_arcsec: 2.0,
+            })
+            .unwrap();
+        vec![plain, weighted]
+    }
+
+    /// The normal equations summed over blocks of rows (sparse centre columns apart) are the
+    /// dense Jacobian's `J^T J`, `J^T r` and column norms, and the residuals are the same bits.
+    #[test]
+    fn streamed_normal_equations_equal_the_dense_product() {
+        let (a, d) = (artefacts(false), data());
+        for p in problems(&a, &d) {
+            let x = p.x0();
+            let (r, j) = p.eval(&x).unwrap();
+            let (rs, ne) = p.normal_equations(&x).unwrap();
+            assert_eq!(r.len(), p.n_residuals());
+            assert!(r.len() > 400, "{}", r.len());
+            assert!(r
+                .iter()
+                .zip(rs.iter())
+                .all(|(u, v)| u.to_bits() == v.to_bits()));
+            let dense = NormalEquations::from_dense(&j, &r);
+            let n = j.ncols();
+            let (aj, ar) = (j.abs(), r.abs());
+            let bound_a = aj.tr_mul(&aj);
+            let bound_g = aj.tr_mul(&ar);
+            for i in 0..n {
+                let dg = (ne.g[i] - dense.g[i]).abs();
+                assert!(dg <= SUM_TOL * bound_g[i], "g[{i}]: {dg:e}");
+                let dn = (ne.col_norms[i] - dense.col_norms[i]).abs();
+                assert!(dn <= SUM_TOL * dense.col_norms[i], "norm {i}: {dn:e}");
+                for k in 0..n {
+                    let da = (ne.a[(i, k)] - dense.a[(i, k)]).abs();
+                    assert!(da <= SUM_TOL * bound_a[(i, k)], "a[{i}, {k}]: {da:e}");
+                    assert_eq!(ne.a[(i, k)].to_bits(), ne.a[(k, i)].to_bits());
+                }
+            }
+        }
+    }
+
+    /// The triangular factor by Householder row updates has `R^T R = J^T J` to round-off,
+    /// the diagonal of the dense TSQR factor up to signs, and gives the same choice of
+    /// unknowns.
+    #[test]
+    fn streamed_r_factor_equals_the_dense_qr() {
+        let (a, d) = (artefacts(false), data());
+        for p in problems(&a, &d) {
+            let x = p.x0();
+            let (_, j) = p.eval(&x).unwrap();
+            let dense = r_factor(&j);
+            let r = p.r_factor(&x).unwrap();
+            let n = j.ncols();
+            for i in 0..n {
+                for k in 0..i {
+                    assert_eq!(r[(i, k)], 0.0);
+                }
+            }
+            let rr = r.tr_mul(&r);
+            let jj = j.tr_mul(&j);
+            assert!((rr - &jj).norm() <= 1e-13 * j.norm_squared());
+            // R is unique (up to the signs of its rows) up to the first dependent column; after
+            // it, the rows depend on the round-off that the dependent pivot turned
+            let dmax = (0..n).map(|i| dense[(i, i)].abs()).fold(0.0, Real::max);
+            for i in 0..n {
+                let (u, v) = (r[(i, i)].abs(), dense[(i, i)].abs());
+                if v <= 1e-6 * dmax {
+                    assert!(u <= 1e-6 * dmax, "R[{i}, {i}]: {u:e} vs {v:e}");
+                    break;
+                }
+                assert!((u - v).abs() <= 1e-9 * v, "R[{i}, {i}]: {u:e} vs {v:e}");
+            }
+            let values: Vec<Real> = x.iter().copied().collect();
+            let s_new = observe::select(&r, &p.free, &values);
+            let s_old = observe::select(&dense, &p.free, &values);
+            assert_eq!(s_new.free, s_old.free);
+            assert!(
+                s_new.free.len() > 30 && s_new.free.len() < n,
+                "{}",
+                s_new.free.len()
+            );
+        }
+    }
+
+    /// The solver on the streamed normal equations reaches the solution of the solver on the
+    /// dense Jacobian (the previous algorithm) on the free unknowns `identify` would choose,
+    /// to within what the solver's own stopping rules resolve.
+    ///
+    /// Both stop where no step lowers the cost by more than round-off (`4 eps` of it) or the
+    /// cost stops decreasing, so either stops anywhere within `|J dx|^2 <~ 4 eps |r|^2` of the
+    /// minimum: `|dx_k| <~ std_k sqrt(4 eps m)`, about 5e-7 standard uncertainties for the
+    /// 521 residuals here (the two differ by a few 1e-8 mm on the centres). Two orders of
+    /// summation may differ by twice that; the bound asserted is 1e-5 standard uncertainties.
+    /// (On the benchmark's 3,000 rows the two agree to 3e-14 mm.)
+    #[test]
+    fn streamed_solution_equals_the_dense_solution() {
+        let (a, d) = (artefacts(false), data());
+        // the unweighted problem (the whitened rows are checked above)
+        for full in problems(&a, &d).into_iter().take(1) {
+            let x_all = full.x0();
+            let r = full.r_factor(&x_all).unwrap();
+            let values: Vec<Real> = x_all.iter().copied().collect();
+            let sel = observe::select(&r, &full.free, &values);
+            let free: Vec<Unknown> = sel.free.iter().map(|i| full.free[*i]).collect();
+            let mut p = Problem::new(&a, &d, free, full.base.clone(), full.r0, true);
+            p.weights = full.weights.clone();
+            let lm = LmOptions::default();
+            let dense =
+                levenberg_marquardt(|x| p.eval(x), |x| p.residuals(x), p.x0(), &lm).unwrap();
+            let streamed = levenberg_marquardt_normal(
+                |x| p.normal_equations(x),
+                |x| p.residuals(x),
+                p.x0(),
+                &lm,
+            )
+            .unwrap();
+            assert!(
+                dense.converged && streamed.converged,
+                "{} ({} it) | {} ({} it)",
+                dense.reason,
+                dense.iterations,
+                streamed.reason,
+                streamed.iterations
+            );
+            // the start is 0.1 to 0.5 mm off: the solution moved
+            let moved = (&dense.x - p.x0()).amax();
+            assert!(moved > 1e-2, "{moved}");
+            // standard uncertainties from the dense Jacobian at the solution
+            let jj = dense.jacobian.tr_mul(&dense.jacobian);
+            let inv = jj.try_inverse().unwrap();
+            let dof = (dense.residuals.len() - p.free.len()) as Real;
+            let s2 = if p.weights.is_some() {
+                1.0
+            } else {
+                dense.residuals.norm_squared() / dof
+            };
+            for (k, u) in p.free.iter().enumerate() {
+                let std = (s2 * inv[(k, k)]).sqrt();
+                let dx = (dense.x[k] - streamed.x[k]).abs();
+                assert!(dx <= 1e-5 * std, "{}: {dx:e} (std {std:e})", u.name(&a));
+            }
+        }
     }
 }

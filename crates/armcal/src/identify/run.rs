@@ -4,7 +4,7 @@
 use super::model::{ParamSelection, Problem, State, Unknown};
 use super::observe::{self, describe};
 use super::solve::{
-    levenberg_marquardt, normal_matrix, r_factor, r_from_normal, svd_square, LmOptions,
+    levenberg_marquardt_normal_from, r_factor, r_from_normal, svd_square, LmOptions,
 };
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
@@ -175,9 +175,9 @@ fn start_state(
     has_instrument: bool,
 ) -> Result<(State, Matrix3<Real>), IdentifyError> {
     let chain = Chain::new(nominal);
-    let pts: Vec<Vector3<Real>> = data
-        .iter()
-        .map(|o| Vector3::from(chain.fk(&o.joints_rad)))
+    let pts: Vec<Vector3<Real>> = super::model::probe_points(&chain, data)
+        .into_iter()
+        .map(Vector3::from)
         .collect();
     let mut centres = Vec::with_capacity(artefacts.targets.len());
     for (t, tg) in artefacts.targets.iter().enumerate() {
@@ -273,7 +273,7 @@ pub fn identify(
         .filter(|o| matches!(o.kind, ObsKind::Point { .. }))
         .count();
     let has_instrument = n_points > 0 && !artefacts.instrument_is_base;
-    let (mut start, _) = start_state(nominal, artefacts, data, has_instrument)?;
+    let (mut start, r0_nominal) = start_state(nominal, artefacts, data, has_instrument)?;
     // Sphere rows are the least forgiving of a poor start (a model off by more than the
     // sphere's radius puts its points anywhere around it): with other rows to lean on, solve
     // without the spheres first and start from there.
@@ -281,15 +281,19 @@ pub fn identify(
         .iter()
         .filter(|o| matches!(o.kind, ObsKind::Sphere { .. }))
         .count();
-    let init_machine = if sphere_rows > 0
+    let presolved = if sphere_rows > 0
         && sphere_rows < data.len()
         && spheres_off_at_start(nominal, artefacts, data, &start)
     {
-        presolve_without_spheres(nominal, artefacts, data, opts).unwrap_or_else(|| nominal.clone())
+        presolve_without_spheres(nominal, artefacts, data, opts)
     } else {
-        nominal.clone()
+        None
     };
-    let (init, r0) = start_state(&init_machine, artefacts, data, has_instrument)?;
+    // from the nominal machine, the start values are the ones just found
+    let (init, r0) = match &presolved {
+        Some(m) => start_state(m, artefacts, data, has_instrument)?,
+        None => (start.clone(), r0_nominal),
+    };
     // the artefacts' and the instrument's start values are the ones found there; the machine's
     // nominal values stay the nominal machine's (what held parameters are held at)
     start.centres_mm = init.centres_mm.clone();
@@ -395,18 +399,25 @@ pub fn identify(
         for _round in 0..3 {
             full.base = current.clone();
             let x_all = full.x0();
-            let (_, j_all) = full.eval(&x_all).ok_or_else(|| {
+            let cannot = || {
                 bad(
                     "the model cannot be evaluated (a probe ball at a sphere's centre, or \
                      non-finite values)",
                 )
-            })?;
+            };
             // a first choice from the normal matrix (cheap); the choice that stands is made
-            // on the accurate factor
+            // on the accurate factor (Householder, block of rows by block of rows); neither
+            // holds the Jacobian
+            // the normal equations of all candidates at the start: the solver's first
+            // evaluation is a part of them when the state it starts from is this one
+            let mut at_start = None;
             let r_all = if chosen.is_none() {
-                r_from_normal(&normal_matrix(&j_all))
+                let (res, ne) = full.normal_equations(&x_all).ok_or_else(cannot)?;
+                let r = r_from_normal(&ne.a);
+                at_start = Some((res, ne));
+                r
             } else {
-                r_factor(&j_all)
+                full.r_factor(&x_all).ok_or_else(cannot)?
             };
             let selection = observe::select(&r_all, &candidates, x_all.as_slice());
             let mut free: Vec<Unknown> = selection.free.iter().map(|i| candidates[*i]).collect();
@@ -440,9 +451,23 @@ pub fn identify(
                 ));
             }
             // held unknowns go back to their nominal values
+            let mut moved = false;
             for u in candidates.iter().filter(|u| !free.contains(u)) {
+                moved |= current.get(*u).to_bits() != start.get(*u).to_bits();
                 current = set_unknown(&current, *u, start.get(*u))?;
             }
+            // where nothing moved, the free unknowns' normal equations at the start are a
+            // part of all the candidates'
+            let first = match at_start.take() {
+                Some((res, ne)) if !moved => {
+                    let idx: Vec<usize> = free
+                        .iter()
+                        .filter_map(|u| candidates.iter().position(|c| c == u))
+                        .collect();
+                    (idx.len() == free.len()).then(|| (res, ne.select(&idx)))
+                }
+                _ => None,
+            };
             let mut problem = Problem::new(
                 artefacts,
                 data,
@@ -453,12 +478,17 @@ pub fn identify(
             );
             problem.weights = weights.clone();
             let x0 = problem.x0();
-            // the previous round's solution is replaced by this one: free its Jacobian (the
-            // largest thing a run holds: 8 bytes x residuals x unknowns) before this round
-            // builds its own
+            // the solver works on the normal equations summed over blocks of rows: the
+            // Jacobian (8 bytes x residuals x unknowns) is never held whole
             drop(outcome.take());
-            let sol = levenberg_marquardt(|x| problem.eval(x), |x| problem.residuals(x), x0, &lm)
-                .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+            let sol = levenberg_marquardt_normal_from(
+                |x| problem.normal_equations(x),
+                |x| problem.residuals(x),
+                x0,
+                first,
+                &lm,
+            )
+            .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
             current = problem.state(&sol.x)?;
             chosen = Some(free);
             outcome = Some((problem, sol, selection));
@@ -495,10 +525,14 @@ pub fn identify(
                 let sub = DMatrix::from_fn(r_all.nrows(), idx.len(), |i, k| r_all[(i, idx[k])]);
                 r_factor(&sub)
             }
-            None => match normal_matrix(&sol.jacobian).cholesky() {
-                Some(c) => c.l().transpose(),
-                None => r_factor(&sol.jacobian),
-            },
+            None => {
+                let cannot = || bad("the model cannot be evaluated at the solution");
+                let (_, ne) = problem.normal_equations(&sol.x).ok_or_else(cannot)?;
+                match ne.a.cholesky() {
+                    Some(c) => c.l().transpose(),
+                    None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
+                }
+            }
         };
         let norms: Vec<Real> = (0..n_free)
             .map(|k| r.column(k).norm().max(Real::MIN_POSITIVE))

@@ -6,8 +6,9 @@
 //! `Z_k, Y_k', X_k'`; `alpha, dalpha` turn about `X_(k+1)` through `o_(k+1)`. Units: mm per rad
 //! for angles, mm per mm for lengths. Checked against central finite differences in the tests.
 
-use super::fk::Chain;
-use crate::conventions::Real;
+use super::fk::{sin_cos, Chain};
+use super::lanes::Lanes;
+use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, OMatrix, Vector3, U3};
 
@@ -244,6 +245,300 @@ pub fn param_column(m: &Machine, f: &super::Frames, p: Param) -> Vector3<Real> {
     }
 }
 
+/// The parameter columns of many poses of one machine, for a fixed list of parameters: what
+/// [`param_column`] gives from [`Chain::frames`], computed in one pass per pose that keeps
+/// only what the columns read (no [`super::Frames`] to fill and copy, no per-column look-up
+/// of the machine). Every value is computed by the same operations in the same order as
+/// `frames` and `param_column`, so the columns are the same bits (the tests check it).
+#[derive(Debug, Clone)]
+pub(crate) struct ParamColumns {
+    n: usize,
+    /// Per link: theta offset, (a, b, d), cos and sin of alpha + dalpha.
+    links: [(Real, [Real; 3], Real, Real); MAX_JOINTS],
+    tip: Vector3<Real>,
+    base_r: Matrix3<Real>,
+    base_t: Vector3<Real>,
+    /// The axes of the base rotation unknowns (rx, ry, rz).
+    base_axes: [Vector3<Real>; 3],
+    params: Vec<Param>,
+}
+
+impl ParamColumns {
+    /// Prepare the columns of `params` for machine `m`.
+    pub(crate) fn new(m: &Machine, params: &[Param]) -> Self {
+        let mut links = [(0.0, [0.0; 3], 1.0, 0.0); MAX_JOINTS];
+        for (c, l) in links.iter_mut().zip(m.links()) {
+            // as `Chain::new`
+            let beta = l.alpha_rad + l.dalpha_rad;
+            *c = (
+                l.theta_offset_rad,
+                [l.a_mm, l.b_mm, l.d_mm],
+                beta.cos(),
+                beta.sin(),
+            );
+        }
+        // as `param_column` for `Param::BaseRotation`
+        let [_, ry, rz] = m.base().rotation_rad;
+        let rot_z = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), rz);
+        let rot_y = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), ry);
+        let base_axes = [
+            rot_z * rot_y * Vector3::x(),
+            rot_z * Vector3::y(),
+            Vector3::z(),
+        ];
+        ParamColumns {
+            n: m.dof().min(MAX_JOINTS),
+            links,
+            tip: Vector3::from(m.probe().tip_mm),
+            base_r: m.base().rotation(),
+            base_t: Vector3::from(m.base().translation_mm),
+            base_axes,
+            params: params.to_vec(),
+        }
+    }
+
+    /// The number of parameters (columns per pose).
+    pub(crate) fn len(&self) -> usize {
+        self.params.len()
+    }
+
+    /// The tip (mm) at `joints_rad` and the columns of the parameters, in their order, into
+    /// `out` (which must hold one per parameter). Angles beyond the machine's joints are
+    /// ignored; missing ones count as zero (as in [`Chain::frames`]).
+    pub(crate) fn eval(&self, joints_rad: &[Real], out: &mut [Vector3<Real>]) -> Vector3<Real> {
+        let n = self.n;
+        let mut s = [0.0; MAX_JOINTS];
+        let mut c = [0.0; MAX_JOINTS];
+        for k in 0..n {
+            let q = joints_rad.get(k).copied().unwrap_or(0.0);
+            (s[k], c[k]) = sin_cos(q + self.links[k].0);
+        }
+        let tip = self.lanes::<Real>(&s, &c, &mut OnePose(out));
+        Vector3::from(tip)
+    }
+
+    /// [`ParamColumns::eval`] of four poses at once, one per lane of the AVX2 registers where
+    /// the CPU has them (the same IEEE operations in the same order: the same bits): the
+    /// columns of pose `l` go to `out[l * len()..(l + 1) * len()]`, its tip to `tips[l]`.
+    pub(crate) fn eval4(
+        &self,
+        joints_rad: [&[Real]; 4],
+        out: &mut [Vector3<Real>],
+        tips: &mut [Vector3<Real>; 4],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `eval4_avx2` only needs AVX2, which the CPU was just seen to have.
+            unsafe { self.eval4_avx2(joints_rad, out, tips) };
+            return;
+        }
+        let np = self.params.len();
+        for (l, q) in joints_rad.iter().enumerate() {
+            tips[l] = self.eval(q, &mut out[l * np..(l + 1) * np]);
+        }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn eval4_avx2(
+        &self,
+        joints_rad: [&[Real]; 4],
+        out: &mut [Vector3<Real>],
+        tips: &mut [Vector3<Real>; 4],
+    ) {
+        use super::lanes::{avx2::F64x4, sin_cos_kernel};
+        let n = self.n;
+        let np = self.params.len();
+        let x: [[Real; 4]; MAX_JOINTS] = std::array::from_fn(|k| {
+            std::array::from_fn(|l| {
+                if k < n {
+                    joints_rad[l].get(k).copied().unwrap_or(0.0) + self.links[k].0
+                } else {
+                    0.0
+                }
+            })
+        });
+        // NaN compares false: such poses take the scalar path with its fallback
+        let in_range = x[..n]
+            .iter()
+            .flatten()
+            .fold(true, |ok, v| ok & (v.abs() < 1e5));
+        if !in_range {
+            for (l, q) in joints_rad.iter().enumerate() {
+                tips[l] = self.eval(q, &mut out[l * np..(l + 1) * np]);
+            }
+            return;
+        }
+        let mut s = [F64x4::splat(0.0); MAX_JOINTS];
+        let mut c = [F64x4::splat(0.0); MAX_JOINTS];
+        for k in 0..n {
+            (s[k], c[k]) = sin_cos_kernel(F64x4::from_array(x[k]));
+        }
+        let tip = self.lanes::<F64x4>(&s, &c, &mut FourPoses { out, np });
+        let tip = tip.map(F64x4::to_array);
+        for (l, t) in tips.iter_mut().enumerate() {
+            *t = Vector3::new(tip[0][l], tip[1][l], tip[2][l]);
+        }
+    }
+
+    /// The frames and columns of one pose per lane from the joints' sines and cosines (of
+    /// `theta + theta0`): `put(i, column)` for every parameter `i`; returns the tip. The
+    /// operations are those of `Chain::frames`, `param_column` and nalgebra's `Vector3`
+    /// arithmetic, in their order.
+    // no closures inside: a closure is compiled without the AVX2 of its caller, and its
+    // vector operations would become calls
+    #[inline(always)]
+    fn lanes<V: Lanes>(
+        &self,
+        s: &[V; MAX_JOINTS],
+        c: &[V; MAX_JOINTS],
+        put: &mut impl ColumnSink<V>,
+    ) -> [V; 3] {
+        let k = V::splat;
+        let n = self.n;
+        let zero = [k(0.0); 3];
+        let mut origin = [zero; MAX_JOINTS + 1];
+        let mut xs = [zero; MAX_JOINTS];
+        let mut ys = [zero; MAX_JOINTS];
+        let mut zs = [zero; MAX_JOINTS];
+        let m = &self.base_r;
+        let mut x = [k(m[(0, 0)]), k(m[(1, 0)]), k(m[(2, 0)])];
+        let mut y = [k(m[(0, 1)]), k(m[(1, 1)]), k(m[(2, 1)])];
+        let mut z = [k(m[(0, 2)]), k(m[(1, 2)]), k(m[(2, 2)])];
+        origin[0] = [k(self.base_t.x), k(self.base_t.y), k(self.base_t.z)];
+        for j in 0..n {
+            let (_, t, cb, sb) = self.links[j];
+            let (sj, cj) = (s[j], c[j]);
+            let xt = [
+                x[0] * cj + y[0] * sj,
+                x[1] * cj + y[1] * sj,
+                x[2] * cj + y[2] * sj,
+            ];
+            let yt = [
+                y[0] * cj - x[0] * sj,
+                y[1] * cj - x[1] * sj,
+                y[2] * cj - x[2] * sj,
+            ];
+            xs[j] = xt;
+            ys[j] = yt;
+            zs[j] = z;
+            let o = origin[j];
+            let (ta, tb, td) = (k(t[0]), k(t[1]), k(t[2]));
+            origin[j + 1] = [
+                o[0] + xt[0] * ta + yt[0] * tb + z[0] * td,
+                o[1] + xt[1] * ta + yt[1] * tb + z[1] * td,
+                o[2] + xt[2] * ta + yt[2] * tb + z[2] * td,
+            ];
+            let (cb, sb) = (k(cb), k(sb));
+            let y1 = [
+                yt[0] * cb + z[0] * sb,
+                yt[1] * cb + z[1] * sb,
+                yt[2] * cb + z[2] * sb,
+            ];
+            let z1 = [
+                z[0] * cb - yt[0] * sb,
+                z[1] * cb - yt[1] * sb,
+                z[2] * cb - yt[2] * sb,
+            ];
+            x = xt;
+            y = y1;
+            z = z1;
+        }
+        let (t0, t1, t2) = (k(self.tip.x), k(self.tip.y), k(self.tip.z));
+        let on = origin[n];
+        let tip = [
+            on[0] + (x[0] * t0 + y[0] * t1 + z[0] * t2),
+            on[1] + (x[1] * t0 + y[1] * t1 + z[1] * t2),
+            on[2] + (x[2] * t0 + y[2] * t1 + z[2] * t2),
+        ];
+        let base_t = [k(self.base_t.x), k(self.base_t.y), k(self.base_t.z)];
+        for (i, p) in self.params.iter().enumerate() {
+            let v = match *p {
+                Param::Link(j, lp) => {
+                    let j = j.min(n.max(1) - 1);
+                    match lp {
+                        LinkParam::ThetaOffset => cross3(zs[j], sub3(tip, origin[j])),
+                        LinkParam::D => zs[j],
+                        LinkParam::B => ys[j],
+                        LinkParam::A => xs[j],
+                        LinkParam::Alpha | LinkParam::DAlpha => {
+                            cross3(xs[j], sub3(tip, origin[j + 1]))
+                        }
+                    }
+                }
+                Param::Tip(0) => x,
+                Param::Tip(1) => y,
+                Param::Tip(_) => z,
+                Param::BaseTranslation(a) => {
+                    let mut e = zero;
+                    e[a.min(2)] = k(1.0);
+                    e
+                }
+                Param::BaseRotation(a) => {
+                    let ax = self.base_axes[a.min(2)];
+                    cross3([k(ax.x), k(ax.y), k(ax.z)], sub3(tip, base_t))
+                }
+            };
+            put.put(i, v);
+        }
+        tip
+    }
+}
+
+/// Where [`ParamColumns`] puts the columns (a trait, not a closure: a closure is compiled
+/// without the AVX2 of its caller).
+trait ColumnSink<V> {
+    fn put(&mut self, i: usize, v: [V; 3]);
+}
+
+/// The columns of one pose.
+struct OnePose<'a>(&'a mut [Vector3<Real>]);
+
+impl ColumnSink<Real> for OnePose<'_> {
+    #[inline(always)]
+    fn put(&mut self, i: usize, v: [Real; 3]) {
+        self.0[i] = Vector3::from(v);
+    }
+}
+
+/// The columns of four poses, one per lane: pose `l`'s at `out[l * np..]`.
+#[cfg(target_arch = "x86_64")]
+struct FourPoses<'a> {
+    out: &'a mut [Vector3<Real>],
+    np: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl ColumnSink<super::lanes::avx2::F64x4> for FourPoses<'_> {
+    #[inline(always)]
+    fn put(&mut self, i: usize, v: [super::lanes::avx2::F64x4; 3]) {
+        let (a, b, c) = (v[0].to_array(), v[1].to_array(), v[2].to_array());
+        let np = self.np;
+        self.out[i] = Vector3::new(a[0], b[0], c[0]);
+        self.out[np + i] = Vector3::new(a[1], b[1], c[1]);
+        self.out[2 * np + i] = Vector3::new(a[2], b[2], c[2]);
+        self.out[3 * np + i] = Vector3::new(a[3], b[3], c[3]);
+    }
+}
+
+/// `a - b` per lane.
+#[inline(always)]
+fn sub3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `a x b` per lane, in the order of nalgebra's `Vector3::cross`.
+#[inline(always)]
+fn cross3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -296,6 +591,48 @@ mod tests {
                     - Vector3::from(Chain::new(&mm).fk(&q)))
                     / (2.0 * h);
                 assert!((fd - col).norm() < FD_TOL, "{}: {fd} vs {col}", p.name());
+            }
+        }
+    }
+
+    /// The one-pass columns are the bits of `frames` + `param_column`, for 6 and 7 axes and
+    /// every parameter (base pose included).
+    #[test]
+    fn param_columns_are_bit_identical_to_param_column() {
+        let m7 = crate::test_machines::arm7_like()
+            .with_base(Pose::from_deg([10.0, 20.0, -30.0], [1.0, -2.0, 30.0]))
+            .unwrap();
+        for m in [test_machine(), m7] {
+            let c = Chain::new(&m);
+            let params = Param::all(m.dof());
+            let kernel = ParamColumns::new(&m, &params);
+            let mut out = vec![Vector3::zeros(); params.len()];
+            for i in 0..20 {
+                let q: Vec<Real> = (0..m.dof())
+                    .map(|k| ((i * 7 + k * 3) as Real * 0.37).sin() * 2.5)
+                    .collect();
+                let tip = kernel.eval(&q, &mut out);
+                // four poses at once (this one in lane 2): the same bits
+                let q1: Vec<Real> = q.iter().map(|v| v * 0.5 - 0.1).collect();
+                let mut out4 = vec![Vector3::zeros(); 4 * params.len()];
+                let mut tips = [Vector3::zeros(); 4];
+                kernel.eval4([&q1, &q1, &q, &q1], &mut out4, &mut tips);
+                assert_eq!(tips[2].map(Real::to_bits), tip.map(Real::to_bits));
+                let np = params.len();
+                for (a, b) in out4[2 * np..3 * np].iter().zip(&out) {
+                    assert_eq!(a.map(Real::to_bits), b.map(Real::to_bits));
+                }
+                let f = c.frames(&q);
+                assert_eq!(tip.map(Real::to_bits), f.tip.map(Real::to_bits));
+                for (p, col) in params.iter().zip(&out) {
+                    let want = param_column(&m, &f, *p);
+                    assert_eq!(
+                        col.map(Real::to_bits),
+                        want.map(Real::to_bits),
+                        "{}",
+                        p.name()
+                    );
+                }
             }
         }
     }
