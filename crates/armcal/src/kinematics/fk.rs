@@ -18,7 +18,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use super::lanes::{sin_cos_kernel, Fused, Lanes, Scalar};
+use super::lanes::{sin_cos_kernel_n, Fused, Lanes, Scalar};
 use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, Vector3};
@@ -37,7 +37,7 @@ pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
     if x.is_nan() || x.abs() >= KERNEL_LIMIT_RAD {
         return x.sin_cos();
     }
-    let ([s], [c]) = sin_cos_kernel([x]);
+    let ([s], [c]) = sin_cos_kernel_n([x]);
     (s, c)
 }
 
@@ -207,12 +207,12 @@ impl Chain {
             for k in 0..N {
                 v[k] = V::splat(x[k]);
             }
-            (s, c) = sin_cos_kernel(v);
+            (s, c) = sin_cos_kernel_n(v);
         } else {
             // an angle the kernel does not take: each angle on its own
             for k in 0..N {
                 let (sk, ck) = if x[k].abs() < KERNEL_LIMIT_RAD {
-                    let ([sk], [ck]) = sin_cos_kernel([V::splat(x[k])]);
+                    let ([sk], [ck]) = sin_cos_kernel_n([V::splat(x[k])]);
                     (sk, ck)
                 } else {
                     let (sk, ck) = x[k].sin_cos();
@@ -306,7 +306,7 @@ impl Chain {
                     for j in 0..N {
                         x[j] = Pair(x0[j], x1[j]);
                     }
-                    let (s, c) = sin_cos_kernel(x);
+                    let (s, c) = sin_cos_kernel_n(x);
                     let [px, py, pz] = point(&k8, |j| (s[j], c[j]));
                     avx2::store_points([px.0, py.0, pz.0], o0);
                     avx2::store_points([px.1, py.1, pz.1], o1);
@@ -336,7 +336,7 @@ impl Chain {
     ) {
         match avx2_angles(k, cq) {
             Some(x) => {
-                let (s, c) = sin_cos_kernel(x);
+                let (s, c) = sin_cos_kernel_n(x);
                 super::lanes::avx2::store_points(point(k, |j| (s[j], c[j])), co);
             }
             None => self.one_by_one::<N>(cq, co),
@@ -642,7 +642,7 @@ mod tests {
         let n = 200_000;
         for i in 0..=n {
             let x = -40.0 + 80.0 * i as Real / n as Real;
-            let ([s], [c]) = sin_cos_kernel([Fused(x)]);
+            let ([s], [c]) = sin_cos_kernel_n([Fused(x)]);
             let (s0, c0) = x.sin_cos();
             worst_fused = worst_fused.max((s.0 - s0).abs()).max((c.0 - c0).abs());
         }

@@ -135,7 +135,7 @@ impl Scalar for Fused {
 // the fdlibm coefficients are kept exactly as published
 #[allow(clippy::excessive_precision)]
 #[inline(always)]
-pub(crate) fn sin_cos_kernel<V: Lanes, const N: usize>(x: [V; N]) -> ([V; N], [V; N]) {
+pub(crate) fn sin_cos_kernel_n<V: Lanes, const N: usize>(x: [V; N]) -> ([V; N], [V; N]) {
     const PIO2_1: Real = 1.570_796_326_734_125_614_17e+00;
     const PIO2_1T: Real = 6.077_100_506_506_192_249_32e-11;
     const S1: Real = -1.666_666_666_666_663_243_48e-01;
@@ -203,6 +203,13 @@ pub(crate) fn sin_cos_kernel<V: Lanes, const N: usize>(x: [V; N]) -> ([V; N], [V
         (sin[i], cos[i]) = V::quadrant(t[i], s[i], c[i]);
     }
     (sin, cos)
+}
+
+/// [`sin_cos_kernel_n`] of one angle (one value of `V`).
+#[inline(always)]
+pub(crate) fn sin_cos_kernel<V: Lanes>(x: V) -> (V, V) {
+    let ([s], [c]) = sin_cos_kernel_n([x]);
+    (s, c)
 }
 
 /// Two independent sets of lanes computed side by side (two blocks of poses): the kernel's
@@ -333,6 +340,29 @@ pub(crate) mod avx2 {
                 }
             }
         };
+    }
+
+    four_lanes!(
+        /// Four lanes, multiply-adds rounded apart, as [`Real`](crate::conventions::Real):
+        /// for functions compiled with AVX2 (the parameter columns of `jacobian.rs`, which
+        /// give the bits of `Chain::frames`).
+        F64x4,
+        fused: false
+    );
+
+    impl F64x4 {
+        /// Lanes from an array (lane 0 first).
+        #[inline(always)]
+        pub(crate) fn from_array(a: [Real; 4]) -> Self {
+            unsafe { F64x4(_mm256_loadu_pd(a.as_ptr())) }
+        }
+        /// The lanes as an array (lane 0 first).
+        #[inline(always)]
+        pub(crate) fn to_array(self) -> [Real; 4] {
+            let mut a = [0.0; 4];
+            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
+        }
     }
 
     four_lanes!(
