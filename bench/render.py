@@ -433,11 +433,17 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
               f"| pybotics `optimize_accuracy` + `least_squares` | {pyb['s']:.1f} s ({pyb['cpu_s']:.1f} s CPU) | {pyb['rms_mm']:.5f} |",
               "", f"pybotics / armcal: **{pyb['cpu_s'] / pyb['armcal_one_thread_s']:,.0f} times** (pybotics' CPU "
               f"time, which the shared machine does not inflate, against armcal's best wall time); from "
-              f"{pyb['start_rms_mm']:.3f} mm at the nominal model both reach the same fit (to 0.1 %).", ""]
+              f"{pyb['start_rms_mm']:.3f} mm at the nominal model, pybotics ends "
+              f"{100 * (pyb['rms_mm'] / pyb['armcal_rms_mm'] - 1):.1f} % above armcal's RMS, after "
+              f"{pyb['nfev']} evaluations of its model (finite differences included). Its path, and so "
+              "its time, varies between runs: in the run of 16 December (the same points but for "
+              "rounding, as armcal's FK did not yet fuse multiply-adds) it stopped after 38 "
+              "evaluations, 14.5 s CPU, 0.09 % above armcal.", ""]
 
     if pyb:
         head.append(f"* pybotics' calibration on {pyb['rows']} instrument points: {pyb['cpu_s']:.1f} s CPU against "
-                    f"armcal's {pyb['armcal_one_thread_s'] * 1e3:.1f} ms, the same fit.")
+                    f"armcal's {pyb['armcal_one_thread_s'] * 1e3:.1f} ms; pybotics' RMS "
+                    f"{100 * (pyb['rms_mm'] / pyb['armcal_rms_mm'] - 1):.1f} % above armcal's.")
     L += ["## Monte Carlo", ""]
     if mc_a:
         t = mc_a["timing"]
