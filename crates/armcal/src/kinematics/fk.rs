@@ -18,7 +18,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use super::lanes::{sin_cos_kernel_n, Fused, Lanes, Scalar};
+use super::lanes::{sin_cos_kernel, sin_cos_kernel_n, Fused, Lanes, Scalar};
 use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
 use nalgebra::{Matrix3, Vector3};
@@ -37,8 +37,7 @@ pub(crate) fn sin_cos(x: Real) -> (Real, Real) {
     if x.is_nan() || x.abs() >= KERNEL_LIMIT_RAD {
         return x.sin_cos();
     }
-    let ([s], [c]) = sin_cos_kernel_n([x]);
-    (s, c)
+    sin_cos_kernel(x)
 }
 
 /// The constant part of one link, in the kernel's number type (`f64`, or four lanes of it).

@@ -63,6 +63,8 @@ impl Lanes for Real {
 /// One `f64` whose multiply-adds are fused (`f64::mul_add`, one rounding). Only fast inside
 /// functions compiled with the `fma` target feature, which `Chain::fk` calls once the CPU
 /// was seen to have it; elsewhere `f64::mul_add` is a correct but slow library call.
+// only the x86-64 paths (and the tests) fuse
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[derive(Clone, Copy)]
 pub(crate) struct Fused(pub(crate) Real);
 
@@ -214,6 +216,8 @@ pub(crate) fn sin_cos_kernel<V: Lanes>(x: V) -> (V, V) {
 
 /// Two independent sets of lanes computed side by side (two blocks of poses): the kernel's
 /// dependent chains of two blocks interleave, which hides their latency.
+// only the x86-64 batch pairs its blocks
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[derive(Clone, Copy)]
 pub(crate) struct Pair<V>(pub(crate) V, pub(crate) V);
 
