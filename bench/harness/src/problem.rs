@@ -1,6 +1,7 @@
-//! The identification problem of `crates/armcal/benches/identify.rs`, the same arm, artefacts,
-//! simulation and seed (the bench's `common::arm7` and `common::with_errors` are repeated here
-//! because benches are not a library), and its export as JSON for the scipy reference.
+//! The identification problem of `crates/armcal/benches/identify.rs` (its `common::artefacts` and
+//! `common::data`, with `common::arm7` and `common::with_errors`: the same arm, artefacts, simulation
+//! and seed, repeated here because benches are not a library), and its export as JSON for the
+//! scipy reference.
 
 use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
 use armcal::identify::{

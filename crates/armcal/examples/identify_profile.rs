@@ -7,53 +7,9 @@
 #[path = "../benches/common/mod.rs"]
 mod common;
 
-use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
-use armcal::identify::{identify, Artefacts, IdentifyOptions, Length, Target, TargetKind};
+use armcal::identify::{identify, IdentifyOptions};
 use std::io::Write;
 use std::time::Instant;
-
-fn artefacts(with_positions: bool) -> Artefacts {
-    let pos = |p: [f64; 3]| with_positions.then_some(p);
-    let nests = [
-        [800.0, 200.0, 100.0],
-        [700.0, -400.0, -50.0],
-        [1000.0, 300.0, 350.0],
-        [500.0, 500.0, 0.0],
-    ];
-    let mut targets: Vec<Target> = nests
-        .iter()
-        .enumerate()
-        .map(|(i, p)| Target {
-            name: format!("n{i}"),
-            kind: TargetKind::Nest,
-            position_mm: pos(*p),
-        })
-        .collect();
-    targets.push(Target {
-        name: "s".into(),
-        kind: TargetKind::Sphere { diameter_mm: 25.0 },
-        position_mm: pos([900.0, -100.0, 200.0]),
-    });
-    let d = |a: [f64; 3], b: [f64; 3]| {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    };
-    Artefacts {
-        targets,
-        lengths: vec![
-            Length {
-                between: [0, 1],
-                length_mm: d(nests[0], nests[1]),
-                std_mm: 0.001,
-            },
-            Length {
-                between: [2, 3],
-                length_mm: d(nests[2], nests[3]),
-                std_mm: 0.001,
-            },
-        ],
-        instrument_is_base: false,
-    }
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -64,15 +20,8 @@ fn main() {
         .unwrap_or(1);
     let nominal = common::arm7();
     let truth = common::with_errors(&nominal);
-    let opts_sim = ArtefactSimOptions {
-        postures: rows / 5,
-        encoder_noise_arcsec: 2.0,
-        probing_noise_mm: 0.005,
-        seed: 7,
-        ..ArtefactSimOptions::default()
-    };
-    let data = simulate_artefacts(&truth, &artefacts(true), &opts_sim).expect("simulation");
-    let art = artefacts(false);
+    let data = common::data(&truth, rows);
+    let art = common::artefacts(false);
     let opts = IdentifyOptions::all(7);
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

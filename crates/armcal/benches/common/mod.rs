@@ -1,6 +1,8 @@
 //! What the benches share: the ROMER geometry of `machines/romer-infinite-2.0.toml`, inlined
 //! because benches do no IO.
 
+use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
+use armcal::identify::{Artefacts, Length, Observation, Target, TargetKind};
 use armcal::machine::{Link, Machine, Pose, Probe};
 
 #[allow(dead_code)]
@@ -90,4 +92,64 @@ pub fn with_errors(m: &Machine) -> Machine {
         out = with_param(&out, *p, v + s * d).expect("valid");
     }
     out
+}
+
+/// The identification benchmark's artefacts: four nests, a 25 mm sphere and two calibrated
+/// lengths (mm); their positions only `with_positions` (the simulation's truth).
+#[allow(dead_code)]
+pub fn artefacts(with_positions: bool) -> Artefacts {
+    let pos = |p: [f64; 3]| with_positions.then_some(p);
+    let nests = [
+        [800.0, 200.0, 100.0],
+        [700.0, -400.0, -50.0],
+        [1000.0, 300.0, 350.0],
+        [500.0, 500.0, 0.0],
+    ];
+    let mut targets: Vec<Target> = nests
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Target {
+            name: format!("n{i}"),
+            kind: TargetKind::Nest,
+            position_mm: pos(*p),
+        })
+        .collect();
+    targets.push(Target {
+        name: "s".into(),
+        kind: TargetKind::Sphere { diameter_mm: 25.0 },
+        position_mm: pos([900.0, -100.0, 200.0]),
+    });
+    let d = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    Artefacts {
+        targets,
+        lengths: vec![
+            Length {
+                between: [0, 1],
+                length_mm: d(nests[0], nests[1]),
+                std_mm: 0.001,
+            },
+            Length {
+                between: [2, 3],
+                length_mm: d(nests[2], nests[3]),
+                std_mm: 0.001,
+            },
+        ],
+        instrument_is_base: false,
+    }
+}
+
+/// `rows` rows of the benchmark's artefacts measured by `truth` (`rows / 5` postures per
+/// target, 2 arcsec encoder and 5 um probing noise, seed 7).
+#[allow(dead_code)]
+pub fn data(truth: &Machine, rows: usize) -> Vec<Observation> {
+    let opts = ArtefactSimOptions {
+        postures: rows / 5,
+        encoder_noise_arcsec: 2.0,
+        probing_noise_mm: 0.005,
+        seed: 7,
+        ..ArtefactSimOptions::default()
+    };
+    simulate_artefacts(truth, &artefacts(true), &opts).expect("simulation")
 }
