@@ -65,6 +65,22 @@ struct EvalContext {
     cols: Vec<(usize, Vector3<Real>)>,
 }
 
+/// Whether every value is finite. `x * 0` is zero for a finite `x` and NaN otherwise, and a
+/// sum with a NaN term is NaN: eight independent sums, so that the pass runs at the vector
+/// units' throughput rather than one addition's latency per value (a single running sum
+/// took a tenth of an identification).
+fn all_finite(v: &[Real]) -> bool {
+    let mut acc = [0.0; 8];
+    let mut chunks = v.chunks_exact(8);
+    for c in &mut chunks {
+        for l in 0..8 {
+            acc[l] += c[l] * 0.0;
+        }
+    }
+    let tail: Real = chunks.remainder().iter().map(|x| x * 0.0).sum();
+    (acc.iter().sum::<Real>() + tail) == 0.0
+}
+
 /// One unknown of the identification.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Unknown {
@@ -665,10 +681,7 @@ impl<'a> Problem<'a> {
                 }
             }
         }
-        // one sum is finite only if every term is (the entries are bounded far below overflow
-        // by the machine's plausibility limits): a vectorised pass instead of a branch each
-        let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
-        (finite(res.as_slice()) && finite(jac.as_slice())).then_some((res, jac))
+        (all_finite(res.as_slice()) && all_finite(jac.as_slice())).then_some((res, jac))
     }
 
     /// The residuals at `x` and the Jacobian's rows in blocks of at most [`BLOCK_ROWS`]
@@ -689,7 +702,6 @@ impl<'a> Problem<'a> {
         let mut rows = 0;
         let mut row_res = [0.0; 3];
         let total = self.layout.sizes.len();
-        let finite = |v: &[Real]| v.iter().sum::<Real>().is_finite();
         // the machine's columns four poses at a time
         let np = ctx.kernel.len();
         let mut values = vec![Vector3::zeros(); 4 * np];
@@ -724,7 +736,7 @@ impl<'a> Problem<'a> {
             blk_res[rows..rows + size].copy_from_slice(&row_res[..size]);
             rows += size;
             if rows + 3 > BLOCK_ROWS || i + 1 == total {
-                if !(finite(&blk[..rows * n]) && finite(&blk_res[..rows])) {
+                if !(all_finite(&blk[..rows * n]) && all_finite(&blk_res[..rows])) {
                     return None;
                 }
                 sink(&mut blk[..rows * n], &blk_res[..rows], rows);

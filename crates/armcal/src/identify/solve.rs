@@ -517,20 +517,42 @@ impl NormalAccumulator {
 /// `[R row j; B]` (`rj` the row of `R`, `b` the block row-major, `nz` the non-zero entries of
 /// `v` with their rows' offsets in `b`).
 #[inline(always)]
-fn reflect_cols<const W: usize>(
+fn reflect_cols<const W: usize, const FUSED: bool>(
     rj: &mut [Real],
     b: &mut [Real],
     nz: &[(usize, Real)],
     k: usize,
     tau: Real,
 ) {
+    // w = R[j][k..] + sum_p v_p B[p][k..], with two partial sums (even and odd entries of
+    // `nz`) so that consecutive rows' additions do not wait on each other
     let mut w = [0.0; W];
+    let mut w1 = [0.0; W];
     w.copy_from_slice(&rj[k..k + W]);
-    for (at, vp) in nz {
-        let row = &b[at + k..at + k + W];
-        for (wl, bl) in w.iter_mut().zip(row) {
-            *wl += vp * bl;
+    let mut pairs = nz.chunks_exact(2);
+    for pair in &mut pairs {
+        let (a0, v0) = pair[0];
+        let (a1, v1) = pair[1];
+        let row0 = &b[a0 + k..a0 + k + W];
+        let row1 = &b[a1 + k..a1 + k + W];
+        for l in 0..W {
+            if FUSED {
+                w[l] = v0.mul_add(row0[l], w[l]);
+                w1[l] = v1.mul_add(row1[l], w1[l]);
+            } else {
+                w[l] += v0 * row0[l];
+                w1[l] += v1 * row1[l];
+            }
         }
+    }
+    for (at, vp) in pairs.remainder() {
+        let row = &b[at + k..at + k + W];
+        for l in 0..W {
+            w[l] = if FUSED { vp.mul_add(row[l], w[l]) } else { w[l] + vp * row[l] };
+        }
+    }
+    for l in 0..W {
+        w[l] += w1[l];
     }
     for (rl, wl) in rj[k..k + W].iter_mut().zip(&w) {
         *rl -= tau * wl;
@@ -542,10 +564,14 @@ fn reflect_cols<const W: usize>(
         }
         let row = &mut b[at + k..at + k + W];
         for (bl, wl) in row.iter_mut().zip(&w) {
-            *bl -= tv * wl;
+            *bl = if FUSED { (-tv).mul_add(*wl, *bl) } else { *bl - tv * wl };
         }
     }
 }
+
+/// Rows a [`RowQr`] reflection sweeps at a time: 32 rows of 60 unknowns are 15 kB, half a
+/// first-level data cache.
+const QR_ROWS: usize = 32;
 
 /// The upper-triangular factor `R` of `J = Q R` updated block of rows by block of rows
 /// (row-major, `n` columns each), so that the Jacobian is never held whole.
@@ -580,28 +606,41 @@ impl RowQr {
     /// Fold in a block of `rows` rows held row-major in `block` (`rows * n` values, which are
     /// overwritten).
     pub fn add_rows(&mut self, block: &mut [Real], rows: usize) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `add_rows_avx2` only needs AVX2, which the CPU was just seen to have.
-            unsafe { self.add_rows_avx2(block, rows) };
-            return;
+        // a few rows at a time, so that the part of the block each reflection sweeps twice
+        // stays in the first-level cache
+        let n = self.n;
+        let mut start = 0;
+        while start < rows {
+            let take = QR_ROWS.min(rows - start);
+            let part = &mut block[start * n..(start + take) * n];
+            start += take;
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: `add_rows_fma` only needs AVX2 and FMA, which the CPU was just seen
+                // to have.
+                unsafe { self.add_rows_fma(part, take) };
+                continue;
+            }
+            self.add_rows_portable::<false>(part, take);
         }
-        self.add_rows_portable(block, rows);
     }
 
-    /// [`RowQr::add_rows`] compiled for AVX2 (no fused multiply-add: the same IEEE operations
-    /// in the same order as the portable build, so the same bits).
+    /// [`RowQr::add_rows`] compiled for AVX2 with fused multiply-adds (the reflections'
+    /// products and sums fuse: a different rounding from the portable build, no less
+    /// accurate).
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn add_rows_avx2(&mut self, block: &mut [Real], rows: usize) {
-        self.add_rows_portable(block, rows);
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn add_rows_fma(&mut self, block: &mut [Real], rows: usize) {
+        self.add_rows_portable::<true>(block, rows);
     }
 
     #[inline(always)]
-    fn add_rows_portable(&mut self, block: &mut [Real], rows: usize) {
+    fn add_rows_portable<const FUSED: bool>(&mut self, block: &mut [Real], rows: usize) {
         let n = self.n;
         let b = &mut block[..rows * n];
         for j in 0..n {
@@ -639,19 +678,19 @@ impl RowQr {
             let nz = &self.nz;
             let mut k = j + 1;
             while k + 16 <= n {
-                reflect_cols::<16>(rj, b, nz, k, tau);
+                reflect_cols::<16, FUSED>(rj, b, nz, k, tau);
                 k += 16;
             }
             if k + 8 <= n {
-                reflect_cols::<8>(rj, b, nz, k, tau);
+                reflect_cols::<8, FUSED>(rj, b, nz, k, tau);
                 k += 8;
             }
             if k + 4 <= n {
-                reflect_cols::<4>(rj, b, nz, k, tau);
+                reflect_cols::<4, FUSED>(rj, b, nz, k, tau);
                 k += 4;
             }
             while k < n {
-                reflect_cols::<1>(rj, b, nz, k, tau);
+                reflect_cols::<1, FUSED>(rj, b, nz, k, tau);
                 k += 1;
             }
         }
