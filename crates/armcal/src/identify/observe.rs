@@ -94,7 +94,7 @@ pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Sel
             0.0
         }
     });
-    let singular_values = super::solve::svd_square(&square(&scaled)).0;
+    let singular_values = super::solve::singular_values(&square(&scaled));
     // ordered Gram-Schmidt with re-orthogonalisation
     let mut basis: Vec<DVector<Real>> = Vec::new();
     let mut free = Vec::new();

@@ -25,7 +25,7 @@
 //! iteration on a dense Jacobian.
 
 use crate::conventions::Real;
-use nalgebra::{DMatrix, DVector, Dyn};
+use nalgebra::{DMatrix, DVector};
 
 /// Options of the solver.
 #[derive(Debug, Clone, Copy)]
@@ -34,7 +34,8 @@ pub struct LmOptions {
     pub max_iterations: usize,
     /// Stop when the scaled step is below this, relative to the scaled unknowns.
     pub step_tol: Real,
-    /// Stop when the relative decrease of the cost in an accepted step is below this.
+    /// Stop when the relative decrease of the cost in an accepted step, or the decrease the
+    /// linear model predicted for it, is below this.
     pub cost_tol: Real,
 }
 
@@ -272,7 +273,12 @@ pub fn levenberg_marquardt_normal_from(
             if cost_new < cost {
                 let rel = (cost - cost_new) / cost;
                 let small_step = dy.norm() <= opts.step_tol * (y_norm + opts.step_tol);
-                let last = small_step || rel <= opts.cost_tol;
+                // the linear model promised no more than the cost tolerance: the next step,
+                // from the normal equations here, would promise less still (Gauss-Newton
+                // converges), so they are not worth a pass over the rows (MINPACK's test on
+                // the predicted reduction; the actual one is round-off at this level)
+                let flat = predicted <= opts.cost_tol * cost;
+                let last = small_step || rel <= opts.cost_tol || flat;
                 // the step is taken; the normal equations are needed at the new point only if
                 // the iteration goes on
                 let (r_new, ne_new) = if last {
@@ -309,6 +315,9 @@ pub fn levenberg_marquardt_normal_from(
                 } else if rel <= opts.cost_tol {
                     converged = true;
                     reason = "the cost stopped decreasing".into();
+                } else if flat {
+                    converged = true;
+                    reason = "the predicted decrease fell below the cost tolerance".into();
                 }
                 break;
             }
@@ -391,11 +400,12 @@ pub fn r_factor(j: &DMatrix<Real>) -> DMatrix<Real> {
 /// unknowns and the statistics use [`RowQr`] instead.
 ///
 /// The first `n_sparse` columns may be *sparse* (an artefact centre: a row touches at most
-/// the three of its own target): the dense rest of each block adds `B_d^T B_d` by the
-/// cache-blocked matrix product (as [`normal_matrix`] does for a held Jacobian), and each
-/// non-zero entry of a sparse column adds its row's products to its row and column of
-/// `J^T J`. The zeros left out add exact zeros, so the sums are those of the dense product,
-/// up to the order of the additions.
+/// the three of its own target): the dense rest of each block adds the upper triangle of
+/// `B_d^T B_d` in register tiles of 4 x 8 entries (half the work of a general matrix product,
+/// and no packing), and each non-zero entry of a sparse column adds its row's products to its
+/// row and column of `J^T J`. The zeros left out add exact zeros, so the sums are those of
+/// the dense product, up to the order of the additions (and, on a CPU with FMA, fused
+/// rounding).
 #[derive(Debug, Clone)]
 pub struct NormalAccumulator {
     n: usize,
@@ -404,6 +414,9 @@ pub struct NormalAccumulator {
     g: Vec<Real>,
     /// Rows `0..n_sparse` of `J^T J`, row-major.
     sparse_rows: Vec<Real>,
+    /// The dense columns' block of `J^T J`, row-major (`n - n_sparse` square; the upper
+    /// triangle and the diagonal tiles are summed, the rest is mirrored at the end).
+    dense_upper: Vec<Real>,
 }
 
 impl NormalAccumulator {
@@ -415,69 +428,60 @@ impl NormalAccumulator {
             a: DMatrix::zeros(n, n),
             g: vec![0.0; n],
             sparse_rows: vec![0.0; n_sparse.min(n) * n],
+            dense_upper: vec![0.0; (n - n_sparse.min(n)).pow(2)],
         }
     }
 
     /// Add a block of `rows` rows: `jac` holds them row-major (`rows * n` values), `res` their
     /// residuals.
     pub fn add_rows(&mut self, jac: &[Real], res: &[Real], rows: usize) {
-        let (n, ns) = (self.n, self.n_sparse);
+        let n = self.n;
         if rows == 0 || n == 0 {
             return;
         }
         let jac = &jac[..rows * n];
-        let nd = n - ns;
-        if nd > 0 {
-            // the dense columns of B (rows x nd, row-major) and their transpose, as strided
-            // views of the block
-            let d = &jac[ns..];
-            let b =
-                nalgebra::MatrixView::<Real, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
-                    d,
-                    Dyn(rows),
-                    Dyn(nd),
-                    Dyn(n),
-                    Dyn(1),
-                );
-            let bt =
-                nalgebra::MatrixView::<Real, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
-                    d,
-                    Dyn(nd),
-                    Dyn(rows),
-                    Dyn(1),
-                    Dyn(n),
-                );
-            self.a.view_mut((ns, ns), (nd, nd)).gemm(1.0, &bt, &b, 1.0);
-        }
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `sparse_and_gradient_avx2` only needs AVX2, which the CPU was just seen
-            // to have.
-            unsafe { self.sparse_and_gradient_avx2(jac, res, rows) };
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: `add_rows_fma` only needs AVX2 and FMA, which the CPU was just seen to
+            // have.
+            unsafe { self.add_rows_fma(jac, res, rows) };
             return;
         }
-        self.sparse_and_gradient(jac, res, rows);
+        self.add_rows_portable::<false>(jac, res, rows);
     }
 
-    /// [`NormalAccumulator::sparse_and_gradient`] compiled for AVX2 (no fused multiply-add:
-    /// the same IEEE operations in the same order as the portable build, so the same bits).
+    /// [`NormalAccumulator::add_rows`] compiled for AVX2 with fused multiply-adds.
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn sparse_and_gradient_avx2(&mut self, jac: &[Real], res: &[Real], rows: usize) {
-        self.sparse_and_gradient(jac, res, rows);
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn add_rows_fma(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+        self.add_rows_portable::<true>(jac, res, rows);
+    }
+
+    #[inline(always)]
+    fn add_rows_portable<const FUSED: bool>(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+        let (n, ns) = (self.n, self.n_sparse);
+        // the dense columns' upper triangle, 4 rows by 8 columns of `J^T J` at a time with the
+        // sums in registers while the rows go by
+        dense_upper::<FUSED>(&mut self.dense_upper, jac, n, ns, rows);
+        self.sparse_and_gradient::<FUSED>(jac, res, rows);
     }
 
     /// `J^T r` and the sparse columns' rows of `J^T J` of a block.
     #[inline(always)]
-    fn sparse_and_gradient(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+    fn sparse_and_gradient<const FUSED: bool>(&mut self, jac: &[Real], res: &[Real], rows: usize) {
         let (n, ns) = (self.n, self.n_sparse);
         for (p, rp) in res[..rows].iter().enumerate() {
             let row = &jac[p * n..(p + 1) * n];
             for (gk, jk) in self.g.iter_mut().zip(row) {
-                *gk += jk * rp;
+                *gk = if FUSED {
+                    jk.mul_add(*rp, *gk)
+                } else {
+                    *gk + jk * rp
+                };
             }
             // the sparse columns: row s of J^T J, contiguous (mirrored into column s at the end)
             for (s, bs) in row[..ns].iter().enumerate() {
@@ -486,7 +490,11 @@ impl NormalAccumulator {
                 }
                 let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
                 for (ak, bk) in sr.iter_mut().zip(row) {
-                    *ak += bs * bk;
+                    *ak = if FUSED {
+                        bs.mul_add(*bk, *ak)
+                    } else {
+                        *ak + bs * bk
+                    };
                 }
             }
         }
@@ -495,6 +503,14 @@ impl NormalAccumulator {
     /// The normal equations (column norms from the diagonal of `J^T J`).
     pub fn finish(mut self) -> NormalEquations {
         let (n, ns) = (self.n, self.n_sparse);
+        let nd = n - ns;
+        for i in 0..nd {
+            for k in i..nd {
+                let v = self.dense_upper[i * nd + k];
+                self.a[(ns + i, ns + k)] = v;
+                self.a[(ns + k, ns + i)] = v;
+            }
+        }
         for s in 0..ns {
             for k in 0..n {
                 let v = self.sparse_rows[s * n + k];
@@ -509,6 +525,74 @@ impl NormalAccumulator {
             a: self.a,
             g: DVector::from_vec(self.g),
             col_norms,
+        }
+    }
+}
+
+/// Add the products of the dense columns of `rows` rows (`jac` row-major, `n` values a row,
+/// the dense ones from `ns` on) to the upper triangle (and the diagonal tiles) of the dense
+/// block `dd` of `J^T J` (row-major, `n - ns` square), tile by tile.
+#[inline(always)]
+fn dense_upper<const FUSED: bool>(dd: &mut [Real], jac: &[Real], n: usize, ns: usize, rows: usize) {
+    let nd = n - ns;
+    let mut i = 0;
+    while i < nd {
+        let h = if nd - i >= 4 { 4 } else { 1 };
+        // the tiles of rows i..i+h start at the first column of the diagonal's 8-group
+        let mut k = i - i % 8;
+        while k < nd {
+            let w = nd - k;
+            match (h, w) {
+                (4, 8..) => dense_tile::<4, 8, FUSED>(dd, jac, n, ns, rows, i, k),
+                (4, 4..) => dense_tile::<4, 4, FUSED>(dd, jac, n, ns, rows, i, k),
+                (4, _) => dense_tile::<4, 1, FUSED>(dd, jac, n, ns, rows, i, k),
+                (_, 8..) => dense_tile::<1, 8, FUSED>(dd, jac, n, ns, rows, i, k),
+                (_, 4..) => dense_tile::<1, 4, FUSED>(dd, jac, n, ns, rows, i, k),
+                _ => dense_tile::<1, 1, FUSED>(dd, jac, n, ns, rows, i, k),
+            }
+            k += match w {
+                8.. => 8,
+                4.. => 4,
+                _ => 1,
+            };
+        }
+        i += h;
+    }
+}
+
+/// Add to rows `i..i + H`, columns `k..k + W` of the dense block `dd` (row-major, `nd`
+/// square) of `J^T J` the products of a block's dense columns (`jac` row-major, `n` values a
+/// row, the dense ones from `ns` on): the sums stay in registers while the rows go by.
+#[inline(always)]
+fn dense_tile<const H: usize, const W: usize, const FUSED: bool>(
+    dd: &mut [Real],
+    jac: &[Real],
+    n: usize,
+    ns: usize,
+    rows: usize,
+    i: usize,
+    k: usize,
+) {
+    let nd = n - ns;
+    let mut acc = [[0.0; W]; H];
+    for p in 0..rows {
+        let row = &jac[p * n + ns..(p + 1) * n];
+        let bk = &row[k..k + W];
+        for r in 0..H {
+            let bi = row[i + r];
+            for l in 0..W {
+                acc[r][l] = if FUSED {
+                    bi.mul_add(bk[l], acc[r][l])
+                } else {
+                    acc[r][l] + bi * bk[l]
+                };
+            }
+        }
+    }
+    for r in 0..H {
+        let out = &mut dd[(i + r) * nd + k..(i + r) * nd + k + W];
+        for l in 0..W {
+            out[l] += acc[r][l];
         }
     }
 }
@@ -548,7 +632,11 @@ fn reflect_cols<const W: usize, const FUSED: bool>(
     for (at, vp) in pairs.remainder() {
         let row = &b[at + k..at + k + W];
         for l in 0..W {
-            w[l] = if FUSED { vp.mul_add(row[l], w[l]) } else { w[l] + vp * row[l] };
+            w[l] = if FUSED {
+                vp.mul_add(row[l], w[l])
+            } else {
+                w[l] + vp * row[l]
+            };
         }
     }
     for l in 0..W {
@@ -564,7 +652,11 @@ fn reflect_cols<const W: usize, const FUSED: bool>(
         }
         let row = &mut b[at + k..at + k + W];
         for (bl, wl) in row.iter_mut().zip(&w) {
-            *bl = if FUSED { (-tv).mul_add(*wl, *bl) } else { *bl - tv * wl };
+            *bl = if FUSED {
+                (-tv).mul_add(*wl, *bl)
+            } else {
+                *bl - tv * wl
+            };
         }
     }
 }
@@ -732,6 +824,19 @@ pub fn r_from_normal(a: &DMatrix<Real>) -> DMatrix<Real> {
     r
 }
 
+/// The singular values of a matrix, largest first (no singular vectors are computed).
+pub fn singular_values(r: &DMatrix<Real>) -> Vec<Real> {
+    let mut s: Vec<Real> = r
+        .clone()
+        .svd(false, false)
+        .singular_values
+        .iter()
+        .copied()
+        .collect();
+    s.sort_by(|a, b| b.total_cmp(a));
+    s
+}
+
 /// The singular values (largest first) and right singular vectors (columns of `v`) of a
 /// square matrix.
 pub fn svd_square(r: &DMatrix<Real>) -> (Vec<Real>, DMatrix<Real>) {
@@ -788,6 +893,54 @@ mod tests {
             (s.x[0] - 1.0).abs() < 1e-10 && (s.x[1] - 1.0).abs() < 1e-10,
             "{}",
             s.x
+        );
+    }
+
+    /// A linear least-squares problem (noisy, so the minimum cost is not zero): the stopping
+    /// tests, the one on the predicted decrease included, do not stop the solver before the
+    /// exact solution (the normal equations solved directly, to 1e-9 relative), and it gets
+    /// there with the normal equations at three points: the start, after the step that
+    /// solves the problem up to the small first damping, and after the step that finds no
+    /// more to gain.
+    #[test]
+    fn linear_problem_solved_without_waste() {
+        let m = 40;
+        let a = DMatrix::from_fn(m, 3, |i, k| {
+            ((i * 7 + k * 5) % 13) as Real - 6.0 + k as Real
+        });
+        let truth = DVector::from_vec(vec![1.5, -2.0, 0.25]);
+        let noise = DVector::from_fn(m, |i, _| (((i * 37) % 11) as Real - 5.0) * 1e-3);
+        let b = &a * &truth + noise;
+        let calls = std::cell::Cell::new(0);
+        let s = levenberg_marquardt_normal(
+            |x| {
+                calls.set(calls.get() + 1);
+                let r = &a * x - &b;
+                Some((r.clone(), NormalEquations::from_dense(&a, &r)))
+            },
+            |x| Some(&a * x - &b),
+            DVector::zeros(3),
+            &LmOptions::default(),
+        )
+        .unwrap();
+        assert!(s.converged, "{}", s.reason);
+        let exact = (a.transpose() * &a)
+            .cholesky()
+            .unwrap()
+            .solve(&(a.transpose() * &b));
+        for k in 0..3 {
+            assert!(
+                (s.x[k] - exact[k]).abs() <= 1e-9 * exact[k].abs(),
+                "{} {}",
+                s.x,
+                exact
+            );
+        }
+        assert!(
+            calls.get() <= 3,
+            "{} evaluations: {}",
+            calls.get(),
+            s.reason
         );
     }
 

@@ -114,8 +114,10 @@ pub fn point_and_length_std(
         }
         let e = dir.normalize();
         let target = pa + e * length_mm;
-        let start = random_posture(m, &mut rng);
-        let Ok(sol) = solve_position(m, [target.x, target.y, target.z], &start, &ik) else {
+        // reached from the first posture by the arm's own motion, as an operator carries the
+        // probe from one end of a bar to the other (and a few times faster to solve than from
+        // a random posture)
+        let Ok(sol) = solve_position(m, [target.x, target.y, target.z], &qa, &ik) else {
             continue;
         };
         let (pb, jb) = jac(&sol.joints_rad);
