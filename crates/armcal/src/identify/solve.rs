@@ -597,92 +597,33 @@ fn dense_tile<const H: usize, const W: usize, const FUSED: bool>(
     }
 }
 
-/// Apply the reflection `I - tau [1; v] [1; v]^T` to columns `k..k + W` of the stacked
-/// `[R row j; B]` (`rj` the row of `R`, `b` the block row-major, `nz` the non-zero entries of
-/// `v` with their rows' offsets in `b`).
-#[inline(always)]
-fn reflect_cols<const W: usize, const FUSED: bool>(
-    rj: &mut [Real],
-    b: &mut [Real],
-    nz: &[(usize, Real)],
-    k: usize,
-    tau: Real,
-) {
-    // w = R[j][k..] + sum_p v_p B[p][k..], with two partial sums (even and odd entries of
-    // `nz`) so that consecutive rows' additions do not wait on each other
-    let mut w = [0.0; W];
-    let mut w1 = [0.0; W];
-    w.copy_from_slice(&rj[k..k + W]);
-    let mut pairs = nz.chunks_exact(2);
-    for pair in &mut pairs {
-        let (a0, v0) = pair[0];
-        let (a1, v1) = pair[1];
-        let row0 = &b[a0 + k..a0 + k + W];
-        let row1 = &b[a1 + k..a1 + k + W];
-        for l in 0..W {
-            if FUSED {
-                w[l] = v0.mul_add(row0[l], w[l]);
-                w1[l] = v1.mul_add(row1[l], w1[l]);
-            } else {
-                w[l] += v0 * row0[l];
-                w1[l] += v1 * row1[l];
-            }
-        }
-    }
-    for (at, vp) in pairs.remainder() {
-        let row = &b[at + k..at + k + W];
-        for l in 0..W {
-            w[l] = if FUSED {
-                vp.mul_add(row[l], w[l])
-            } else {
-                w[l] + vp * row[l]
-            };
-        }
-    }
-    for l in 0..W {
-        w[l] += w1[l];
-    }
-    for (rl, wl) in rj[k..k + W].iter_mut().zip(&w) {
-        *rl -= tau * wl;
-    }
-    for (at, vp) in nz {
-        let tv = tau * vp;
-        if tv == 0.0 {
-            continue;
-        }
-        let row = &mut b[at + k..at + k + W];
-        for (bl, wl) in row.iter_mut().zip(&w) {
-            *bl = if FUSED {
-                (-tv).mul_add(*wl, *bl)
-            } else {
-                *bl - tv * wl
-            };
-        }
-    }
-}
-
-/// Rows a [`RowQr`] reflection sweeps at a time: 32 rows of 60 unknowns are 15 kB, half a
-/// first-level data cache.
-const QR_ROWS: usize = 32;
+/// Columns whose reflections [`RowQr`] gathers into one blocked update (LAPACK's `ib` in
+/// `dtpqrt`): the update of the other columns is then two register-tiled products over the
+/// block's rows instead of a pass of each reflection, reading and writing the block a quarter
+/// as often.
+const QR_PANEL: usize = 4;
 
 /// The upper-triangular factor `R` of `J = Q R` updated block of rows by block of rows
 /// (row-major, `n` columns each), so that the Jacobian is never held whole.
 ///
 /// Each block `B` is annihilated into `R` by Householder reflections of the stacked
 /// `[R; B]`, one per column, each touching row `j` of `R` and the block only (`R` is already
-/// triangular: the "triangular-pentagonal" QR of LAPACK's `dtpqrt`). Orthogonal
-/// transformations only, so it is backward stable like any Householder QR (no squaring of the
-/// condition number), and `R^T R = J^T J` to round-off. Rows of a block that are zero in a
-/// column are skipped by that column's reflection (a nest's rows are zero in every other
-/// target's columns), which keeps the zeros.
+/// triangular: the "triangular-pentagonal" QR of LAPACK's `dtpqrt`). The reflections of
+/// [`QR_PANEL`] columns are applied to the columns after them together, as
+/// `I - V T^T V^T` (the compact WY form of LAPACK's `dlarft`). Orthogonal transformations
+/// only, so it is backward stable like any Householder QR (no squaring of the condition
+/// number), and `R^T R = J^T J` to round-off. Rows that are zero in all of a panel's columns
+/// are skipped by its update (a nest's rows are zero in every other target's columns), which
+/// keeps the zeros.
 #[derive(Debug, Clone)]
 pub struct RowQr {
     n: usize,
     /// `R`, row-major, n x n.
     r: Vec<Real>,
-    /// The non-zero entries of the Householder vector of the block part: (the row's offset
-    /// in the block, the entry).
-    nz: Vec<(usize, Real)>,
+    /// The block parts of a panel's Householder vectors, row by row (`QR_PANEL` values a
+    /// row), and the rows where they are not all zero.
+    v: Vec<[Real; QR_PANEL]>,
+    live: Vec<usize>,
 }
 
 impl RowQr {
@@ -691,37 +632,27 @@ impl RowQr {
         RowQr {
             n,
             r: vec![0.0; n * n],
-            nz: Vec::new(),
+            v: Vec::new(),
+            live: Vec::new(),
         }
     }
 
     /// Fold in a block of `rows` rows held row-major in `block` (`rows * n` values, which are
     /// overwritten).
     pub fn add_rows(&mut self, block: &mut [Real], rows: usize) {
-        // a few rows at a time, so that the part of the block each reflection sweeps twice
-        // stays in the first-level cache
-        let n = self.n;
-        let mut start = 0;
-        while start < rows {
-            let take = QR_ROWS.min(rows - start);
-            let part = &mut block[start * n..(start + take) * n];
-            start += take;
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: `add_rows_fma` only needs AVX2 and FMA, which the CPU was just seen
-                // to have.
-                unsafe { self.add_rows_fma(part, take) };
-                continue;
-            }
-            self.add_rows_portable::<false>(part, take);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: `add_rows_fma` only needs AVX2 and FMA, which the CPU was just seen to
+            // have.
+            unsafe { self.add_rows_fma(block, rows) };
+            return;
         }
+        self.add_rows_portable::<false>(block, rows);
     }
 
-    /// [`RowQr::add_rows`] compiled for AVX2 with fused multiply-adds (the reflections'
-    /// products and sums fuse: a different rounding from the portable build, no less
-    /// accurate).
+    /// [`RowQr::add_rows`] compiled for AVX2 with fused multiply-adds (the products and sums
+    /// fuse: a different rounding from the portable build, no less accurate).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
@@ -735,62 +666,186 @@ impl RowQr {
     fn add_rows_portable<const FUSED: bool>(&mut self, block: &mut [Real], rows: usize) {
         let n = self.n;
         let b = &mut block[..rows * n];
-        for j in 0..n {
-            // the reflection that zeroes column j of the block into R[j][j] (LAPACK's dlarfg)
-            let mut xnorm2 = 0.0;
-            for p in 0..rows {
-                let x = b[p * n + j];
-                xnorm2 += x * x;
+        self.v.clear();
+        self.v.resize(rows, [0.0; QR_PANEL]);
+        let mut j0 = 0;
+        while j0 < n {
+            let nb = QR_PANEL.min(n - j0);
+            // the panel, copied out (its columns are next to each other in a row, far apart
+            // in the block), one reflection at a time
+            for (p, vp) in self.v.iter_mut().enumerate() {
+                let at = p * n + j0;
+                vp[..nb].copy_from_slice(&b[at..at + nb]);
+                vp[nb..].iter_mut().for_each(|x| *x = 0.0);
             }
-            if xnorm2 == 0.0 {
-                continue;
-            }
-            let alpha = self.r[j * n + j];
-            let norm = alpha.hypot(xnorm2.sqrt());
-            let beta = if alpha >= 0.0 { -norm } else { norm };
-            let tau = (beta - alpha) / beta;
-            let scal = 1.0 / (alpha - beta);
-            self.nz.clear();
-            for p in 0..rows {
-                let x = b[p * n + j];
-                let vp = x * scal;
-                if vp != 0.0 {
-                    self.nz.push((p * n, vp));
+            let mut tau = [0.0; QR_PANEL];
+            for jj in 0..nb {
+                let j = j0 + jj;
+                let v = &mut self.v;
+                let xnorm2 = panel_dot::<FUSED>(v, jj, jj);
+                if xnorm2 == 0.0 {
+                    // nothing to annihilate: the reflection is the identity (and v is zero)
+                    continue;
                 }
-                b[p * n + j] = 0.0;
+                // LAPACK's dlarfg
+                let alpha = self.r[j * n + j];
+                let norm = alpha.hypot(xnorm2.sqrt());
+                let beta = if alpha >= 0.0 { -norm } else { norm };
+                tau[jj] = (beta - alpha) / beta;
+                let scal = 1.0 / (alpha - beta);
+                for vp in v.iter_mut() {
+                    vp[jj] *= scal;
+                }
+                self.r[j * n + j] = beta;
+                for kk in jj + 1..nb {
+                    let k = j0 + kk;
+                    let w = self.r[j * n + k] + panel_dot::<FUSED>(v, jj, kk);
+                    let tw = tau[jj] * w;
+                    self.r[j * n + k] -= tw;
+                    for vp in v.iter_mut() {
+                        vp[kk] = fma::<FUSED>(-tw, vp[jj], vp[kk]);
+                    }
+                }
             }
-            self.r[j * n + j] = beta;
-            if j + 1 == n {
-                break;
+            // the panel's own columns of the block now hold the vectors' entries (in `v`);
+            // the block keeps its old values there, which nothing reads again
+            let first = j0 + nb;
+            if first < n && tau[..nb].iter().any(|t| *t != 0.0) {
+                // T of H_0 H_1 ... = I - V T V^T (forward, by columns: LAPACK's dlarft); the
+                // vectors' parts in R are distinct unit vectors, so their products are the
+                // block parts' alone
+                let mut t = [[0.0; QR_PANEL]; QR_PANEL];
+                for i in 0..nb {
+                    t[i][i] = tau[i];
+                    let mut z = [0.0; QR_PANEL];
+                    for vp in &self.v {
+                        for (h, zh) in z.iter_mut().enumerate().take(i) {
+                            *zh = fma::<FUSED>(vp[h], vp[i], *zh);
+                        }
+                    }
+                    for h in 0..i {
+                        let mut acc = 0.0;
+                        for (g, zg) in z.iter().enumerate().take(i).skip(h) {
+                            acc = fma::<FUSED>(t[h][g], *zg, acc);
+                        }
+                        t[h][i] = -tau[i] * acc;
+                    }
+                }
+                self.live.clear();
+                self.live.extend(
+                    self.v
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, vp)| vp.iter().any(|x| *x != 0.0))
+                        .map(|(p, _)| p),
+                );
+                // the columns after the panel, a group at a time
+                let mut k = first;
+                while k < n {
+                    let w = n - k;
+                    let r = &mut self.r;
+                    let (v, live) = (&self.v, &self.live);
+                    match w {
+                        8.. => panel_update::<8, FUSED>(r, b, n, v, live, &t, j0, nb, k),
+                        4.. => panel_update::<4, FUSED>(r, b, n, v, live, &t, j0, nb, k),
+                        _ => panel_update::<1, FUSED>(r, b, n, v, live, &t, j0, nb, k),
+                    }
+                    k += match w {
+                        8.. => 8,
+                        4.. => 4,
+                        _ => 1,
+                    };
+                }
             }
-            // w = R[j][j+1..] + sum_p v_p B[p][j+1..], then R[j][k] -= tau w_k and
-            // B[p][k] -= tau v_p w_k: a few columns at a time, their w held in registers
-            // while the rows go by (each entry sums its terms in row order either way)
-            let rj = &mut self.r[j * n..(j + 1) * n];
-            let nz = &self.nz;
-            let mut k = j + 1;
-            while k + 16 <= n {
-                reflect_cols::<16, FUSED>(rj, b, nz, k, tau);
-                k += 16;
-            }
-            if k + 8 <= n {
-                reflect_cols::<8, FUSED>(rj, b, nz, k, tau);
-                k += 8;
-            }
-            if k + 4 <= n {
-                reflect_cols::<4, FUSED>(rj, b, nz, k, tau);
-                k += 4;
-            }
-            while k < n {
-                reflect_cols::<1, FUSED>(rj, b, nz, k, tau);
-                k += 1;
-            }
+            j0 += nb;
         }
     }
 
     /// `R` (n x n, upper triangular).
     pub fn finish(&self) -> DMatrix<Real> {
         DMatrix::from_row_slice(self.n, self.n, &self.r)
+    }
+}
+
+/// `sum_p v[p][a] v[p][c]` over a panel's rows, with four partial sums (one running sum
+/// would wait an addition's latency on each row).
+#[inline(always)]
+fn panel_dot<const FUSED: bool>(v: &[[Real; QR_PANEL]], a: usize, c: usize) -> Real {
+    let mut part = [0.0; 4];
+    let mut quads = v.chunks_exact(4);
+    for q in &mut quads {
+        for (pl, vp) in part.iter_mut().zip(q) {
+            *pl = fma::<FUSED>(vp[a], vp[c], *pl);
+        }
+    }
+    for vp in quads.remainder() {
+        part[0] = fma::<FUSED>(vp[a], vp[c], part[0]);
+    }
+    (part[0] + part[1]) + (part[2] + part[3])
+}
+
+/// `a * b + c`, fused where `FUSED`.
+#[inline(always)]
+fn fma<const FUSED: bool>(a: Real, b: Real, c: Real) -> Real {
+    if FUSED {
+        a.mul_add(b, c)
+    } else {
+        c + a * b
+    }
+}
+
+/// Apply a panel's reflections, `I - V T^T V^T`, to columns `k..k + W` of the stacked
+/// `[R; B]`: `W_ = T^T (R[j0.., k..] + V^T B[:, k..])`, then `R[j0.., k..] -= W_` and
+/// `B[:, k..] -= V W_`, with `W_` in registers while the live rows go by.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn panel_update<const W: usize, const FUSED: bool>(
+    r: &mut [Real],
+    b: &mut [Real],
+    n: usize,
+    v: &[[Real; QR_PANEL]],
+    live: &[usize],
+    t: &[[Real; QR_PANEL]; QR_PANEL],
+    j0: usize,
+    nb: usize,
+    k: usize,
+) {
+    let mut acc = [[0.0; W]; QR_PANEL];
+    for i in 0..nb {
+        acc[i].copy_from_slice(&r[(j0 + i) * n + k..(j0 + i) * n + k + W]);
+    }
+    for &p in live {
+        let row = &b[p * n + k..p * n + k + W];
+        let vp = &v[p];
+        for i in 0..QR_PANEL {
+            for l in 0..W {
+                acc[i][l] = fma::<FUSED>(vp[i], row[l], acc[i][l]);
+            }
+        }
+    }
+    // W_ = T^T acc (T upper triangular: row i of W_ takes rows h <= i of acc)
+    let mut wt = [[0.0; W]; QR_PANEL];
+    for i in 0..nb {
+        for h in 0..=i {
+            for l in 0..W {
+                wt[i][l] = fma::<FUSED>(t[h][i], acc[h][l], wt[i][l]);
+            }
+        }
+    }
+    for i in 0..nb {
+        let out = &mut r[(j0 + i) * n + k..(j0 + i) * n + k + W];
+        for l in 0..W {
+            out[l] -= wt[i][l];
+        }
+    }
+    for &p in live {
+        let row = &mut b[p * n + k..p * n + k + W];
+        let vp = &v[p];
+        for i in 0..QR_PANEL {
+            for l in 0..W {
+                row[l] = fma::<FUSED>(-vp[i], wt[i][l], row[l]);
+            }
+        }
     }
 }
 
@@ -958,6 +1013,65 @@ mod tests {
         assert_eq!(r.row(2).iter().filter(|v| **v != 0.0).count(), 0);
         let a = j.tr_mul(&j);
         assert!((r.tr_mul(&r) - a).norm() / j.norm_squared() < 1e-12);
+    }
+
+    /// The blocked row-by-row factor against nalgebra's dense QR, on 11 columns (two full
+    /// panels and a partial one) fed in blocks of 1 to 128 rows, with a column that is zero
+    /// in some blocks and not others (a reflection that is the identity inside a panel), an
+    /// exactly dependent column and a column of zeros: `R^T R = J^T J` to round-off
+    /// (`2e-14 |J|^2`: sums of 600 products), the diagonal equals the dense factor's up to
+    /// sign up to the dependent column (`1e-12` relative; after it `R` is unique only
+    /// through `R^T R`), the dependent and zero columns get a zero pivot (below `1e-12 |J|`),
+    /// and `R` is upper triangular.
+    #[test]
+    fn blocked_row_qr_matches_the_dense_qr() {
+        let (m, n) = (600, 11);
+        let mut j = DMatrix::from_fn(m, n, |i, k| {
+            (((i * 31 + k * 17) % 23) as Real - 11.0) * (1.0 + k as Real) + (i % 7) as Real
+        });
+        for i in 0..m {
+            if (i / 50) % 2 == 0 {
+                j[(i, 5)] = 0.0;
+            }
+            j[(i, 10)] = 0.0;
+        }
+        let dep = j.column(1) * 0.5 - j.column(3) * 2.0;
+        j.set_column(7, &dep);
+        let mut qr = RowQr::new(n);
+        let sizes = [1, 5, 128, 3, 64, 127, 128, 2, 100];
+        let mut start = 0;
+        for s in sizes.iter().cycle() {
+            if start >= m {
+                break;
+            }
+            let rows = (*s).min(m - start);
+            let mut block: Vec<Real> = (start..start + rows)
+                .flat_map(|i| (0..n).map(move |k| (i, k)))
+                .map(|(i, k)| j[(i, k)])
+                .collect();
+            qr.add_rows(&mut block, rows);
+            start += rows;
+        }
+        let r = qr.finish();
+        let scale = j.norm_squared();
+        assert!((r.tr_mul(&r) - j.tr_mul(&j)).amax() <= 2e-14 * scale);
+        let dense = j.clone().qr().r();
+        for k in 0..n {
+            for i in k + 1..n {
+                assert_eq!(r[(i, k)], 0.0, "R[{i}][{k}]");
+            }
+            if k == 7 || k == 10 {
+                assert!(
+                    r[(k, k)].abs() <= 1e-12 * scale.sqrt(),
+                    "pivot {k}: {}",
+                    r[(k, k)]
+                );
+            } else if k < 7 {
+                // (after a dependent column the factor is unique only through R^T R)
+                let (a, b) = (r[(k, k)].abs(), dense[(k, k)].abs());
+                assert!((a - b).abs() <= 1e-12 * b, "pivot {k}: {a} vs {b}");
+            }
+        }
     }
 
     /// TSQR gives the same R^T R as the product, across block boundaries.
