@@ -723,6 +723,8 @@ impl RowQr {
                             *zh = fma::<FUSED>(vp[h], vp[i], *zh);
                         }
                     }
+                    // (index loops: T is written where it is read)
+                    #[allow(clippy::needless_range_loop)]
                     for h in 0..i {
                         let mut acc = 0.0;
                         for (g, zg) in z.iter().enumerate().take(i).skip(h) {
