@@ -65,6 +65,25 @@ struct EvalContext {
     cols: Vec<(usize, Vector3<Real>)>,
 }
 
+impl EvalContext {
+    /// How many of the last columns every observation row rewrites: the machine's, when
+    /// they are the last `n` columns in order (as [`Problem`]'s free unknowns list them);
+    /// else none.
+    fn rewritten_tail(&self, n: usize) -> usize {
+        let nm = self.machine_cols.len();
+        let tail = self
+            .machine_cols
+            .iter()
+            .enumerate()
+            .all(|(m, (j, _))| *j + nm == n + m);
+        if tail {
+            nm
+        } else {
+            0
+        }
+    }
+}
+
 /// Whether every value is finite. `x * 0` is zero for a finite `x` and NaN otherwise, and a
 /// sum with a NaN term is NaN: eight independent sums, so that the pass runs at the vector
 /// units' throughput rather than one addition's latency per value (a single running sum
@@ -517,7 +536,8 @@ impl<'a> Problem<'a> {
 
     /// The whitened residuals (`res`, up to 3) and Jacobian rows (`jac`, row-major, `n`
     /// values per residual, zero where the row does not depend on an unknown: the caller
-    /// passes zeros) of row `i` (an observation, or a length for `i >= data.len()`). Returns
+    /// passes zeros, except that the machine's columns may hold anything, as every row
+    /// overwrites them) of row `i` (an observation, or a length for `i >= data.len()`). Returns
     /// how many residuals the row has; `None` where the model cannot be evaluated (a probe
     /// ball at a sphere's centre, two length targets at one place).
     fn row(
@@ -545,6 +565,9 @@ impl<'a> Problem<'a> {
                 _ => 1.0,
             };
             res[0] = k * (dist - l.length_mm);
+            // (a block's rows are not all zeroed between blocks: the machine's columns are
+            // left to be rewritten, and a length has none)
+            jac[..n].iter_mut().for_each(|v| *v = 0.0);
             for axis in 0..3 {
                 if let Some(j) = ctx.centre_cols[a][axis] {
                     jac[j] += k * u[axis];
@@ -639,12 +662,20 @@ impl<'a> Problem<'a> {
                 }
             }
         }
-        let machine = ctx
-            .machine_cols
-            .iter()
-            .map(|(j, _)| j)
-            .zip(machine_values.iter());
-        for (j, c) in machine.chain(extra.iter().map(|(j, c)| (j, c))) {
+        // the machine's columns whitened in place, then residual by residual into the block
+        // (where one residual's columns are next to each other)
+        if w.is_some() {
+            for c in machine_values.iter_mut() {
+                *c = put(*c);
+            }
+        }
+        // (`n` is 0 where nothing is free: no rows to write)
+        for (k, row) in jac.chunks_exact_mut(n.max(1)).take(size).enumerate() {
+            for ((j, _), c) in ctx.machine_cols.iter().zip(machine_values.iter()) {
+                row[*j] = c[k];
+            }
+        }
+        for (j, c) in extra.iter() {
             let cw = put(*c);
             for k in 0..size {
                 jac[k * n + j] = cw[k];
@@ -740,7 +771,13 @@ impl<'a> Problem<'a> {
                     return None;
                 }
                 sink(&mut blk[..rows * n], &blk_res[..rows], rows);
-                blk[..rows * n].iter_mut().for_each(|v| *v = 0.0);
+                // every row rewrites the machine's columns; the others are written only where
+                // a row touches them, so they are zeroed for the next block (all of them if
+                // the machine's columns are not the last ones)
+                let keep = ctx.rewritten_tail(n);
+                for row in blk[..rows * n].chunks_exact_mut(n.max(1)) {
+                    row[..n - keep].iter_mut().for_each(|v| *v = 0.0);
+                }
                 rows = 0;
             }
         }
