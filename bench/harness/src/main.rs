@@ -81,11 +81,18 @@ fn parse_sizes(s: &str) -> Res<Vec<usize>> {
 
 /// The best time of `f` in seconds, over repetitions that add up to at least `MIN_TIME_S`
 /// (and at least `min_reps`).
-fn best_of<F: FnMut()>(min_reps: usize, mut f: F) -> (f64, usize) {
+fn best_of<F: FnMut()>(min_reps: usize, f: F) -> (f64, usize) {
+    best_of_for(min_reps, MIN_TIME_S, f)
+}
+
+/// [`best_of`] over at least `min_time_s` seconds: this shared 2-core machine's neighbours
+/// make single runs of a few milliseconds vary by up to 2x, so the identification's best of
+/// a few is not its best.
+fn best_of_for<F: FnMut()>(min_reps: usize, min_time_s: f64, mut f: F) -> (f64, usize) {
     let mut best = f64::INFINITY;
     let mut total = 0.0;
     let mut reps = 0;
-    while reps < min_reps || total < MIN_TIME_S {
+    while reps < min_reps || total < min_time_s {
         let t = Instant::now();
         f();
         let dt = t.elapsed().as_secs_f64();
@@ -182,12 +189,12 @@ fn identify_rows(p: problem::Problem) -> Res<Value> {
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let result = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &opts))?;
     let mut err: Option<String> = None;
-    let (t_one, reps_one) = best_of(3, || {
+    let (t_one, reps_one) = best_of_for(5, 2.0, || {
         if let Err(e) = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &opts)) {
             err = Some(e.to_string());
         }
     });
-    let (t_pool, reps_pool) = best_of(3, || {
+    let (t_pool, reps_pool) = best_of_for(5, 2.0, || {
         if let Err(e) = identify(&p.nominal, &p.artefacts, &p.data, &opts) {
             err = Some(e.to_string());
         }

@@ -1,104 +1,19 @@
-//! The identification problem of `crates/armcal/benches/identify.rs` (its `common::artefacts` and
-//! `common::data`, with `common::arm7` and `common::with_errors`: the same arm, artefacts, simulation
-//! and seed, repeated here because benches are not a library), and its export as JSON for the
-//! scipy reference.
+//! The identification problem of `crates/armcal/benches/identify.rs`: its arm, truth,
+//! artefacts and rows come from the bench's own `common` module (compiled in here from its
+//! file, as the profiling example does, so that both always time the same problem), and its
+//! export as JSON for the scipy reference.
+
+#[path = "../../../crates/armcal/benches/common/mod.rs"]
+mod common;
 
 use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
-use armcal::identify::{
-    Artefacts, Identification, Length, NoiseModel, ObsKind, Observation, ParamSelection, Target,
-    TargetKind,
-};
-use armcal::kinematics::{param_value, with_param};
-use armcal::machine::{Link, Machine, Pose, Probe};
+use armcal::identify::{Artefacts, Identification, NoiseModel, ObsKind, Observation, TargetKind};
+use armcal::machine::Machine;
+use common::{arm7, artefacts, with_errors};
 use serde_json::{json, Value};
 use std::error::Error;
 
 type Res<T> = Result<T, Box<dyn Error>>;
-
-/// The nests of the bench, mm.
-const NESTS_MM: [[f64; 3]; 4] = [
-    [800.0, 200.0, 100.0],
-    [700.0, -400.0, -50.0],
-    [1000.0, 300.0, 350.0],
-    [500.0, 500.0, 0.0],
-];
-const SPHERE_MM: [f64; 3] = [900.0, -100.0, 200.0];
-const SPHERE_DIAMETER_MM: f64 = 25.0;
-
-/// The bench's 7-axis arm of the 2.5 m class (`common::arm7`).
-pub fn arm7() -> Res<Machine> {
-    let links = [
-        Link::from_deg(0.0, 180.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0),
-        Link::from_deg(180.0, 0.0, 620.0, 0.0, -90.0, 0.0, -100.0, 100.0),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0),
-        Link::from_deg(180.0, 0.0, 600.0, 60.0, -90.0, 0.0, -150.0, 150.0),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, -90.0, 0.0, -180.0, 180.0),
-        Link::from_deg(180.0, 0.0, 120.0, 0.0, -90.0, 0.0, -120.0, 120.0),
-        Link::from_deg(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -180.0, 180.0),
-    ];
-    let probe = Probe {
-        tip_mm: [20.0, 0.0, 150.0],
-        ball_diameter_mm: 6.0,
-    };
-    Ok(Machine::new("bench-7", Pose::IDENTITY, links, probe)?)
-}
-
-/// The bench's truth: every parameter off by a fixed pattern (`common::with_errors`).
-pub fn with_errors(m: &Machine) -> Res<Machine> {
-    let mut out = m.clone();
-    for (i, p) in ParamSelection::all(m.dof()).params().iter().enumerate() {
-        let v = param_value(&out, *p);
-        let d = if p.is_angle() {
-            (0.01 + 0.015 * (i % 7) as f64).to_radians()
-        } else {
-            0.1 + 0.05 * (i % 9) as f64
-        };
-        let s = if i % 3 == 0 { -1.0 } else { 1.0 };
-        out = with_param(&out, *p, v + s * d)?;
-    }
-    Ok(out)
-}
-
-fn distance_mm(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
-/// Four nests, one sphere, two calibrated lengths; positions only for the simulation.
-pub fn artefacts(with_positions: bool) -> Artefacts {
-    let pos = |p: [f64; 3]| with_positions.then_some(p);
-    let mut targets: Vec<Target> = NESTS_MM
-        .iter()
-        .enumerate()
-        .map(|(i, p)| Target {
-            name: format!("n{i}"),
-            kind: TargetKind::Nest,
-            position_mm: pos(*p),
-        })
-        .collect();
-    targets.push(Target {
-        name: "s".into(),
-        kind: TargetKind::Sphere {
-            diameter_mm: SPHERE_DIAMETER_MM,
-        },
-        position_mm: pos(SPHERE_MM),
-    });
-    Artefacts {
-        targets,
-        lengths: vec![
-            Length {
-                between: [0, 1],
-                length_mm: distance_mm(NESTS_MM[0], NESTS_MM[1]),
-                std_mm: 0.001,
-            },
-            Length {
-                between: [2, 3],
-                length_mm: distance_mm(NESTS_MM[2], NESTS_MM[3]),
-                std_mm: 0.001,
-            },
-        ],
-        instrument_is_base: false,
-    }
-}
 
 /// The Monte Carlo bench's noise model.
 pub fn noise() -> NoiseModel {
@@ -119,16 +34,9 @@ pub struct Problem {
 impl Problem {
     /// `rows` rows: `rows / 5` postures at each of the five targets, the bench's noise and seed.
     pub fn new(rows: usize) -> Res<Self> {
-        let nominal = arm7()?;
-        let truth = with_errors(&nominal)?;
-        let opts = ArtefactSimOptions {
-            postures: rows / 5,
-            encoder_noise_arcsec: 2.0,
-            probing_noise_mm: 0.005,
-            seed: 7,
-            ..ArtefactSimOptions::default()
-        };
-        let data = simulate_artefacts(&truth, &artefacts(true), &opts)?;
+        let nominal = arm7();
+        let truth = with_errors(&nominal);
+        let data = common::data(&truth, rows);
         Ok(Problem {
             nominal,
             truth,
@@ -141,8 +49,8 @@ impl Problem {
     /// calibration can take: measured tool positions): `rows` points of the same truth, the
     /// bench's noise and seed.
     pub fn points(rows: usize) -> Res<Self> {
-        let nominal = arm7()?;
-        let truth = with_errors(&nominal)?;
+        let nominal = arm7();
+        let truth = with_errors(&nominal);
         let opts = ArtefactSimOptions {
             postures: 0,
             reference_points: rows,
