@@ -1039,23 +1039,34 @@ mod tests {
         }
         let dep = j.column(1) * 0.5 - j.column(3) * 2.0;
         j.set_column(7, &dep);
-        let mut qr = RowQr::new(n);
-        let sizes = [1, 5, 128, 3, 64, 127, 128, 2, 100];
-        let mut start = 0;
-        for s in sizes.iter().cycle() {
-            if start >= m {
-                break;
+        // the build this CPU runs (fused where it has FMA) and the portable one (unfused),
+        // which runs where there is no FMA
+        let factor = |portable: bool| {
+            let mut qr = RowQr::new(n);
+            let sizes = [1, 5, 128, 3, 64, 127, 128, 2, 100];
+            let mut start = 0;
+            for s in sizes.iter().cycle() {
+                if start >= m {
+                    break;
+                }
+                let rows = (*s).min(m - start);
+                let mut block: Vec<Real> = (start..start + rows)
+                    .flat_map(|i| (0..n).map(move |k| (i, k)))
+                    .map(|(i, k)| j[(i, k)])
+                    .collect();
+                if portable {
+                    qr.add_rows_portable::<false>(&mut block, rows);
+                } else {
+                    qr.add_rows(&mut block, rows);
+                }
+                start += rows;
             }
-            let rows = (*s).min(m - start);
-            let mut block: Vec<Real> = (start..start + rows)
-                .flat_map(|i| (0..n).map(move |k| (i, k)))
-                .map(|(i, k)| j[(i, k)])
-                .collect();
-            qr.add_rows(&mut block, rows);
-            start += rows;
-        }
-        let r = qr.finish();
+            qr.finish()
+        };
+        let (r, r_portable) = (factor(false), factor(true));
         let scale = j.norm_squared();
+        let rtr = r_portable.tr_mul(&r_portable);
+        assert!((rtr - j.tr_mul(&j)).amax() <= 2e-14 * scale);
         assert!((r.tr_mul(&r) - j.tr_mul(&j)).amax() <= 2e-14 * scale);
         let dense = j.clone().qr().r();
         for k in 0..n {
@@ -1072,6 +1083,63 @@ mod tests {
                 // (after a dependent column the factor is unique only through R^T R)
                 let (a, b) = (r[(k, k)].abs(), dense[(k, k)].abs());
                 assert!((a - b).abs() <= 1e-12 * b, "pivot {k}: {a} vs {b}");
+            }
+        }
+    }
+
+    /// The normal equations summed in register tiles (the build this CPU runs, and the
+    /// portable one), against nalgebra's product: 13 columns of which 3 sparse (a tail of
+    /// tiles 4 and 1 wide, a last row group of 1), blocks of 1 to 128 rows. Sums of 600
+    /// products agree to `1e-14` of the sum of their magnitudes.
+    #[test]
+    fn tiled_normal_equations_match_the_product() {
+        let (m, n, ns) = (600, 13, 3);
+        let j = DMatrix::from_fn(m, n, |i, k| {
+            if k < ns {
+                if i % ns == k {
+                    -1.0
+                } else {
+                    0.0
+                }
+            } else {
+                (((i * 29 + k * 13) % 19) as Real - 9.0) * (1.0 + 0.1 * k as Real)
+            }
+        });
+        let r = DVector::from_fn(m, |i, _| ((i * 7) % 5) as Real - 2.0);
+        let dense = NormalEquations::from_dense(&j, &r);
+        let bound_a = j.abs().tr_mul(&j.abs());
+        let bound_g = j.abs().tr_mul(&r.abs());
+        for portable in [false, true] {
+            let mut acc = NormalAccumulator::new(n, ns);
+            let mut start = 0;
+            for s in [1, 128, 7, 64, 128, 3].iter().cycle() {
+                if start >= m {
+                    break;
+                }
+                let rows = (*s).min(m - start);
+                let block: Vec<Real> = (start..start + rows)
+                    .flat_map(|i| (0..n).map(move |k| (i, k)))
+                    .map(|(i, k)| j[(i, k)])
+                    .collect();
+                let res = &r.as_slice()[start..start + rows];
+                if portable {
+                    acc.add_rows_portable::<false>(&block, res, rows);
+                } else {
+                    acc.add_rows(&block, res, rows);
+                }
+                start += rows;
+            }
+            let ne = acc.finish();
+            for i in 0..n {
+                assert!((ne.g[i] - dense.g[i]).abs() <= 1e-14 * bound_g[i], "g[{i}]");
+                for k in 0..n {
+                    let d = (ne.a[(i, k)] - dense.a[(i, k)]).abs();
+                    assert!(
+                        d <= 1e-14 * bound_a[(i, k)],
+                        "a[{i}, {k}] ({portable}): {d:e}"
+                    );
+                    assert_eq!(ne.a[(i, k)].to_bits(), ne.a[(k, i)].to_bits());
+                }
             }
         }
     }
