@@ -648,7 +648,10 @@ impl<'a> Problem<'a> {
             }
         };
         let ew = put(e);
-        res[..size].copy_from_slice(&ew.as_slice()[..size]);
+        // (element by element: a copy of one to three values is not worth a `memcpy` call)
+        for k in 0..size {
+            res[k] = ew[k];
+        }
         match &tf {
             Tip::Same => {}
             Tip::Turned => {
@@ -763,8 +766,10 @@ impl<'a> Problem<'a> {
                 &mut blk[rows * n..(rows + 3) * n],
             )?;
             let at = self.layout.offsets[i];
-            res.as_mut_slice()[at..at + size].copy_from_slice(&row_res[..size]);
-            blk_res[rows..rows + size].copy_from_slice(&row_res[..size]);
+            for k in 0..size {
+                res[at + k] = row_res[k];
+                blk_res[rows + k] = row_res[k];
+            }
             rows += size;
             if rows + 3 > BLOCK_ROWS || i + 1 == total {
                 if !(all_finite(&blk[..rows * n]) && all_finite(&blk_res[..rows])) {

@@ -108,7 +108,8 @@ pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Sel
         for _ in 0..2 {
             for b in &basis {
                 let c = b.dot(&v);
-                v -= b * c;
+                // v -= c b in place (the same operations as `v -= b * c`, no new vector)
+                v.axpy(-c, b, 1.0);
             }
         }
         let res = v.norm();

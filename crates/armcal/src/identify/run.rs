@@ -368,7 +368,7 @@ pub fn identify(
     // `limits::WEAK_*` are held too (found after a solution, then solved again without them).
     let mut weak: Vec<(Unknown, Real)> = Vec::new();
     let all_candidates = candidates;
-    let (problem, sol, selection, state, residual_rms_mm, stats) = loop {
+    let (problem, sol, selection, state, blocks, residual_rms_mm, stats) = loop {
         let candidates: Vec<Unknown> = all_candidates
             .iter()
             .copied()
@@ -592,7 +592,15 @@ pub fn identify(
                 chi2_per_dof,
                 dof,
             };
-            break (problem, sol, selection, state, residual_rms_mm, stats);
+            break (
+                problem,
+                sol,
+                selection,
+                state,
+                blocks,
+                residual_rms_mm,
+                stats,
+            );
         }
         weak.extend(newly);
     };
@@ -753,9 +761,7 @@ pub fn identify(
             },
         });
     }
-    let blocks = problem
-        .residual_blocks(&state)
-        .ok_or_else(|| bad("the residuals are not finite at the solution"))?;
+    // (the residuals at the solution are the ones its RMS came from)
     let (by_kind, by_target, worst, row_residuals_mm) = residual_groups(artefacts, data, &blocks);
     let (r_inst, _) = problem.instrument_rotation(&state.inst_w);
     Ok(Identification {
@@ -948,20 +954,14 @@ fn residual_groups(
 ) -> Groups {
     let mut rows: Vec<RowResidual> = Vec::with_capacity(blocks.len());
     let mut by_kind: BTreeMap<DataKind, Vec<Real>> = BTreeMap::new();
-    let mut by_target: BTreeMap<String, Vec<Real>> = BTreeMap::new();
+    // per target (the instrument last), named once at the end
+    let nt = artefacts.targets.len();
+    let mut per_target: Vec<Vec<Real>> = vec![Vec::new(); nt + 1];
     for (i, (o, b)) in data.iter().zip(blocks).enumerate() {
-        let (kind, name, len) = match o.kind {
-            ObsKind::Point { .. } => (DataKind::Point, "instrument".to_string(), b.norm()),
-            ObsKind::Nest { target } => (
-                DataKind::Nest,
-                artefacts.targets[target].name.clone(),
-                b.norm(),
-            ),
-            ObsKind::Sphere { target } => (
-                DataKind::Sphere,
-                artefacts.targets[target].name.clone(),
-                b[0].abs(),
-            ),
+        let (kind, at, len) = match o.kind {
+            ObsKind::Point { .. } => (DataKind::Point, nt, b.norm()),
+            ObsKind::Nest { target } => (DataKind::Nest, target, b.norm()),
+            ObsKind::Sphere { target } => (DataKind::Sphere, target, b[0].abs()),
         };
         rows.push(RowResidual {
             index: i,
@@ -969,7 +969,18 @@ fn residual_groups(
             residual_mm: len,
         });
         by_kind.entry(kind).or_default().push(len);
-        by_target.entry(name).or_default().push(len);
+        per_target[at].push(len);
+    }
+    let mut by_target: BTreeMap<String, Vec<Real>> = BTreeMap::new();
+    for (at, v) in per_target.into_iter().enumerate() {
+        if v.is_empty() {
+            continue;
+        }
+        let name = match artefacts.targets.get(at) {
+            Some(t) => t.name.clone(),
+            None => "instrument".to_string(),
+        };
+        by_target.entry(name).or_default().extend(v);
     }
     for (li, l) in artefacts.lengths.iter().enumerate() {
         let b = blocks[data.len() + li];
