@@ -714,14 +714,22 @@ impl RowQr {
                 // T of H_0 H_1 ... = I - V T V^T (forward, by columns: LAPACK's dlarft); the
                 // vectors' parts in R are distinct unit vectors, so their products are the
                 // block parts' alone
+                // the vectors' products v_h . v_i (h < i) in one pass over the rows, each
+                // with its own sum (six independent chains, not three passes of one)
+                let mut gram = [[0.0; QR_PANEL]; QR_PANEL];
+                for vp in &self.v {
+                    for i in 1..QR_PANEL {
+                        for h in 0..i {
+                            gram[h][i] = fma::<FUSED>(vp[h], vp[i], gram[h][i]);
+                        }
+                    }
+                }
                 let mut t = [[0.0; QR_PANEL]; QR_PANEL];
                 for i in 0..nb {
                     t[i][i] = tau[i];
                     let mut z = [0.0; QR_PANEL];
-                    for vp in &self.v {
-                        for (h, zh) in z.iter_mut().enumerate().take(i) {
-                            *zh = fma::<FUSED>(vp[h], vp[i], *zh);
-                        }
+                    for h in 0..i {
+                        z[h] = gram[h][i];
                     }
                     // (index loops: T is written where it is read)
                     #[allow(clippy::needless_range_loop)]
