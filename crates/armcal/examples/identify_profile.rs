@@ -77,6 +77,9 @@ fn main() {
             id.point_std_mm, id.length_500_std_mm
         )
         .expect("write");
+        for h in &id.held {
+            writeln!(f, "held {:?}: {:?}", h.unknown, h.partners).expect("write");
+        }
         writeln!(f, "unidentifiable={:?}", id.unidentifiable).expect("write");
         writeln!(f, "warnings={:?}", id.warnings).expect("write");
         writeln!(f, "rows={:?}", id.row_residuals_mm).expect("write");

@@ -63,24 +63,22 @@ struct EvalContext {
     centre_cols: Vec<[Option<usize>; 3]>,
     /// Scratch: the columns a row touches.
     cols: Vec<(usize, Vector3<Real>)>,
+    /// [`machine_tail`] of the free unknowns.
+    tail: usize,
 }
 
-impl EvalContext {
-    /// How many of the last columns every observation row rewrites: the machine's, when
-    /// they are the last `n` columns in order (as [`Problem`]'s free unknowns list them);
-    /// else none.
-    fn rewritten_tail(&self, n: usize) -> usize {
-        let nm = self.machine_cols.len();
-        let tail = self
-            .machine_cols
-            .iter()
-            .enumerate()
-            .all(|(m, (j, _))| *j + nm == n + m);
-        if tail {
-            nm
-        } else {
-            0
-        }
+/// How many of the last of `n` columns are the machine's, in order (as [`Problem`]'s free
+/// unknowns list them: every observation row rewrites them), or 0 if they are not the last.
+fn machine_tail(machine_cols: &[(usize, Param)], n: usize) -> usize {
+    let nm = machine_cols.len();
+    let tail = machine_cols
+        .iter()
+        .enumerate()
+        .all(|(m, (j, _))| *j + nm == n + m);
+    if tail {
+        nm
+    } else {
+        0
     }
 }
 
@@ -522,12 +520,14 @@ impl<'a> Problem<'a> {
         let cols = Vec::with_capacity(machine_cols.len() + 6);
         let params: Vec<Param> = machine_cols.iter().map(|(_, p)| *p).collect();
         let kernel = ParamColumns::new(&s.machine, &params);
+        let tail = machine_tail(&machine_cols, self.free.len());
         Some(EvalContext {
             s,
             kernel,
             r,
             axes,
             machine_cols,
+            tail,
             inst_cols,
             centre_cols,
             cols,
@@ -673,9 +673,17 @@ impl<'a> Problem<'a> {
             }
         }
         // (`n` is 0 where nothing is free: no rows to write)
+        let tail = ctx.tail;
         for (k, row) in jac.chunks_exact_mut(n.max(1)).take(size).enumerate() {
-            for ((j, _), c) in ctx.machine_cols.iter().zip(machine_values.iter()) {
-                row[*j] = c[k];
+            if tail > 0 {
+                // the usual layout: the machine's columns are the row's last ones, in order
+                for (dst, c) in row[n - tail..].iter_mut().zip(machine_values.iter()) {
+                    *dst = c[k];
+                }
+            } else {
+                for ((j, _), c) in ctx.machine_cols.iter().zip(machine_values.iter()) {
+                    row[*j] = c[k];
+                }
             }
         }
         for (j, c) in extra.iter() {
@@ -779,7 +787,7 @@ impl<'a> Problem<'a> {
                 // every row rewrites the machine's columns; the others are written only where
                 // a row touches them, so they are zeroed for the next block (all of them if
                 // the machine's columns are not the last ones)
-                let keep = ctx.rewritten_tail(n);
+                let keep = ctx.tail;
                 for row in blk[..rows * n].chunks_exact_mut(n.max(1)) {
                     row[..n - keep].iter_mut().for_each(|v| *v = 0.0);
                 }

@@ -121,15 +121,20 @@ pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Sel
         }
     }
     // each held column as a combination of the kept ones (least squares)
+    // by Householder QR of the kept columns: they are independent (each has a part of at
+    // least IDENT_TOL that the others cannot produce), so no singular value needs cutting
     let kept = DMatrix::from_fn(scaled.nrows(), free.len(), |i, c| scaled[(i, free[c])]);
-    let pinv = (!free.is_empty()).then(|| kept.clone().svd(true, true));
+    let ls = (!free.is_empty()).then(|| {
+        let qr = kept.qr();
+        (qr.q(), qr.r())
+    });
     let held = held_idx
         .iter()
         .map(|&h| {
             let mut partners = Vec::new();
             let mut scaled_coef = Vec::new();
-            if let (Some(svd), true) = (&pinv, norms[h] > 0.0) {
-                if let Ok(alpha) = svd.solve(&scaled.column(h).into_owned(), 1e-12) {
+            if let (Some((q, rk)), true) = (&ls, norms[h] > 0.0) {
+                if let Some(alpha) = rk.solve_upper_triangular(&q.tr_mul(&scaled.column(h))) {
                     for (c, &i) in free.iter().enumerate() {
                         if alpha[c].abs() > KEEP_TOL {
                             partners.push((candidates[i], alpha[c] * norms[h] / norms[i]));
