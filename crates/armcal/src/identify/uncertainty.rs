@@ -17,7 +17,7 @@ use super::model::{Problem, State, Unknown};
 use super::solve::{levenberg_marquardt_normal, LmOptions};
 use super::{IdentifyError, NoiseModel, ObsKind, Observation};
 use crate::conventions::{arcsec_to_rad, Real};
-use crate::kinematics::{param_column, solve_position, Chain, IkOptions};
+use crate::kinematics::{solve_position, Chain, IkOptions, ParamColumns};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
 use rand::{Rng, SeedableRng};
@@ -77,15 +77,14 @@ pub fn point_and_length_std(
     if params.is_empty() {
         return (0.0, 0.0);
     }
-    let chain = Chain::new(m);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let jac = |q: &[Real]| -> (Vector3<Real>, DMatrix<Real>) {
-        let f = chain.frames(q);
-        let mut j = DMatrix::zeros(3, params.len());
-        for (k, p) in params.iter().enumerate() {
-            j.set_column(k, &param_column(m, &f, *p));
-        }
-        (f.tip, j)
+    // the columns of the machine's free parameters in one pass (the bits of `frames` and
+    // `param_column`)
+    let kernel = ParamColumns::new(m, &params);
+    let mut cols = vec![Vector3::zeros(); params.len()];
+    let mut jac = |q: &[Real]| -> (Vector3<Real>, DMatrix<Real>) {
+        let tip = kernel.eval(q, &mut cols);
+        (tip, DMatrix::from_fn(3, cols.len(), |i, k| cols[k][i]))
     };
     let mut worst_point: Real = 0.0;
     let mut worst_length: Real = 0.0;
