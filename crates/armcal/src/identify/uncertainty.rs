@@ -93,6 +93,7 @@ pub fn point_and_length_std(
     let ik = IkOptions {
         tolerance_mm: 1e-3,
         max_iterations: 60,
+        give_up_after: Some(10),
         ..IkOptions::default()
     };
     for _ in 0..n {

@@ -52,6 +52,10 @@ pub struct IkOptions {
     pub damping_mm: Real,
     /// Largest change of any joint in one step, rad.
     pub max_step_rad: Real,
+    /// Give up when this many iterations in a row have not brought the tip 1 % closer than
+    /// the closest it has been (an unreachable target: out of reach, or behind a joint
+    /// limit); `None` runs to `max_iterations`.
+    pub give_up_after: Option<usize>,
 }
 
 impl Default for IkOptions {
@@ -61,6 +65,7 @@ impl Default for IkOptions {
             max_iterations: 500,
             damping_mm: 1.0,
             max_step_rad: 0.2,
+            give_up_after: None,
         }
     }
 }
@@ -117,6 +122,7 @@ pub fn solve_position(
         *qi = qi.clamp(l.min_rad, l.max_rad);
     }
     let mut residual = Real::INFINITY;
+    let (mut closest, mut closest_at) = (Real::INFINITY, 0);
     for it in 0..opts.max_iterations {
         let (p, j) = chain.joint_jacobian(&q);
         let e = target - p;
@@ -126,6 +132,15 @@ pub fn solve_position(
                 joints_rad: q.clone(),
                 residual_mm: residual,
                 iterations: it,
+            });
+        }
+        if residual < 0.99 * closest {
+            (closest, closest_at) = (residual, it);
+        } else if opts.give_up_after.is_some_and(|k| it - closest_at >= k) {
+            return Err(IkError::NotConverged {
+                iterations: it,
+                residual_mm: residual,
+                tolerance_mm: opts.tolerance_mm,
             });
         }
         // damping fades as the target is approached so the last steps are Gauss-Newton
@@ -184,5 +199,34 @@ mod tests {
         }
         let r = solve_position(&m, [Real::NAN, 0.0, 0.0], &[0.0; 6], &IkOptions::default());
         assert_eq!(r, Err(IkError::NonFinite));
+    }
+
+    /// An unreachable target is given up once the tip stops closing in (10 iterations
+    /// without coming 1 % closer), well before the iteration limit, with the same error; a
+    /// reachable one is reached as without the option, in the same iterations.
+    #[test]
+    fn gives_up_on_an_unreachable_target_when_asked() {
+        let m = romer_like();
+        let opts = IkOptions {
+            give_up_after: Some(10),
+            ..IkOptions::default()
+        };
+        match solve_position(&m, [1e4, 0.0, 0.0], &[0.0; 6], &opts) {
+            Err(IkError::NotConverged {
+                iterations,
+                residual_mm,
+                ..
+            }) => {
+                assert!(iterations < 100, "{iterations}");
+                assert!(residual_mm > 1e3, "{residual_mm}");
+            }
+            other => panic!("expected NotConverged, got {other:?}"),
+        }
+        let c = Chain::new(&m);
+        let target = c.fk(&[0.5, 0.9, -0.6, 0.7, 1.2, -0.5]);
+        let start = [0.3, 1.2, -0.2, 0.4, 0.8, 0.0];
+        let with = solve_position(&m, target, &start, &opts).unwrap();
+        let without = solve_position(&m, target, &start, &IkOptions::default()).unwrap();
+        assert_eq!(with, without);
     }
 }
