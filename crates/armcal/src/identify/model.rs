@@ -1010,6 +1010,26 @@ mod tests {
         vec![plain, weighted]
     }
 
+    /// The block finite check: every length around its 8-wide chunks, a non-finite value
+    /// (NaN, +inf, -inf) at every place, in a chunk and in the tail, is seen; huge and
+    /// negative-zero finite values are not taken for non-finite.
+    #[test]
+    fn all_finite_sees_every_non_finite_value() {
+        for len in [0, 1, 7, 8, 9, 17, 130] {
+            let ok: Vec<Real> = (0..len)
+                .map(|i| if i % 2 == 0 { 1e300 } else { -0.0 })
+                .collect();
+            assert!(all_finite(&ok), "{len}");
+            for at in 0..len {
+                for bad in [Real::NAN, Real::INFINITY, Real::NEG_INFINITY] {
+                    let mut v = ok.clone();
+                    v[at] = bad;
+                    assert!(!all_finite(&v), "{len} {at} {bad}");
+                }
+            }
+        }
+    }
+
     /// The normal equations summed over blocks of rows (sparse centre columns apart) are the
     /// dense Jacobian's `J^T J`, `J^T r` and column norms, and the residuals are the same bits.
     #[test]

@@ -863,8 +863,8 @@ fn panel_update<const W: usize, const FUSED: bool>(
 /// normal matrix `J^T J`), by Cholesky in column order: a column whose pivot falls below
 /// `1e-14` of its diagonal (a dependency, to the precision `J^T J` carries) gets a zero row.
 /// Its columns have the lengths and angles of the Jacobian's to about 1e-8, which is enough
-/// for a first choice of unknowns ([`super::observe::IDENT_TOL`] is 1e-6); the final choice
-/// uses [`r_factor`].
+/// for a first choice of unknowns ([`super::observe::IDENT_TOL`] is 1e-6); the choice that
+/// stands uses the Householder factor ([`RowQr`]).
 pub fn r_from_normal(a: &DMatrix<Real>) -> DMatrix<Real> {
     let n = a.ncols();
     let mut r = DMatrix::<Real>::zeros(n, n);

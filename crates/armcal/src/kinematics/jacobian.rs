@@ -411,16 +411,7 @@ impl ParamColumns {
         for j in 0..n {
             let (_, t, cb, sb) = self.links[j];
             let (sj, cj) = (s[j], c[j]);
-            let xt = [
-                x[0] * cj + y[0] * sj,
-                x[1] * cj + y[1] * sj,
-                x[2] * cj + y[2] * sj,
-            ];
-            let yt = [
-                y[0] * cj - x[0] * sj,
-                y[1] * cj - x[1] * sj,
-                y[2] * cj - x[2] * sj,
-            ];
+            let (xt, yt) = turn3(x, y, cj, sj);
             xs[j] = xt;
             ys[j] = yt;
             zs[j] = z;
@@ -431,17 +422,7 @@ impl ParamColumns {
                 o[1] + xt[1] * ta + yt[1] * tb + z[1] * td,
                 o[2] + xt[2] * ta + yt[2] * tb + z[2] * td,
             ];
-            let (cb, sb) = (k(cb), k(sb));
-            let y1 = [
-                yt[0] * cb + z[0] * sb,
-                yt[1] * cb + z[1] * sb,
-                yt[2] * cb + z[2] * sb,
-            ];
-            let z1 = [
-                z[0] * cb - yt[0] * sb,
-                z[1] * cb - yt[1] * sb,
-                z[2] * cb - yt[2] * sb,
-            ];
+            let (y1, z1) = turn3(yt, z, k(cb), k(sb));
             x = xt;
             y = y1;
             z = z1;
@@ -521,6 +502,24 @@ impl ColumnSink<super::lanes::avx2::F64x4> for FourPoses<'_> {
         self.out[2 * np + i] = Vector3::new(a[2], b[2], c[2]);
         self.out[3 * np + i] = Vector3::new(a[3], b[3], c[3]);
     }
+}
+
+/// Two axes `a`, `b` turned by the angle of cosine `c` and sine `s` in their plane:
+/// `(a c + b s, b c - a s)` per lane (the joint's turn about z, then the twist about x).
+#[inline(always)]
+fn turn3<V: Lanes>(a: [V; 3], b: [V; 3], c: V, s: V) -> ([V; 3], [V; 3]) {
+    (
+        [
+            a[0] * c + b[0] * s,
+            a[1] * c + b[1] * s,
+            a[2] * c + b[2] * s,
+        ],
+        [
+            b[0] * c - a[0] * s,
+            b[1] * c - a[1] * s,
+            b[2] * c - a[2] * s,
+        ],
+    )
 }
 
 /// `a - b` per lane.
