@@ -4,7 +4,8 @@
 use super::model::{ParamSelection, Problem, State, Unknown};
 use super::observe::{self, describe};
 use super::solve::{
-    levenberg_marquardt_normal_from, r_factor, r_from_normal, svd_square, LmOptions,
+    levenberg_marquardt_normal_from, r_from_normal, svd_square, LmNormalResult, LmOptions,
+    NormalEquations,
 };
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
@@ -16,7 +17,7 @@ use crate::conventions::{rad_to_deg, Real};
 use crate::fit;
 use crate::kinematics::{Chain, LinkParam, Param};
 use crate::machine::{Machine, Pose};
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::collections::BTreeMap;
 
 /// Plausibility limits of an identification (exceeding one is an error, not a result).
@@ -393,9 +394,11 @@ pub fn identify(
         // solution until the choice stands (twice is the rule, three times the limit).
         let mut current = init.clone();
         let mut chosen: Option<Vec<Unknown>> = None;
-        let mut outcome = None;
-        // the factor of all candidates at the solution, when the choice was confirmed there
-        let mut confirmed: Option<(DMatrix<Real>, Vec<usize>)> = None;
+        let mut outcome: Option<(Problem, LmNormalResult, observe::Selection)> = None;
+        // every candidate's normal equations where the solver last evaluated in Gauss-Newton's
+        // tail (at the unknowns `x` of that solution), to choose again there without another
+        // pass over the rows
+        let mut tail: Option<(DVector<Real>, DVector<Real>, NormalEquations)> = None;
         for _round in 0..3 {
             full.base = current.clone();
             let x_all = full.x0();
@@ -405,20 +408,22 @@ pub fn identify(
                      non-finite values)",
                 )
             };
-            // a first choice from the normal matrix (cheap); the choice that stands is made
-            // on the accurate factor (Householder, block of rows by block of rows); neither
-            // holds the Jacobian
-            // the normal equations of all candidates at the start: the solver's first
-            // evaluation is a part of them when the state it starts from is this one
-            let mut at_start = None;
-            let r_all = if chosen.is_none() {
-                let (res, ne) = full.normal_equations(&x_all).ok_or_else(cannot)?;
-                let r = r_from_normal(&ne.a);
-                at_start = Some((res, ne));
-                r
-            } else {
-                full.r_factor(&x_all).ok_or_else(cannot)?
+            // the choice is made on the factor of every candidate's normal matrix, summed
+            // block of rows by block of rows (the Jacobian is never held whole; its accuracy is
+            // `r_from_normal`'s), at the start and again at the solution. At the start the
+            // solver's first evaluation is a part of them when it starts from this state; at
+            // the solution they are those of the solver's last evaluation, when that was at the
+            // solution (the usual case), else one more pass.
+            let at_solution = match (tail.take(), &outcome) {
+                (Some((x, res, ne)), Some((_, sol, _))) if x == sol.x => Some((res, ne)),
+                _ => None,
             };
+            let (res_all, ne_all) = match at_solution {
+                Some(e) => e,
+                None => full.normal_equations(&x_all).ok_or_else(cannot)?,
+            };
+            let r_all = r_from_normal(&ne_all.a);
+            let mut at_start = chosen.is_none().then_some((res_all, ne_all));
             let selection = observe::select(&r_all, &candidates, x_all.as_slice());
             let mut free: Vec<Unknown> = selection.free.iter().map(|i| candidates[*i]).collect();
             if !scale_fixed {
@@ -433,11 +438,6 @@ pub fn identify(
                 gauge = g;
             }
             if chosen.as_ref() == Some(&free) {
-                let idx = free
-                    .iter()
-                    .filter_map(|u| candidates.iter().position(|c| c == u))
-                    .collect();
-                confirmed = Some((r_all, idx));
                 break;
             }
             // holding more unknowns cannot make the rest dependent: a choice that only drops
@@ -456,16 +456,16 @@ pub fn identify(
                 moved |= current.get(*u).to_bits() != start.get(*u).to_bits();
                 current = set_unknown(&current, *u, start.get(*u))?;
             }
+            // the free unknowns' places among the candidates
+            let idx: Vec<usize> = free
+                .iter()
+                .filter_map(|u| candidates.iter().position(|c| c == u))
+                .collect();
+            let within = idx.len() == free.len();
             // where nothing moved, the free unknowns' normal equations at the start are a
             // part of all the candidates'
             let first = match at_start.take() {
-                Some((res, ne)) if !moved => {
-                    let idx: Vec<usize> = free
-                        .iter()
-                        .filter_map(|u| candidates.iter().position(|c| c == u))
-                        .collect();
-                    (idx.len() == free.len()).then(|| (res, ne.select(&idx)))
-                }
+                Some((res, ne)) if !moved && within => Some((res, ne.select(&idx))),
                 _ => None,
             };
             let mut problem = Problem::new(
@@ -481,14 +481,26 @@ pub fn identify(
             // the solver works on the normal equations summed over blocks of rows: the
             // Jacobian (8 bytes x residuals x unknowns) is never held whole
             drop(outcome.take());
-            let sol = levenberg_marquardt_normal_from(
-                |x| problem.normal_equations(x),
-                |x| problem.residuals(x),
-                x0,
-                first,
-                &lm,
-            )
-            .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+            // in Gauss-Newton's tail the point is likely the solution: every candidate's
+            // normal equations there (the free unknowns' are a part of them), kept for the
+            // next choice
+            let last_wide = std::cell::RefCell::new(None);
+            let eval = |x: &DVector<Real>, near_end: bool| {
+                if !(near_end && within) {
+                    return problem.normal_equations(x);
+                }
+                let s = problem.state(x).ok()?;
+                let xf =
+                    DVector::from_iterator(candidates.len(), candidates.iter().map(|u| s.get(*u)));
+                let (res, ne) = full.normal_equations(&xf)?;
+                let part = ne.select(&idx);
+                *last_wide.borrow_mut() = Some((x.clone(), res.clone(), ne));
+                Some((res, part))
+            };
+            let sol =
+                levenberg_marquardt_normal_from(eval, |x| problem.residuals(x), x0, first, &lm)
+                    .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+            tail = last_wide.into_inner();
             current = problem.state(&sol.x)?;
             chosen = Some(free);
             outcome = Some((problem, sol, selection));
@@ -516,22 +528,19 @@ pub fn identify(
         let m_res = problem.n_residuals();
         let n_free = free.len();
         let dof = m_res.saturating_sub(n_free);
-        // R of the free columns: from the confirming factor of all candidates (J_S = Q R_all[:, S],
-        // so R_S is the factor of the small R_all[:, S]); else the Cholesky factor of J^T J at
-        // the solution: the free unknowns are independent (the dependent ones are held), so
-        // squaring their condition number costs nothing that matters for uncertainties
-        let r = match &confirmed {
-            Some((r_all, idx)) => {
-                let sub = DMatrix::from_fn(r_all.nrows(), idx.len(), |i, k| r_all[(i, idx[k])]);
-                r_factor(&sub)
-            }
-            None => {
-                let cannot = || bad("the model cannot be evaluated at the solution");
-                let (_, ne) = problem.normal_equations(&sol.x).ok_or_else(cannot)?;
-                match ne.a.cholesky() {
-                    Some(c) => c.l().transpose(),
-                    None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
-                }
+        // R of the free columns: the Cholesky factor of J^T J at the solution (the solver's
+        // last evaluation, as a rule): the free unknowns are independent (the dependent ones
+        // are held), so squaring their condition number costs nothing that matters for
+        // uncertainties; the Householder factor if Cholesky fails
+        let r = {
+            let cannot = || bad("the model cannot be evaluated at the solution");
+            let ne = match &sol.normal_at_x {
+                Some(ne) => ne.clone(),
+                None => problem.normal_equations(&sol.x).ok_or_else(cannot)?.1,
+            };
+            match ne.a.cholesky() {
+                Some(c) => c.l().transpose(),
+                None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
             }
         };
         let norms: Vec<Real> = (0..n_free)

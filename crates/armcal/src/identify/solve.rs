@@ -120,7 +120,17 @@ pub struct LmNormalResult {
     pub converged: bool,
     /// Why it stopped.
     pub reason: String,
+    /// The normal equations at `x`, when they were evaluated there (the usual end: the
+    /// Gauss-Newton step from `x` promised nothing worth taking); `None` when the last step
+    /// was taken without them.
+    pub normal_at_x: Option<NormalEquations>,
 }
+
+/// The relative decrease below which the step just taken is in Gauss-Newton's quadratic
+/// tail: the next point is likely the last, and [`levenberg_marquardt_normal_from`] tells
+/// `eval` so (a caller that needs more there, such as every candidate's normal equations at
+/// the solution, computes them in the same pass over the rows).
+pub const NEAR_END_REL: Real = 1e-4;
 
 /// Minimise `|r(x)|^2`; `eval` gives residuals and Jacobian, `residuals` the residuals alone
 /// (what a trial step needs; the Jacobian is evaluated only where a step is accepted). Either
@@ -171,13 +181,22 @@ pub fn levenberg_marquardt_normal(
     x0: DVector<Real>,
     opts: &LmOptions,
 ) -> Option<LmNormalResult> {
-    levenberg_marquardt_normal_from(eval, residuals, x0, None, opts)
+    levenberg_marquardt_normal_from(|x, _| eval(x), residuals, x0, None, opts)
 }
 
 /// [`levenberg_marquardt_normal`] with, optionally, the residuals and normal equations at
 /// `x0` already at hand (what `eval(x0)` would give), so that they are not evaluated again.
+///
+/// `eval(x, near_end)` is told whether the step that led to `x` decreased the cost by less
+/// than [`NEAR_END_REL`] of it (the point is then likely the last one evaluated).
+///
+/// The iteration ends, among other tests, when the Gauss-Newton step from the current point
+/// (the undamped step of its normal equations) promises a decrease of at most
+/// `cost_tol` of the cost: nothing is then worth a trial (whose actual change would be
+/// round-off), and the point ends with its normal equations at hand
+/// ([`LmNormalResult::normal_at_x`]).
 pub fn levenberg_marquardt_normal_from(
-    eval: impl Fn(&DVector<Real>) -> Option<(DVector<Real>, NormalEquations)>,
+    eval: impl Fn(&DVector<Real>, bool) -> Option<(DVector<Real>, NormalEquations)>,
     residuals: impl Fn(&DVector<Real>) -> Option<DVector<Real>>,
     x0: DVector<Real>,
     at_x0: Option<(DVector<Real>, NormalEquations)>,
@@ -186,8 +205,10 @@ pub fn levenberg_marquardt_normal_from(
     let n = x0.len();
     let (mut r, mut ne) = match at_x0 {
         Some(e) => e,
-        None => eval(&x0)?,
+        None => eval(&x0, false)?,
     };
+    // whether `ne` is at `x`
+    let mut ne_at_x = true;
     let mut evaluations = 1;
     let mut x = x0;
     let mut cost = r.norm_squared();
@@ -213,6 +234,7 @@ pub fn levenberg_marquardt_normal_from(
             evaluations,
             converged: true,
             reason: "nothing to solve".into(),
+            normal_at_x: Some(ne),
         });
     }
     let tiny_cost = 1e-30 * r.len().max(1) as Real;
@@ -240,6 +262,17 @@ pub fn levenberg_marquardt_normal_from(
             converged = true;
             reason = "the gradient vanished".into();
             break;
+        }
+        // the most any step can promise is the Gauss-Newton step's decrease, g^T A^-1 g:
+        // below the cost tolerance, this point is the minimum (a trial would only measure
+        // round-off)
+        if let Some(ch) = a.clone().cholesky() {
+            let promised = g.dot(&ch.solve(&g));
+            if promised <= opts.cost_tol * cost {
+                converged = true;
+                reason = "the Gauss-Newton step promises less than the cost tolerance".into();
+                break;
+            }
         }
         let mut accepted = false;
         // inner loop: raise the damping until a step lowers the cost
@@ -284,7 +317,7 @@ pub fn levenberg_marquardt_normal_from(
                 let (r_new, ne_new) = if last {
                     (r_new, None)
                 } else {
-                    match eval(&x_new) {
+                    match eval(&x_new, predicted <= NEAR_END_REL * cost) {
                         Some((r_e, ne_e)) => (r_e, Some(ne_e)),
                         None => {
                             // rare: the new point cannot be differentiated; stay
@@ -304,6 +337,7 @@ pub fn levenberg_marquardt_normal_from(
                 nu = 2.0;
                 x = x_new;
                 r = r_new;
+                ne_at_x = ne_new.is_some();
                 if let Some(ne_new) = ne_new {
                     ne = ne_new;
                 }
@@ -347,6 +381,7 @@ pub fn levenberg_marquardt_normal_from(
         evaluations,
         converged,
         reason,
+        normal_at_x: ne_at_x.then_some(ne),
     })
 }
 
@@ -863,8 +898,10 @@ fn panel_update<const W: usize, const FUSED: bool>(
 /// normal matrix `J^T J`), by Cholesky in column order: a column whose pivot falls below
 /// `1e-14` of its diagonal (a dependency, to the precision `J^T J` carries) gets a zero row.
 /// Its columns have the lengths and angles of the Jacobian's to about 1e-8, which is enough
-/// for a first choice of unknowns ([`super::observe::IDENT_TOL`] is 1e-6); the choice that
-/// stands uses the Householder factor ([`RowQr`]).
+/// for the choice of unknowns: [`super::observe::IDENT_TOL`] is 1e-6, and the part of a
+/// column that the ones before it cannot produce comes out with a relative error of about
+/// `n eps / (2 * 1e-12)`, under 1 % at the threshold for up to 90 columns (a dependency
+/// exactly at the threshold is a coin toss for any factor).
 pub fn r_from_normal(a: &DMatrix<Real>) -> DMatrix<Real> {
     let n = a.ncols();
     let mut r = DMatrix::<Real>::zeros(n, n);
@@ -1023,6 +1060,60 @@ mod tests {
         assert_eq!(r.row(2).iter().filter(|v| **v != 0.0).count(), 0);
         let a = j.tr_mul(&j);
         assert!((r.tr_mul(&r) - a).norm() / j.norm_squared() < 1e-12);
+    }
+
+    /// The choice of unknowns from the normal matrix's factor is the Householder factor's,
+    /// near the threshold too: a column whose new part is `k * IDENT_TOL` of its length (of
+    /// `k` from 0.5 to 2, 40 columns of very different scales, 3,000 rows) is held by both
+    /// below 1 and kept by both above; and the new part each reports agrees to 1 % at the
+    /// threshold (the precision `r_from_normal` claims).
+    #[test]
+    fn normal_factor_chooses_as_householder_does_at_the_threshold() {
+        use super::super::model::Unknown;
+        use super::super::observe::{select, IDENT_TOL};
+        use crate::kinematics::{LinkParam, Param};
+        let (m, n) = (3000, 40);
+        let mut j = DMatrix::from_fn(m, n, |i, k| {
+            let t = (i as Real + 1.0) * (k as Real + 1.0);
+            (t * 0.618_033_988_749).fract() - 0.5 + 0.1 * ((i * 7 + k * 3) % 5) as Real
+        });
+        for k in 0..n {
+            let scale = (10.0 as Real).powi((k % 7) as i32 - 3);
+            for i in 0..m {
+                j[(i, k)] *= scale;
+            }
+        }
+        // the part of the last column that the others cannot produce, of unit length
+        let others = j.columns(0, n - 1).into_owned();
+        let qr = others.clone().qr();
+        let probe = DVector::from_fn(m, |i, _| ((i * 13 % 17) as Real) - 8.0);
+        let mut new_part = &probe - qr.q() * qr.q().tr_mul(&probe);
+        new_part /= new_part.norm();
+        let combination = &others * DVector::from_fn(n - 1, |k, _| 1.0 / (1.0 + k as Real));
+        let cands: Vec<Unknown> = (0..n)
+            .map(|k| Unknown::Machine(Param::Link(k % 7, LinkParam::A)))
+            .collect();
+        let values = vec![0.0; n];
+        for k in [0.5, 0.8, 0.95, 1.05, 1.25, 2.0] {
+            let len = combination.norm();
+            let col = &combination + &new_part * (k * IDENT_TOL * len);
+            let mut jk = j.clone();
+            jk.set_column(n - 1, &col);
+            let house = select(&r_factor(&jk), &cands, &values);
+            let normal = select(&r_from_normal(&normal_matrix(&jk)), &cands, &values);
+            assert_eq!(house.free, normal.free, "k = {k}");
+            let kept = house.free.contains(&(n - 1));
+            assert_eq!(kept, k > 1.0, "k = {k}");
+            let rh = r_factor(&jk);
+            let rn = r_from_normal(&normal_matrix(&jk));
+            let part = |r: &DMatrix<Real>| r[(n - 1, n - 1)].abs() / r.column(n - 1).norm();
+            let (ph, pn) = (part(&rh), part(&rn));
+            assert!((ph / (k * IDENT_TOL) - 1.0).abs() < 1e-3, "k = {k}: {ph:e}");
+            assert!(
+                (pn / ph - 1.0).abs() < 1e-2,
+                "k = {k}: {pn:e} against {ph:e}"
+            );
+        }
     }
 
     /// The blocked row-by-row factor against nalgebra's dense QR, on 11 columns (two full
