@@ -23,8 +23,13 @@ fn main() {
     let data = common::data(&truth, rows);
     let art = common::artefacts(false);
     let opts = IdentifyOptions::all(7);
+    // one thread unless `ARMCAL_THREADS` says otherwise
+    let threads: usize = std::env::var("ARMCAL_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
     let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(threads)
         .build()
         .expect("pool");
     let mut best = f64::INFINITY;

@@ -22,31 +22,47 @@ use crate::conventions::{arcsec_to_rad, Real};
 use crate::kinematics::{param_value, with_param, Chain, LinkParam, Param, ParamColumns};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+use rayon::prelude::*;
 
 /// Residual rows per block of [`Problem::normal_equations`] and [`Problem::r_factor`]: a
 /// block of 40 to 60 columns then takes 40 to 60 kB, which stays in the core's L2 cache.
 const BLOCK_ROWS: usize = 128;
 
-/// The probe points of the rows (mm) by the batch kernel, a chunk of poses at a time: the
-/// same bits as one [`Chain::fk`] call per row (a joint vector of the wrong length gets NaN,
-/// as from `fk`).
+/// The least observation rows per chunk of [`Problem::normal_equations`], the unit of its
+/// work on rayon's threads: 256 poses are 256 to 768 residuals, enough to pay for a chunk's
+/// own sums. Larger data are cut into [`MAX_CHUNKS`] chunks (a multiple of 4 rows each, as
+/// the parameter columns come four poses at a time); the cut depends on the data alone, not
+/// on the number of threads.
+const CHUNK_ROWS: usize = 256;
+
+/// The most chunks of [`Problem::normal_equations`].
+const MAX_CHUNKS: usize = 32;
+
+/// The probe points of the rows (mm) by the batch kernel, a chunk of poses at a time on
+/// rayon's threads: the same bits as one [`Chain::fk`] call per row (a joint vector of the
+/// wrong length gets NaN, as from `fk`).
 pub(crate) fn probe_points(chain: &Chain, data: &[Observation]) -> Vec<[Real; 3]> {
     const CHUNK: usize = 256;
     let dof = chain.dof();
-    let mut q = Vec::with_capacity(CHUNK * dof);
-    let mut pts = vec![[0.0; 3]; CHUNK];
-    let mut out: Vec<[Real; 3]> = Vec::with_capacity(data.len());
-    for rows in data.chunks(CHUNK) {
-        if rows.iter().all(|o| o.joints_rad.len() == dof) {
-            q.clear();
-            for o in rows {
-                q.extend_from_slice(&o.joints_rad);
+    let parts: Vec<Vec<[Real; 3]>> = data
+        .par_chunks(CHUNK)
+        .map(|rows| {
+            if rows.iter().all(|o| o.joints_rad.len() == dof) {
+                let mut q = Vec::with_capacity(rows.len() * dof);
+                for o in rows {
+                    q.extend_from_slice(&o.joints_rad);
+                }
+                let mut pts = vec![[0.0; 3]; rows.len()];
+                chain.fk_batch(&q, &mut pts);
+                pts
+            } else {
+                rows.iter().map(|o| chain.fk(&o.joints_rad)).collect()
             }
-            chain.fk_batch(&q, &mut pts[..rows.len()]);
-            out.extend_from_slice(&pts[..rows.len()]);
-        } else {
-            out.extend(rows.iter().map(|o| chain.fk(&o.joints_rad)));
-        }
+        })
+        .collect();
+    let mut out: Vec<[Real; 3]> = Vec::with_capacity(data.len());
+    for p in parts {
+        out.extend_from_slice(&p);
     }
     out
 }
@@ -61,8 +77,6 @@ struct EvalContext {
     machine_cols: Vec<(usize, Param)>,
     inst_cols: Vec<(usize, Unknown)>,
     centre_cols: Vec<[Option<usize>; 3]>,
-    /// Scratch: the columns a row touches.
-    cols: Vec<(usize, Vector3<Real>)>,
     /// [`machine_tail`] of the free unknowns.
     tail: usize,
 }
@@ -517,7 +531,6 @@ impl<'a> Problem<'a> {
         let centre_cols: Vec<[Option<usize>; 3]> = (0..self.artefacts.targets.len())
             .map(|t| [centre_col(t, 0), centre_col(t, 1), centre_col(t, 2)])
             .collect();
-        let cols = Vec::with_capacity(machine_cols.len() + 6);
         let params: Vec<Param> = machine_cols.iter().map(|(_, p)| *p).collect();
         let kernel = ParamColumns::new(&s.machine, &params);
         let tail = machine_tail(&machine_cols, self.free.len());
@@ -530,7 +543,6 @@ impl<'a> Problem<'a> {
             tail,
             inst_cols,
             centre_cols,
-            cols,
         })
     }
 
@@ -539,10 +551,12 @@ impl<'a> Problem<'a> {
     /// passes zeros, except that the machine's columns may hold anything, as every row
     /// overwrites them) of row `i` (an observation, or a length for `i >= data.len()`). Returns
     /// how many residuals the row has; `None` where the model cannot be evaluated (a probe
-    /// ball at a sphere's centre, two length targets at one place).
+    /// ball at a sphere's centre, two length targets at one place). `extra` is scratch (the
+    /// columns other than the machine's that the row touches).
     fn row(
         &self,
-        ctx: &mut EvalContext,
+        ctx: &EvalContext,
+        extra: &mut Vec<(usize, Vector3<Real>)>,
         i: usize,
         pose: (Vector3<Real>, &mut [Vector3<Real>]),
         res: &mut [Real; 3],
@@ -582,7 +596,6 @@ impl<'a> Problem<'a> {
         // the probe point and the machine's columns at this row's pose
         let (p, machine_values) = pose;
         // the other columns the row touches (instrument or centre), after the machine's
-        let extra = &mut ctx.cols;
         extra.clear();
         let r = &ctx.r;
         // how the machine's columns (derivatives of the tip) become the row's
@@ -698,7 +711,8 @@ impl<'a> Problem<'a> {
     /// Residuals and Jacobian (whitened if weighted) at `x`; `None` if the model cannot be
     /// evaluated there (an invalid machine, non-finite values).
     pub fn eval(&self, x: &DVector<Real>) -> Option<(DVector<Real>, DMatrix<Real>)> {
-        let mut ctx = self.context(x)?;
+        let ctx = self.context(x)?;
+        let mut extra = Vec::new();
         let n = self.free.len();
         let m = self.layout.n_residuals;
         let mut res = DVector::zeros(m);
@@ -713,7 +727,14 @@ impl<'a> Problem<'a> {
                 Some(o) => ctx.kernel.eval(&o.joints_rad, &mut values),
                 None => Vector3::zeros(),
             };
-            let size = self.row(&mut ctx, i, (tip, &mut values), &mut row_res, &mut row_jac)?;
+            let size = self.row(
+                &ctx,
+                &mut extra,
+                i,
+                (tip, &mut values),
+                &mut row_res,
+                &mut row_jac,
+            )?;
             let row = self.layout.offsets[i];
             res.as_mut_slice()[row..row + size].copy_from_slice(&row_res[..size]);
             // column-major: entry (row, j) is at j * m + row
@@ -726,38 +747,40 @@ impl<'a> Problem<'a> {
         (all_finite(res.as_slice()) && all_finite(jac.as_slice())).then_some((res, jac))
     }
 
-    /// The residuals at `x` and the Jacobian's rows in blocks of at most [`BLOCK_ROWS`]
-    /// residuals: `sink(jac, res, rows)` gets each block (`jac` row-major, `n` values per
-    /// row, and writable: the block is the sink's to use). The Jacobian is never held whole.
-    /// `None` if the model cannot be evaluated at `x` or a value is not finite.
+    /// The residuals and the Jacobian's rows of rows `rows` (observations, then lengths) in
+    /// blocks of at most [`BLOCK_ROWS`] residuals: `sink(jac, res, n_rows)` gets each block
+    /// (`jac` row-major, `n` values per row, and writable: the block is the sink's to use), and
+    /// `res` gets the residuals (from the first row's offset on). The Jacobian is never held
+    /// whole. `None` if the model cannot be evaluated or a value is not finite.
     fn stream_rows(
         &self,
-        x: &DVector<Real>,
+        ctx: &EvalContext,
+        rows_of: std::ops::Range<usize>,
+        res: &mut [Real],
         mut sink: impl FnMut(&mut [Real], &[Real], usize),
-    ) -> Option<DVector<Real>> {
-        let mut ctx = self.context(x)?;
+    ) -> Option<()> {
         let n = self.free.len();
-        let m = self.layout.n_residuals;
-        let mut res = DVector::zeros(m);
+        let mut extra = Vec::with_capacity(ctx.machine_cols.len() + 6);
         let mut blk = vec![0.0; BLOCK_ROWS * n];
         let mut blk_res = [0.0; BLOCK_ROWS];
         let mut rows = 0;
         let mut row_res = [0.0; 3];
-        let total = self.layout.sizes.len();
-        // the machine's columns four poses at a time
+        let end = rows_of.end;
+        let base = self.layout.offsets.get(rows_of.start).copied().unwrap_or(0);
+        // the machine's columns four poses at a time (from the range's start)
         let np = ctx.kernel.len();
         let mut values = vec![Vector3::zeros(); 4 * np];
         let mut tips = [Vector3::zeros(); 4];
         let nobs = self.data.len();
-        for i in 0..total {
-            let l = i % 4;
+        for i in rows_of.clone() {
+            let l = (i - rows_of.start) % 4;
             if i < nobs && l == 0 {
-                if i + 4 <= nobs {
+                if i + 4 <= nobs.min(end) {
                     let q = |d: usize| self.data[i + d].joints_rad.as_slice();
                     ctx.kernel
                         .eval4([q(0), q(1), q(2), q(3)], &mut values, &mut tips);
                 } else {
-                    for d in 0..nobs - i {
+                    for d in 0..nobs.min(end) - i {
                         tips[d] = ctx.kernel.eval(
                             &self.data[i + d].joints_rad,
                             &mut values[d * np..(d + 1) * np],
@@ -767,19 +790,22 @@ impl<'a> Problem<'a> {
             }
             let pose = (tips[l], &mut values[l * np..(l + 1) * np]);
             let size = self.row(
-                &mut ctx,
+                ctx,
+                &mut extra,
                 i,
                 pose,
                 &mut row_res,
                 &mut blk[rows * n..(rows + 3) * n],
             )?;
-            let at = self.layout.offsets[i];
+            let at = self.layout.offsets[i] - base;
+            // (element by element: a copy of one to three values is not worth a `memcpy` call)
+            #[allow(clippy::manual_memcpy)]
             for k in 0..size {
                 res[at + k] = row_res[k];
                 blk_res[rows + k] = row_res[k];
             }
             rows += size;
-            if rows + 3 > BLOCK_ROWS || i + 1 == total {
+            if rows + 3 > BLOCK_ROWS || i + 1 == end {
                 if !(all_finite(&blk[..rows * n]) && all_finite(&blk_res[..rows])) {
                     return None;
                 }
@@ -794,30 +820,85 @@ impl<'a> Problem<'a> {
                 rows = 0;
             }
         }
-        Some(res)
+        Some(())
+    }
+
+    /// The rows in chunks of at least [`CHUNK_ROWS`], at most [`MAX_CHUNKS`] of them (the
+    /// last chunk takes the lengths too), each with the place of its first residual.
+    fn chunks(&self) -> Vec<(std::ops::Range<usize>, usize)> {
+        let total = self.layout.sizes.len();
+        let nobs = self.data.len();
+        let size = CHUNK_ROWS.max(nobs.div_ceil(MAX_CHUNKS).div_ceil(4) * 4);
+        let mut out = Vec::with_capacity(MAX_CHUNKS + 1);
+        let mut i = 0;
+        while i < total {
+            let mut end = (i + size).min(total);
+            if end >= nobs {
+                end = total;
+            }
+            out.push((i..end, self.layout.offsets[i]));
+            i = end;
+        }
+        out
     }
 
     /// Residuals (whitened if weighted) and the normal equations `J^T J`, `J^T r` at `x`,
     /// summed over blocks of rows without holding the Jacobian; `None` if the model cannot be
-    /// evaluated there.
+    /// evaluated there. The chunks of rows ([`CHUNK_ROWS`]) are summed on rayon's threads, each
+    /// into sums of its own, which are then added in the chunks' order: the bits do not depend
+    /// on the number of threads.
     pub fn normal_equations(&self, x: &DVector<Real>) -> Option<(DVector<Real>, NormalEquations)> {
+        let ctx = self.context(x)?;
         // the leading artefact centres are sparse columns (the free unknowns list them first)
         let n_sparse = self
             .free
             .iter()
             .take_while(|u| matches!(u, Unknown::TargetCentre { .. }))
             .count();
-        let mut acc = NormalAccumulator::new(self.free.len(), n_sparse);
-        let res = self.stream_rows(x, |jac, r, rows| acc.add_rows(jac, r, rows))?;
-        Some((res, acc.finish()))
+        let n = self.free.len();
+        let m = self.layout.n_residuals;
+        let chunks = self.chunks();
+        let mut res = DVector::zeros(m);
+        let parts: Vec<Option<NormalAccumulator>> = {
+            // the residual vector cut at the chunks' first residuals
+            let mut slices = Vec::with_capacity(chunks.len());
+            let mut rest = res.as_mut_slice();
+            for (k, (_, at)) in chunks.iter().enumerate() {
+                let next = chunks.get(k + 1).map_or(m, |c| c.1);
+                let (head, tail) = rest.split_at_mut(next - at);
+                slices.push(head);
+                rest = tail;
+            }
+            chunks
+                .par_iter()
+                .zip(slices.into_par_iter())
+                .map(|((rows, _), out)| {
+                    let mut acc = NormalAccumulator::new(n, n_sparse);
+                    self.stream_rows(&ctx, rows.clone(), out, |jac, r, k| acc.add_rows(jac, r, k))?;
+                    Some(acc)
+                })
+                .collect()
+        };
+        let mut total = NormalAccumulator::new(n, n_sparse);
+        for p in parts {
+            total.merge(&p?);
+        }
+        Some((res, total.finish()))
     }
 
     /// The triangular factor `R` of the (whitened) Jacobian at `x` (`J = Q R`), by Householder
     /// reflections block of rows by block of rows ([`RowQr`]) without holding the Jacobian;
     /// `None` if the model cannot be evaluated there.
     pub fn r_factor(&self, x: &DVector<Real>) -> Option<DMatrix<Real>> {
+        let ctx = self.context(x)?;
         let mut qr = RowQr::new(self.free.len());
-        self.stream_rows(x, |jac, _, rows| qr.add_rows(jac, rows))?;
+        let mut res = vec![0.0; self.layout.n_residuals];
+        self.stream_rows(
+            &ctx,
+            0..self.layout.sizes.len(),
+            &mut res,
+            |jac, _, rows| qr.add_rows(jac, rows),
+        )?;
         Some(qr.finish())
     }
 
@@ -1037,29 +1118,72 @@ mod tests {
         let (a, d) = (artefacts(false), data());
         for p in problems(&a, &d) {
             let x = p.x0();
-            let (r, j) = p.eval(&x).unwrap();
-            let (rs, ne) = p.normal_equations(&x).unwrap();
-            assert_eq!(r.len(), p.n_residuals());
-            assert!(r.len() > 400, "{}", r.len());
-            assert!(r
-                .iter()
-                .zip(rs.iter())
-                .all(|(u, v)| u.to_bits() == v.to_bits()));
-            let dense = NormalEquations::from_dense(&j, &r);
-            let n = j.ncols();
-            let (aj, ar) = (j.abs(), r.abs());
-            let bound_a = aj.tr_mul(&aj);
-            let bound_g = aj.tr_mul(&ar);
-            for i in 0..n {
-                let dg = (ne.g[i] - dense.g[i]).abs();
-                assert!(dg <= SUM_TOL * bound_g[i], "g[{i}]: {dg:e}");
-                let dn = (ne.col_norms[i] - dense.col_norms[i]).abs();
-                assert!(dn <= SUM_TOL * dense.col_norms[i], "norm {i}: {dn:e}");
-                for k in 0..n {
-                    let da = (ne.a[(i, k)] - dense.a[(i, k)]).abs();
-                    assert!(da <= SUM_TOL * bound_a[(i, k)], "a[{i}, {k}]: {da:e}");
-                    assert_eq!(ne.a[(i, k)].to_bits(), ne.a[(k, i)].to_bits());
-                }
+            assert!(p.n_residuals() > 400, "{}", p.n_residuals());
+            assert_streamed_equals_dense(&p, &x);
+        }
+    }
+
+    /// The streamed residuals are the dense evaluation's bit for bit, and the streamed
+    /// normal equations its products to [`SUM_TOL`].
+    fn assert_streamed_equals_dense(p: &Problem<'_>, x: &DVector<Real>) {
+        let (r, j) = p.eval(x).unwrap();
+        let (rs, ne) = p.normal_equations(x).unwrap();
+        assert_eq!(r.len(), p.n_residuals());
+        assert!(r
+            .iter()
+            .zip(rs.iter())
+            .all(|(u, v)| u.to_bits() == v.to_bits()));
+        let dense = NormalEquations::from_dense(&j, &r);
+        let n = j.ncols();
+        let (aj, ar) = (j.abs(), r.abs());
+        let bound_a = aj.tr_mul(&aj);
+        let bound_g = aj.tr_mul(&ar);
+        for i in 0..n {
+            let dg = (ne.g[i] - dense.g[i]).abs();
+            assert!(dg <= SUM_TOL * bound_g[i], "g[{i}]: {dg:e}");
+            let dn = (ne.col_norms[i] - dense.col_norms[i]).abs();
+            assert!(dn <= SUM_TOL * dense.col_norms[i], "norm {i}: {dn:e}");
+            for k in 0..n {
+                let da = (ne.a[(i, k)] - dense.a[(i, k)]).abs();
+                assert!(da <= SUM_TOL * bound_a[(i, k)], "a[{i}, {k}]: {da:e}");
+                assert_eq!(ne.a[(i, k)].to_bits(), ne.a[(k, i)].to_bits());
+            }
+        }
+    }
+
+    /// Data long enough for several chunks of rows (and a last chunk of an odd length, with
+    /// the lengths at its end): the normal equations are the dense products' to [`SUM_TOL`],
+    /// and the same bits on 1, 2 and 3 threads (each chunk has sums of its own, added in the
+    /// chunks' order).
+    #[test]
+    fn chunked_normal_equations_do_not_depend_on_the_threads() {
+        let a = artefacts(false);
+        let one = data();
+        let mut d = Vec::new();
+        while d.len() < 2 * CHUNK_ROWS + 3 {
+            d.extend(one.iter().cloned());
+        }
+        d.truncate(2 * CHUNK_ROWS + 3);
+        for p in problems(&a, &d) {
+            assert!(p.chunks().len() >= 3, "{} chunks", p.chunks().len());
+            let x = p.x0();
+            assert_streamed_equals_dense(&p, &x);
+            let on = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| p.normal_equations(&x).unwrap())
+            };
+            let (r1, ne1) = on(1);
+            for threads in [2, 3] {
+                let (r, ne) = on(threads);
+                let same = |u: &[Real], v: &[Real]| {
+                    u.iter().zip(v).all(|(a, b)| a.to_bits() == b.to_bits())
+                };
+                assert!(same(r1.as_slice(), r.as_slice()), "{threads} threads");
+                assert!(same(ne1.a.as_slice(), ne.a.as_slice()), "{threads} threads");
+                assert!(same(ne1.g.as_slice(), ne.g.as_slice()), "{threads} threads");
             }
         }
     }

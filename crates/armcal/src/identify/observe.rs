@@ -86,40 +86,9 @@ pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Sel
             singular_values: Vec::new(),
         };
     }
-    let norms: Vec<Real> = (0..n).map(|j| r.column(j).norm()).collect();
-    let scaled = DMatrix::from_fn(r.nrows(), n, |i, j| {
-        if norms[j] > 0.0 {
-            r[(i, j)] / norms[j]
-        } else {
-            0.0
-        }
-    });
+    let (norms, scaled) = scaled_columns(r);
     let singular_values = super::solve::singular_values(&square(&scaled));
-    // ordered Gram-Schmidt with re-orthogonalisation
-    let mut basis: Vec<DVector<Real>> = Vec::new();
-    let mut free = Vec::new();
-    let mut held_idx = Vec::new();
-    for (j, norm) in norms.iter().enumerate() {
-        if *norm == 0.0 {
-            held_idx.push(j);
-            continue;
-        }
-        let mut v = scaled.column(j).into_owned();
-        for _ in 0..2 {
-            for b in &basis {
-                let c = b.dot(&v);
-                // v -= c b in place (the same operations as `v -= b * c`, no new vector)
-                v.axpy(-c, b, 1.0);
-            }
-        }
-        let res = v.norm();
-        if res > IDENT_TOL {
-            basis.push(v / res);
-            free.push(j);
-        } else {
-            held_idx.push(j);
-        }
-    }
+    let (free, held_idx) = kept_and_held(&norms, &scaled);
     // each held column as a combination of the kept ones (least squares)
     // by Householder QR of the kept columns: they are independent (each has a part of at
     // least IDENT_TOL that the others cannot produce), so no singular value needs cutting
@@ -165,6 +134,61 @@ pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Sel
         scale_unseen,
         singular_values,
     }
+}
+
+/// The free candidates alone, as [`select`] chooses them from `r` (without the singular
+/// values, the held unknowns' combinations or the scale): enough to see whether a choice
+/// stands.
+pub fn free_columns(r: &DMatrix<Real>) -> Vec<usize> {
+    if r.ncols() == 0 || r.nrows() == 0 {
+        return Vec::new();
+    }
+    let (norms, scaled) = scaled_columns(r);
+    kept_and_held(&norms, &scaled).0
+}
+
+/// The columns' lengths and the columns scaled to unit length (a zero column stays zero).
+fn scaled_columns(r: &DMatrix<Real>) -> (Vec<Real>, DMatrix<Real>) {
+    let n = r.ncols();
+    let norms: Vec<Real> = (0..n).map(|j| r.column(j).norm()).collect();
+    let scaled = DMatrix::from_fn(r.nrows(), n, |i, j| {
+        if norms[j] > 0.0 {
+            r[(i, j)] / norms[j]
+        } else {
+            0.0
+        }
+    });
+    (norms, scaled)
+}
+
+/// Ordered Gram-Schmidt with re-orthogonalisation over the scaled columns: the kept ones
+/// (at least [`IDENT_TOL`] of the column is new) and the held ones, in order.
+fn kept_and_held(norms: &[Real], scaled: &DMatrix<Real>) -> (Vec<usize>, Vec<usize>) {
+    let mut basis: Vec<DVector<Real>> = Vec::new();
+    let mut free = Vec::new();
+    let mut held_idx = Vec::new();
+    for (j, norm) in norms.iter().enumerate() {
+        if *norm == 0.0 {
+            held_idx.push(j);
+            continue;
+        }
+        let mut v = scaled.column(j).into_owned();
+        for _ in 0..2 {
+            for b in &basis {
+                let c = b.dot(&v);
+                // v -= c b in place (the same operations as `v -= b * c`, no new vector)
+                v.axpy(-c, b, 1.0);
+            }
+        }
+        let res = v.norm();
+        if res > IDENT_TOL {
+            basis.push(v / res);
+            free.push(j);
+        } else {
+            held_idx.push(j);
+        }
+    }
+    (free, held_idx)
 }
 
 /// Pad a tall-or-square factor to square for the SVD helper.

@@ -424,21 +424,37 @@ pub fn identify(
             };
             let r_all = r_from_normal(&ne_all.a);
             let mut at_start = chosen.is_none().then_some((res_all, ne_all));
-            let selection = observe::select(&r_all, &candidates, x_all.as_slice());
-            let mut free: Vec<Unknown> = selection.free.iter().map(|i| candidates[*i]).collect();
-            if !scale_fixed {
-                // the longest length the data do see (of a pair b_k, d_(k+1) the kept one:
-                // holding the other would leave its partner free to carry the scale)
-                let g = free
-                    .iter()
-                    .filter(|u| u.is_machine() && !u.is_angle())
-                    .max_by(|a, b| start.get(**a).abs().total_cmp(&start.get(**b).abs()))
-                    .copied();
-                free.retain(|u| Some(*u) != g);
-                gauge = g;
+            // the free unknowns of a choice (candidate indices) and, when nothing fixes the
+            // scale, the length held for it: the longest length the data do see (of a pair
+            // b_k, d_(k+1) the kept one: holding the other would leave its partner free to
+            // carry the scale)
+            let free_of = |idx: &[usize]| {
+                let mut free: Vec<Unknown> = idx.iter().map(|i| candidates[*i]).collect();
+                let mut g = None;
+                if !scale_fixed {
+                    g = free
+                        .iter()
+                        .filter(|u| u.is_machine() && !u.is_angle())
+                        .max_by(|a, b| start.get(**a).abs().total_cmp(&start.get(**b).abs()))
+                        .copied();
+                    free.retain(|u| Some(*u) != g);
+                }
+                (free, g)
+            };
+            // a choice that stands needs no more than its free unknowns
+            if chosen.is_some() {
+                let (free, g) = free_of(&observe::free_columns(&r_all));
+                if chosen.as_ref() == Some(&free) {
+                    if !scale_fixed {
+                        gauge = g;
+                    }
+                    break;
+                }
             }
-            if chosen.as_ref() == Some(&free) {
-                break;
+            let selection = observe::select(&r_all, &candidates, x_all.as_slice());
+            let (free, g) = free_of(&selection.free);
+            if !scale_fixed {
+                gauge = g;
             }
             // holding more unknowns cannot make the rest dependent: a choice that only drops
             // unknowns stands without another look once solved

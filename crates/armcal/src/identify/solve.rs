@@ -132,6 +132,11 @@ pub struct LmNormalResult {
 /// the solution, computes them in the same pass over the rows).
 pub const NEAR_END_REL: Real = 1e-4;
 
+/// The ratio of actual to predicted decrease above which the step just taken shows the
+/// linear model right: the next trial is then evaluated with its normal equations (one pass
+/// over the rows instead of two when it is taken, a wasted pass when it is not).
+pub const TRUSTED_RATIO: Real = 0.5;
+
 /// Minimise `|r(x)|^2`; `eval` gives residuals and Jacobian, `residuals` the residuals alone
 /// (what a trial step needs; the Jacobian is evaluated only where a step is accepted). Either
 /// returns `None` where the model cannot be evaluated (the step is then rejected). Returns
@@ -209,6 +214,8 @@ pub fn levenberg_marquardt_normal_from(
     };
     // whether `ne` is at `x`
     let mut ne_at_x = true;
+    // whether the last step taken decreased the cost as predicted (see `TRUSTED_RATIO`)
+    let mut trusted = false;
     let mut evaluations = 1;
     let mut x = x0;
     let mut cost = r.norm_squared();
@@ -293,16 +300,25 @@ pub fn levenberg_marquardt_normal_from(
                 .sum::<Real>()
                 .sqrt();
             let x_new = &x + &dx;
-            let trial = residuals(&x_new);
+            // predicted decrease of the linear model: dy^T (lambda dy - g)
+            let predicted = dy.dot(&(dy.scale(lambda) - &g));
+            let near_end = predicted <= NEAR_END_REL * cost;
+            // where the linear model has just proved right, the step is as good as taken:
+            // the normal equations come with the trial's residuals in one pass (else the
+            // residuals alone, and the normal equations only once the step is taken)
+            let trial = if trusted {
+                eval(&x_new, near_end).map(|(r, ne)| (r, Some(ne)))
+            } else {
+                residuals(&x_new).map(|r| (r, None))
+            };
             evaluations += 1;
-            let Some(r_new) = trial else {
+            let Some((r_new, ne_trial)) = trial else {
+                trusted = false;
                 lambda *= nu;
                 nu *= 2.0;
                 continue;
             };
             let cost_new = r_new.norm_squared();
-            // predicted decrease of the linear model: dy^T (lambda dy - g)
-            let predicted = dy.dot(&(dy.scale(lambda) - &g));
             if cost_new < cost {
                 let rel = (cost - cost_new) / cost;
                 let small_step = dy.norm() <= opts.step_tol * (y_norm + opts.step_tol);
@@ -314,10 +330,12 @@ pub fn levenberg_marquardt_normal_from(
                 let last = small_step || rel <= opts.cost_tol || flat;
                 // the step is taken; the normal equations are needed at the new point only if
                 // the iteration goes on
-                let (r_new, ne_new) = if last {
+                let (r_new, ne_new) = if ne_trial.is_some() {
+                    (r_new, ne_trial)
+                } else if last {
                     (r_new, None)
                 } else {
-                    match eval(&x_new, predicted <= NEAR_END_REL * cost) {
+                    match eval(&x_new, near_end) {
                         Some((r_e, ne_e)) => (r_e, Some(ne_e)),
                         None => {
                             // rare: the new point cannot be differentiated; stay
@@ -332,6 +350,7 @@ pub fn levenberg_marquardt_normal_from(
                 } else {
                     1.0
                 };
+                trusted = rho > TRUSTED_RATIO;
                 lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 10.0);
                 lambda = lambda.max(1e-15);
                 nu = 2.0;
@@ -363,6 +382,8 @@ pub fn levenberg_marquardt_normal_from(
                 reason = "no step lowers the cost any further (at the minimum)".into();
                 break;
             }
+            // the linear model was wrong here: trials go back to the residuals alone
+            trusted = false;
             lambda *= nu;
             nu *= 2.0;
         }
@@ -445,7 +466,6 @@ pub fn r_factor(j: &DMatrix<Real>) -> DMatrix<Real> {
 pub struct NormalAccumulator {
     n: usize,
     n_sparse: usize,
-    a: DMatrix<Real>,
     g: Vec<Real>,
     /// Rows `0..n_sparse` of `J^T J`, row-major.
     sparse_rows: Vec<Real>,
@@ -460,10 +480,24 @@ impl NormalAccumulator {
         NormalAccumulator {
             n,
             n_sparse: n_sparse.min(n),
-            a: DMatrix::zeros(n, n),
             g: vec![0.0; n],
             sparse_rows: vec![0.0; n_sparse.min(n) * n],
             dense_upper: vec![0.0; (n - n_sparse.min(n)).pow(2)],
+        }
+    }
+
+    /// Add the sums of `other` (of the same shape: the rows it was given are then as if
+    /// given to `self`, up to the order of the additions).
+    pub fn merge(&mut self, other: &NormalAccumulator) {
+        debug_assert_eq!((self.n, self.n_sparse), (other.n, other.n_sparse));
+        for (a, b) in self.g.iter_mut().zip(&other.g) {
+            *a += b;
+        }
+        for (a, b) in self.sparse_rows.iter_mut().zip(&other.sparse_rows) {
+            *a += b;
+        }
+        for (a, b) in self.dense_upper.iter_mut().zip(&other.dense_upper) {
+            *a += b;
         }
     }
 
@@ -536,28 +570,29 @@ impl NormalAccumulator {
     }
 
     /// The normal equations (column norms from the diagonal of `J^T J`).
-    pub fn finish(mut self) -> NormalEquations {
+    pub fn finish(self) -> NormalEquations {
         let (n, ns) = (self.n, self.n_sparse);
+        let mut a = DMatrix::<Real>::zeros(n, n);
         let nd = n - ns;
         for i in 0..nd {
             for k in i..nd {
                 let v = self.dense_upper[i * nd + k];
-                self.a[(ns + i, ns + k)] = v;
-                self.a[(ns + k, ns + i)] = v;
+                a[(ns + i, ns + k)] = v;
+                a[(ns + k, ns + i)] = v;
             }
         }
         for s in 0..ns {
             for k in 0..n {
                 let v = self.sparse_rows[s * n + k];
-                self.a[(s, k)] = v;
+                a[(s, k)] = v;
                 if k >= ns {
-                    self.a[(k, s)] = v;
+                    a[(k, s)] = v;
                 }
             }
         }
-        let col_norms = (0..n).map(|k| self.a[(k, k)].max(0.0).sqrt()).collect();
+        let col_norms = (0..n).map(|k| a[(k, k)].max(0.0).sqrt()).collect();
         NormalEquations {
-            a: self.a,
+            a,
             g: DVector::from_vec(self.g),
             col_norms,
         }

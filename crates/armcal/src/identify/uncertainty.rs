@@ -78,16 +78,23 @@ pub fn point_and_length_std(
         return (0.0, 0.0);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // the samples drawn first, in the order of one draw after the other (a posture, then a
+    // direction), then evaluated on rayon's threads: the largest values do not depend on the
+    // order they are found in
+    let samples: Vec<(Vec<Real>, Vector3<Real>)> = (0..n)
+        .map(|_| {
+            let qa = random_posture(m, &mut rng);
+            let dir: Vector3<Real> = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            (qa, dir)
+        })
+        .collect();
     // the columns of the machine's free parameters in one pass (the bits of `frames` and
     // `param_column`)
     let kernel = ParamColumns::new(m, &params);
-    let mut cols = vec![Vector3::zeros(); params.len()];
-    let mut jac = |q: &[Real]| -> (Vector3<Real>, DMatrix<Real>) {
-        let tip = kernel.eval(q, &mut cols);
+    let jac = |q: &[Real], cols: &mut [Vector3<Real>]| -> (Vector3<Real>, DMatrix<Real>) {
+        let tip = kernel.eval(q, cols);
         (tip, DMatrix::from_fn(3, cols.len(), |i, k| cols[k][i]))
     };
-    let mut worst_point: Real = 0.0;
-    let mut worst_length: Real = 0.0;
     // a length of 500 mm to within a micrometre is plenty for its uncertainty; unreachable
     // targets are given up early
     let ik = IkOptions {
@@ -96,37 +103,38 @@ pub fn point_and_length_std(
         give_up_after: Some(10),
         ..IkOptions::default()
     };
-    for _ in 0..n {
-        let qa = random_posture(m, &mut rng);
-        let (pa, ja) = jac(&qa);
-        let s = &ja * &c * ja.transpose();
-        let s3 = Matrix3::from_fn(|i, k| s[(i, k)]);
-        let lmax = SymmetricEigen::new(s3)
-            .eigenvalues
-            .iter()
-            .cloned()
-            .fold(0.0, Real::max);
-        worst_point = worst_point.max(lmax.max(0.0).sqrt());
-        // a second posture length_mm away, in a random direction
-        let dir: Vector3<Real> = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
-        if dir.norm() == 0.0 {
-            continue;
-        }
-        let e = dir.normalize();
-        let target = pa + e * length_mm;
-        // reached from the first posture by the arm's own motion, as an operator carries the
-        // probe from one end of a bar to the other (and a few times faster to solve than from
-        // a random posture)
-        let Ok(sol) = solve_position(m, [target.x, target.y, target.z], &qa, &ik) else {
-            continue;
-        };
-        let (pb, jb) = jac(&sol.joints_rad);
-        let u = (pa - pb).normalize();
-        let g = (ja - jb).transpose() * u;
-        let var = (g.transpose() * &c * &g)[0];
-        worst_length = worst_length.max(var.max(0.0).sqrt());
-    }
-    (worst_point, worst_length)
+    samples
+        .par_iter()
+        .map(|(qa, dir)| {
+            let mut cols = vec![Vector3::zeros(); params.len()];
+            let (pa, ja) = jac(qa, &mut cols);
+            let s = &ja * &c * ja.transpose();
+            let s3 = Matrix3::from_fn(|i, k| s[(i, k)]);
+            let lmax = SymmetricEigen::new(s3)
+                .eigenvalues
+                .iter()
+                .cloned()
+                .fold(0.0, Real::max);
+            let point = lmax.max(0.0).sqrt();
+            // a second posture length_mm away, in a random direction
+            if dir.norm() == 0.0 {
+                return (point, 0.0);
+            }
+            let e = dir.normalize();
+            let target = pa + e * length_mm;
+            // reached from the first posture by the arm's own motion, as an operator carries
+            // the probe from one end of a bar to the other (and a few times faster to solve
+            // than from a random posture)
+            let Ok(sol) = solve_position(m, [target.x, target.y, target.z], qa, &ik) else {
+                return (point, 0.0);
+            };
+            let (pb, jb) = jac(&sol.joints_rad, &mut cols);
+            let u = (pa - pb).normalize();
+            let g = (ja - jb).transpose() * u;
+            let var = (g.transpose() * &c * &g)[0];
+            (point, var.max(0.0).sqrt())
+        })
+        .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
 }
 
 /// What a Monte Carlo trial re-simulates for each row: the true joints at the solution and
