@@ -77,6 +77,17 @@ pub struct Selection {
 /// Choose the unknowns to solve for from the triangular factor `r` of the candidates'
 /// Jacobian (columns in candidate order) and the current values of the candidates.
 pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Selection {
+    select_given(r, candidates, values, free_columns(r))
+}
+
+/// [`select`] where the free candidates are known already (`free`, from [`free_columns`] of
+/// the same `r`): the held ones, their combinations, the singular values and the scale.
+pub fn select_given(
+    r: &DMatrix<Real>,
+    candidates: &[Unknown],
+    values: &[Real],
+    free: Vec<usize>,
+) -> Selection {
     let n = candidates.len();
     if n == 0 || r.nrows() == 0 {
         return Selection {
@@ -88,7 +99,7 @@ pub fn select(r: &DMatrix<Real>, candidates: &[Unknown], values: &[Real]) -> Sel
     }
     let (norms, scaled) = scaled_columns(r);
     let singular_values = super::solve::singular_values(&square(&scaled));
-    let (free, held_idx) = kept_and_held(&norms, &scaled);
+    let held_idx: Vec<usize> = (0..n).filter(|j| !free.contains(j)).collect();
     // each held column as a combination of the kept ones (least squares)
     // by Householder QR of the kept columns: they are independent (each has a part of at
     // least IDENT_TOL that the others cannot produce), so no singular value needs cutting
@@ -144,7 +155,7 @@ pub fn free_columns(r: &DMatrix<Real>) -> Vec<usize> {
         return Vec::new();
     }
     let (norms, scaled) = scaled_columns(r);
-    kept_and_held(&norms, &scaled).0
+    kept_columns(&norms, &scaled)
 }
 
 /// The columns' lengths and the columns scaled to unit length (a zero column stays zero).
@@ -162,14 +173,12 @@ fn scaled_columns(r: &DMatrix<Real>) -> (Vec<Real>, DMatrix<Real>) {
 }
 
 /// Ordered Gram-Schmidt with re-orthogonalisation over the scaled columns: the kept ones
-/// (at least [`IDENT_TOL`] of the column is new) and the held ones, in order.
-fn kept_and_held(norms: &[Real], scaled: &DMatrix<Real>) -> (Vec<usize>, Vec<usize>) {
+/// (at least [`IDENT_TOL`] of the column is new), in order.
+fn kept_columns(norms: &[Real], scaled: &DMatrix<Real>) -> Vec<usize> {
     let mut basis: Vec<DVector<Real>> = Vec::new();
     let mut free = Vec::new();
-    let mut held_idx = Vec::new();
     for (j, norm) in norms.iter().enumerate() {
         if *norm == 0.0 {
-            held_idx.push(j);
             continue;
         }
         let mut v = scaled.column(j).into_owned();
@@ -184,11 +193,9 @@ fn kept_and_held(norms: &[Real], scaled: &DMatrix<Real>) -> (Vec<usize>, Vec<usi
         if res > IDENT_TOL {
             basis.push(v / res);
             free.push(j);
-        } else {
-            held_idx.push(j);
         }
     }
-    (free, held_idx)
+    free
 }
 
 /// Pad a tall-or-square factor to square for the SVD helper.

@@ -4,8 +4,8 @@
 use super::model::{ParamSelection, Problem, State, Unknown};
 use super::observe::{self, describe};
 use super::solve::{
-    levenberg_marquardt_normal_from, r_from_normal, svd_square, LmNormalResult, LmOptions,
-    NormalEquations,
+    levenberg_marquardt_normal_from, r_from_normal, singular_values, svd_square, LmNormalResult,
+    LmOptions, NormalEquations,
 };
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
@@ -441,21 +441,18 @@ pub fn identify(
                 }
                 (free, g)
             };
-            // a choice that stands needs no more than its free unknowns
-            if chosen.is_some() {
-                let (free, g) = free_of(&observe::free_columns(&r_all));
-                if chosen.as_ref() == Some(&free) {
-                    if !scale_fixed {
-                        gauge = g;
-                    }
-                    break;
-                }
-            }
-            let selection = observe::select(&r_all, &candidates, x_all.as_slice());
-            let (free, g) = free_of(&selection.free);
+            // the free unknowns first: a choice that stands needs no more, and the rest of a
+            // new choice (what is held, in which combinations; the singular values) is for
+            // the report, made while the solver runs
+            let kept = observe::free_columns(&r_all);
+            let (free, g) = free_of(&kept);
             if !scale_fixed {
                 gauge = g;
             }
+            if chosen.as_ref() == Some(&free) {
+                break;
+            }
+            let choice = || observe::select_given(&r_all, &candidates, x_all.as_slice(), kept);
             // holding more unknowns cannot make the rest dependent: a choice that only drops
             // unknowns stands without another look once solved
             let only_drops = chosen
@@ -463,7 +460,7 @@ pub fn identify(
                 .is_some_and(|c| free.iter().all(|u| c.contains(u)));
             if !free.iter().any(Unknown::is_machine) {
                 return Err(IdentifyError::NothingIdentifiable(
-                    describe(&selection, artefacts, data).join(" "),
+                    describe(&choice(), artefacts, data).join(" "),
                 ));
             }
             // held unknowns go back to their nominal values
@@ -500,23 +497,29 @@ pub fn identify(
             // in Gauss-Newton's tail the point is likely the solution: every candidate's
             // normal equations there (the free unknowns' are a part of them), kept for the
             // next choice
-            let last_wide = std::cell::RefCell::new(None);
-            let eval = |x: &DVector<Real>, near_end: bool| {
-                if !(near_end && within) {
-                    return problem.normal_equations(x);
-                }
-                let s = problem.state(x).ok()?;
-                let xf =
-                    DVector::from_iterator(candidates.len(), candidates.iter().map(|u| s.get(*u)));
-                let (res, ne) = full.normal_equations(&xf)?;
-                let part = ne.select(&idx);
-                *last_wide.borrow_mut() = Some((x.clone(), res.clone(), ne));
-                Some((res, part))
+            let solve = || {
+                let last_wide = std::cell::RefCell::new(None);
+                let eval = |x: &DVector<Real>, near_end: bool| {
+                    if !(near_end && within) {
+                        return problem.normal_equations(x);
+                    }
+                    let s = problem.state(x).ok()?;
+                    let xf = DVector::from_iterator(
+                        candidates.len(),
+                        candidates.iter().map(|u| s.get(*u)),
+                    );
+                    let (res, ne) = full.normal_equations(&xf)?;
+                    let part = ne.select(&idx);
+                    *last_wide.borrow_mut() = Some((x.clone(), res.clone(), ne));
+                    Some((res, part))
+                };
+                let sol =
+                    levenberg_marquardt_normal_from(eval, |x| problem.residuals(x), x0, first, &lm);
+                (sol, last_wide.into_inner())
             };
-            let sol =
-                levenberg_marquardt_normal_from(eval, |x| problem.residuals(x), x0, first, &lm)
-                    .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
-            tail = last_wide.into_inner();
+            let (selection, (sol, last)) = rayon::join(choice, solve);
+            let sol = sol.ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+            tail = last;
             current = problem.state(&sol.x)?;
             chosen = Some(free);
             outcome = Some((problem, sol, selection));
@@ -563,7 +566,8 @@ pub fn identify(
             .map(|k| r.column(k).norm().max(Real::MIN_POSITIVE))
             .collect();
         let rs = DMatrix::from_fn(n_free, n_free, |i, k| r[(i, k)] / norms[k]);
-        let (sv, v) = svd_square(&rs);
+        debug_assert!((0..n_free).all(|k| (k + 1..n_free).all(|i| rs[(i, k)] == 0.0)));
+        let sv = singular_values(&rs);
         let smax = sv.first().copied().unwrap_or(0.0);
         let smin = sv.last().copied().unwrap_or(0.0);
         let condition_number = if smin > 0.0 {
@@ -582,13 +586,21 @@ pub fn identify(
         let s2 = if dof > 0 { ss / dof as Real } else { 0.0 };
         let chi2_per_dof = opts.noise.map(|_| s2);
         let factor = if opts.noise.is_some() { 1.0 } else { s2 };
-        let mut cov = DMatrix::zeros(n_free, n_free);
-        for (k, s) in sv.iter().enumerate() {
-            if *s > 1e-12 * smax {
-                let col = v.column(k);
-                cov += col * col.transpose() / (s * s);
+        // (R^T R)^-1 of the scaled factor: R^-1 R^-T where every singular value counts (R is
+        // upper triangular, from Cholesky or Householder), else the sum over the singular
+        // values that do (a pseudo-inverse)
+        let inverse = (rank == n_free)
+            .then(|| rs.solve_upper_triangular(&DMatrix::identity(n_free, n_free)))
+            .flatten();
+        let mut cov = match inverse {
+            Some(ri) => &ri * ri.transpose(),
+            None => {
+                let (sv, v) = svd_square(&rs);
+                let kept = sv.iter().filter(|s| **s > 1e-12 * smax).count();
+                let w = DMatrix::from_fn(n_free, kept, |i, k| v[(i, k)] / sv[k]);
+                &w * w.transpose()
             }
-        }
+        };
         for i in 0..n_free {
             for k in 0..n_free {
                 cov[(i, k)] *= factor / (norms[i] * norms[k]);
@@ -972,6 +984,9 @@ type Groups = (
 
 /// Residual statistics per kind and per target, the worst rows, and every row's residual
 /// (data order, then the lengths).
+/// How many of the worst rows an identification reports.
+const WORST_ROWS: usize = 10;
+
 fn residual_groups(
     artefacts: &Artefacts,
     data: &[Observation],
@@ -1036,7 +1051,17 @@ fn residual_groups(
         .collect();
     let targets = by_target.iter().map(|(k, v)| group(k.clone(), v)).collect();
     let every: Vec<Real> = rows.iter().map(|r| r.residual_mm).collect();
-    rows.sort_by(|a, b| b.residual_mm.total_cmp(&a.residual_mm));
-    rows.truncate(10);
+    // the ten largest, largest first (ties in row order, as a stable sort would give them),
+    // without sorting every row
+    let order = |a: &RowResidual, b: &RowResidual| {
+        b.residual_mm
+            .total_cmp(&a.residual_mm)
+            .then(a.index.cmp(&b.index))
+    };
+    if rows.len() > WORST_ROWS {
+        rows.select_nth_unstable_by(WORST_ROWS - 1, order);
+        rows.truncate(WORST_ROWS);
+    }
+    rows.sort_by(order);
     (kinds, targets, rows, every)
 }
