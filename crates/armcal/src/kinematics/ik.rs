@@ -6,10 +6,11 @@
 //! `(J J^T + lambda^2 I) y = e`, `dtheta = J^T y` (Wampler's damped least squares), limits the
 //! step, and clamps every joint into its range.
 
-use super::fk::Chain;
-use crate::conventions::Real;
+use super::jacobian::ParamColumns;
+use super::{LinkParam, Param};
+use crate::conventions::{Real, MAX_JOINTS};
 use crate::machine::Machine;
-use nalgebra::{DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use thiserror::Error;
 
 /// Why inverse kinematics failed.
@@ -114,7 +115,14 @@ pub fn solve_position(
     {
         return Err(IkError::NonFinite);
     }
-    let chain = Chain::new(machine);
+    // the joint Jacobian's columns are the zero offsets' parameter columns, Z_k x (P - o_k):
+    // the one-pass kernel gives them with the tip (the bits of `Chain::joint_jacobian`)
+    let dof = machine.dof();
+    let joints: Vec<Param> = (0..dof)
+        .map(|k| Param::Link(k, LinkParam::ThetaOffset))
+        .collect();
+    let kernel = ParamColumns::new(machine, &joints);
+    let mut j = vec![Vector3::zeros(); dof];
     let links = machine.links();
     let target = Vector3::from(target_mm);
     let mut q = start_rad.to_vec();
@@ -124,7 +132,7 @@ pub fn solve_position(
     let mut residual = Real::INFINITY;
     let (mut closest, mut closest_at) = (Real::INFINITY, 0);
     for it in 0..opts.max_iterations {
-        let (p, j) = chain.joint_jacobian(&q);
+        let p = kernel.eval(&q, &mut j);
         let e = target - p;
         residual = e.norm();
         if residual <= opts.tolerance_mm {
@@ -145,14 +153,22 @@ pub fn solve_position(
         }
         // damping fades as the target is approached so the last steps are Gauss-Newton
         let lambda = opts.damping_mm.min(residual);
-        let a: Matrix3<Real> = &j * j.transpose() + Matrix3::identity() * (lambda * lambda);
+        let mut a: Matrix3<Real> = Matrix3::identity() * (lambda * lambda);
+        for c in &j {
+            a += c * c.transpose();
+        }
         let Some(y) = a.cholesky().map(|c| c.solve(&e)) else {
             break;
         };
-        let mut dq: DVector<Real> = j.transpose() * y;
-        let m = dq.amax();
+        let mut dq = [0.0; MAX_JOINTS];
+        for (d, c) in dq.iter_mut().zip(&j) {
+            *d = c.dot(&y);
+        }
+        let m = dq.iter().fold(0.0, |m: Real, d| m.max(d.abs()));
         if m > opts.max_step_rad {
-            dq *= opts.max_step_rad / m;
+            for d in dq.iter_mut() {
+                *d *= opts.max_step_rad / m;
+            }
         }
         for (i, l) in links.iter().enumerate() {
             q[i] = (q[i] + dq[i]).clamp(l.min_rad, l.max_rad);
@@ -168,7 +184,35 @@ pub fn solve_position(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::Chain;
     use crate::test_machines::romer_like;
+
+    /// The columns the solver steps on are the joint Jacobian's, bit for bit, with its tip.
+    #[test]
+    fn kernel_columns_are_the_joint_jacobian() {
+        let m = romer_like();
+        let c = Chain::new(&m);
+        let joints: Vec<Param> = (0..m.dof())
+            .map(|k| Param::Link(k, LinkParam::ThetaOffset))
+            .collect();
+        let kernel = ParamColumns::new(&m, &joints);
+        let mut cols = vec![Vector3::zeros(); m.dof()];
+        for q in [
+            [0.5, 0.9, -0.6, 0.7, 1.2, -0.5],
+            [-2.0, 0.1, 1.6, -3.0, 0.0, 2.9],
+        ] {
+            let p = kernel.eval(&q, &mut cols);
+            let (tip, j) = c.joint_jacobian(&q);
+            assert_eq!(p.map(Real::to_bits), tip.map(Real::to_bits));
+            for (k, col) in cols.iter().enumerate() {
+                assert_eq!(
+                    col.map(Real::to_bits),
+                    j.column(k).into_owned().map(Real::to_bits),
+                    "joint {k}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn reaches_reachable_targets_within_ranges() {
