@@ -47,6 +47,37 @@ fn machine_block(
     (params, c)
 }
 
+/// A factor `F` of a covariance matrix, `C = F F^T` (row-major in `f`).
+struct Factor {
+    f: Vec<Real>,
+    /// Whether `F` is lower triangular (the Cholesky factor).
+    lower: bool,
+}
+
+/// The Cholesky factor of `c`, or where `c` is only semi-definite (a pseudo-inverse's
+/// covariance), `V sqrt(D)` of its eigen-decomposition (negative round-off taken as zero).
+fn factor(c: &DMatrix<Real>) -> Factor {
+    let n = c.nrows();
+    match c.clone().cholesky() {
+        Some(ch) => {
+            let l = ch.l();
+            Factor {
+                f: (0..n * n).map(|i| l[(i / n, i % n)]).collect(),
+                lower: true,
+            }
+        }
+        None => {
+            let e = SymmetricEigen::new(c.clone());
+            Factor {
+                f: (0..n * n)
+                    .map(|i| e.eigenvectors[(i / n, i % n)] * e.eigenvalues[i % n].max(0.0).sqrt())
+                    .collect(),
+                lower: false,
+            }
+        }
+    }
+}
+
 /// Random postures spread uniformly over the joint ranges (each limited to +-180 deg).
 fn random_posture(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
     m.links()
@@ -91,10 +122,11 @@ pub fn point_and_length_std(
     // the columns of the machine's free parameters in one pass (the bits of `frames` and
     // `param_column`)
     let kernel = ParamColumns::new(m, &params);
-    let jac = |q: &[Real], cols: &mut [Vector3<Real>]| -> (Vector3<Real>, DMatrix<Real>) {
-        let tip = kernel.eval(q, cols);
-        (tip, DMatrix::from_fn(3, cols.len(), |i, k| cols[k][i]))
-    };
+    // C = F F^T: the variance of a point is then |(J F)^T e|^2 for a unit direction e, and
+    // that of a length |F^T g|^2, without the products with C itself
+    let np = params.len();
+    let f = factor(&c);
+    let first = |l: usize| if f.lower { l } else { 0 };
     // a length of 500 mm to within a micrometre is plenty for its uncertainty; unreachable
     // targets are given up early
     let ik = IkOptions {
@@ -106,10 +138,18 @@ pub fn point_and_length_std(
     samples
         .par_iter()
         .map(|(qa, dir)| {
-            let mut cols = vec![Vector3::zeros(); params.len()];
-            let (pa, ja) = jac(qa, &mut cols);
-            let s = &ja * &c * ja.transpose();
-            let s3 = Matrix3::from_fn(|i, k| s[(i, k)]);
+            let mut ja = vec![Vector3::zeros(); np];
+            let mut jb = vec![Vector3::zeros(); np];
+            let pa = kernel.eval(qa, &mut ja);
+            // S = (J F)(J F)^T, 3 x 3
+            let mut s3 = Matrix3::zeros();
+            for l in 0..np {
+                let mut m_l = Vector3::zeros();
+                for (k, col) in ja.iter().enumerate().skip(first(l)) {
+                    m_l += col * f.f[k * np + l];
+                }
+                s3 += m_l * m_l.transpose();
+            }
             let lmax = SymmetricEigen::new(s3)
                 .eigenvalues
                 .iter()
@@ -128,10 +168,16 @@ pub fn point_and_length_std(
             let Ok(sol) = solve_position(m, [target.x, target.y, target.z], qa, &ik) else {
                 return (point, 0.0);
             };
-            let (pb, jb) = jac(&sol.joints_rad, &mut cols);
+            let pb = kernel.eval(&sol.joints_rad, &mut jb);
             let u = (pa - pb).normalize();
-            let g = (ja - jb).transpose() * u;
-            let var = (g.transpose() * &c * &g)[0];
+            let g: Vec<Real> = ja.iter().zip(&jb).map(|(a, b)| (a - b).dot(&u)).collect();
+            // |F^T g|^2
+            let var: Real = (0..np)
+                .map(|l| {
+                    let v: Real = (first(l)..np).map(|k| g[k] * f.f[k * np + l]).sum();
+                    v * v
+                })
+                .sum();
             (point, var.max(0.0).sqrt())
         })
         .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)))
