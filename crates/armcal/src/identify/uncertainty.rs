@@ -366,3 +366,105 @@ pub fn summarise(trials: &[DVector<Real>], n: usize) -> Vec<(Real, Real, Real)> 
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{LinkParam, Param};
+    use crate::test_machines::romer_like;
+
+    /// A covariance of `n` unknowns of rank `rank` (a random `n x rank` factor squared), with
+    /// standard uncertainties of about `scale`.
+    fn covariance(n: usize, rank: usize, scale: Real, seed: u64) -> DMatrix<Real> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let g = DMatrix::from_fn(n, rank, |_, _| {
+            let v: Real = StandardNormal.sample(&mut rng);
+            scale * v
+        });
+        &g * g.transpose()
+    }
+
+    /// `F F^T = C` for a definite covariance (Cholesky, lower triangular) and for a
+    /// semi-definite one (the eigen route), to round-off (`1e-12` of the largest entry).
+    #[test]
+    fn factor_reproduces_the_covariance() {
+        for (rank, lower) in [(12, true), (7, false)] {
+            let c = covariance(12, rank, 1e-3, 5);
+            let f = factor(&c);
+            assert_eq!(f.lower, lower, "rank {rank}");
+            let fm = DMatrix::from_row_slice(12, 12, &f.f);
+            let err = (&fm * fm.transpose() - &c).amax();
+            assert!(err <= 1e-12 * c.amax(), "rank {rank}: {err:e}");
+        }
+    }
+
+    /// The point and length uncertainties equal their definition computed the plain way
+    /// (`max sqrt(eig(J C J^T))` over the sampled postures, `max sqrt(g^T C g)` over the
+    /// lengths, with the same samples and the same IK), to `1e-10` relative, for a definite
+    /// and a semi-definite covariance.
+    #[test]
+    fn point_and_length_match_the_plain_products() {
+        let m = romer_like();
+        let params: Vec<Param> = (0..m.dof())
+            .flat_map(|k| {
+                [
+                    Param::Link(k, LinkParam::A),
+                    Param::Link(k, LinkParam::DAlpha),
+                ]
+            })
+            .collect();
+        let free: Vec<Unknown> = params.iter().map(|p| Unknown::Machine(*p)).collect();
+        let n = free.len();
+        for rank in [n, n - 4] {
+            let cov = covariance(n, rank, 2e-3, 11);
+            let (samples, length_mm, seed) = (40, 500.0, 9);
+            let (point, length) = point_and_length_std(&m, &free, &cov, length_mm, samples, seed);
+            // the plain way
+            let chain = Chain::new(&m);
+            let jac = |q: &[Real]| {
+                let (tip, cols) = crate::kinematics::param_jacobian(&m, &chain, q, &params);
+                (tip, DMatrix::from_fn(3, n, |i, k| cols[k][i]))
+            };
+            let ik = IkOptions {
+                tolerance_mm: 1e-3,
+                max_iterations: 60,
+                give_up_after: Some(10),
+                ..IkOptions::default()
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let (mut p_ref, mut l_ref): (Real, Real) = (0.0, 0.0);
+            let mut reached = 0;
+            for _ in 0..samples {
+                let qa = random_posture(&m, &mut rng);
+                let dir: Vector3<Real> = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+                let (pa, ja) = jac(&qa);
+                let s = &ja * &cov * ja.transpose();
+                let s3 = Matrix3::from_fn(|i, k| s[(i, k)]);
+                let lmax = SymmetricEigen::new(s3).eigenvalues.max();
+                p_ref = p_ref.max(lmax.max(0.0).sqrt());
+                let target = pa + dir.normalize() * length_mm;
+                let Ok(sol) = solve_position(&m, [target.x, target.y, target.z], &qa, &ik) else {
+                    continue;
+                };
+                reached += 1;
+                let (pb, jb) = jac(&sol.joints_rad);
+                let u = (pa - pb).normalize();
+                let g = (ja - jb).transpose() * u;
+                l_ref = l_ref.max((g.transpose() * &cov * &g)[0].max(0.0).sqrt());
+            }
+            assert!(
+                reached > samples / 2,
+                "{reached} of {samples} lengths reached"
+            );
+            assert!(point > 0.0 && length > 0.0);
+            assert!(
+                (point / p_ref - 1.0).abs() < 1e-10,
+                "{point:e} against {p_ref:e}"
+            );
+            assert!(
+                (length / l_ref - 1.0).abs() < 1e-10,
+                "{length:e} against {l_ref:e}"
+            );
+        }
+    }
+}
