@@ -20,6 +20,7 @@ information armcal's solver has.
 from __future__ import annotations
 
 import json
+import os
 import re
 import sys
 import time
@@ -299,9 +300,14 @@ def main() -> None:
           f"RMS at armcal's solution {out['rms_at_armcal_solution_mm']:.6e} mm (armcal says "
           f"{out['armcal_rms_mm']:.6e})" + (f", Jacobian vs differences {out['jacobian_check_rel']:.1e}"
                                              if "jacobian_check_rel" in out else ""))
+    # `--methods lm,trf`: only these (the BLAS-threads check times lm alone)
+    only = None
+    if "--methods" in sys.argv:
+        only = sys.argv[sys.argv.index("--methods") + 1].split(",")
+    out["blas_threads"] = os.environ.get("OPENBLAS_NUM_THREADS")
     if not trials:
         # trf costs ten times lm here: timed up to 3,000 rows only
-        for method in [m for m in METHODS if m != "trf" or rows <= 3000]:
+        for method in [m for m in METHODS if (m != "trf" or rows <= 3000) and (only is None or m in only)]:
             sol, t, reps = timed(lambda: solve(p, x0, method), 1 if rows > 3000 else 2, 1.0 if rows <= 3000 else 0.0)
             rms = float(np.sqrt(np.mean(sol.fun ** 2)))
             agree = agreement(p, sol.x)

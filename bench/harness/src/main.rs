@@ -15,8 +15,9 @@
 
 mod problem;
 
-use armcal::identify::identify;
-use armcal::kinematics::Chain;
+use armcal::conventions::Real;
+use armcal::identify::{identify, ParamSelection, Unknown};
+use armcal::kinematics::{Chain, Param};
 use serde_json::{json, Value};
 use std::error::Error;
 use std::hint::black_box;
@@ -199,6 +200,41 @@ fn identify_rows(p: problem::Problem) -> Res<Value> {
             err = Some(e.to_string());
         }
     });
+    // the same identification given exactly the unknowns scipy is given (the machine
+    // parameters the first run left free): the choice then has nothing to hold
+    let free: Vec<Param> = result
+        .params
+        .iter()
+        .filter(|r| !r.held)
+        .filter_map(|r| match r.unknown {
+            Unknown::Machine(q) => Some(q),
+            _ => None,
+        })
+        .collect();
+    let given = armcal::identify::IdentifyOptions {
+        params: ParamSelection::of(&free, 7)?,
+        ..armcal::identify::IdentifyOptions::all(7)
+    };
+    let same = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &given))?;
+    let same_free = same.params.iter().filter(|r| !r.held).count();
+    let max_diff = same
+        .params
+        .iter()
+        .filter_map(|r| {
+            let first = result.params.iter().find(|f| f.unknown == r.unknown)?;
+            Some((r.value - first.value).abs() / first.std?.max(Real::MIN_POSITIVE))
+        })
+        .fold(0.0, Real::max);
+    let (t_given_one, reps_given_one) = best_of_for(5, 2.0, || {
+        if let Err(e) = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &given)) {
+            err = Some(e.to_string());
+        }
+    });
+    let (t_given_pool, reps_given_pool) = best_of_for(5, 2.0, || {
+        if let Err(e) = identify(&p.nominal, &p.artefacts, &p.data, &given) {
+            err = Some(e.to_string());
+        }
+    });
     if let Some(e) = err {
         return Err(e.into());
     }
@@ -206,6 +242,12 @@ fn identify_rows(p: problem::Problem) -> Res<Value> {
     doc["timing"] = json!({
         "one_thread_s": t_one, "one_thread_reps": reps_one,
         "pool_s": t_pool, "pool_reps": reps_pool, "pool_threads": rayon::current_num_threads(),
+        "given": {
+            "candidates": same.params.len(), "free": same_free,
+            "max_diff_over_std": max_diff,
+            "one_thread_s": t_given_one, "one_thread_reps": reps_given_one,
+            "pool_s": t_given_pool, "pool_reps": reps_given_pool,
+        },
     });
     Ok(doc)
 }

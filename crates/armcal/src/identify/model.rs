@@ -276,6 +276,28 @@ impl ParamSelection {
         Ok(ParamSelection { params: chosen })
     }
 
+    /// Exactly these parameters of a `dof`-joint machine (in canonical order, each once): for
+    /// a caller that knows what to identify, such as the free parameters of an earlier
+    /// identification ([`super::Identification::params`]). An error names a parameter the
+    /// machine does not have.
+    ///
+    /// ```
+    /// use armcal::identify::ParamSelection;
+    /// use armcal::kinematics::{LinkParam, Param};
+    /// let s = ParamSelection::of(&[Param::Tip(2), Param::Link(1, LinkParam::A)], 6)?;
+    /// assert_eq!(s.params(), &[Param::Link(1, LinkParam::A), Param::Tip(2)]);
+    /// assert!(ParamSelection::of(&[Param::Link(6, LinkParam::A)], 6).is_err());
+    /// # Ok::<(), String>(())
+    /// ```
+    pub fn of(params: &[Param], dof: usize) -> Result<Self, String> {
+        let all = Self::all(dof).params;
+        if let Some(p) = params.iter().find(|p| !all.contains(p)) {
+            return Err(format!("{p:?} is not a parameter of a {dof}-joint machine"));
+        }
+        let chosen: Vec<Param> = all.into_iter().filter(|p| params.contains(p)).collect();
+        Ok(ParamSelection { params: chosen })
+    }
+
     /// The selected parameters, in canonical order.
     pub fn params(&self) -> &[Param] {
         &self.params
