@@ -10,8 +10,11 @@
 //! the combination is reported: with `J_h = sum k_i J_i`, a change `dh` looks exactly like the
 //! changes `k_i dh` of the kept unknowns, so the data see only `p_i + k_i h`.
 //!
-//! The work is done on the triangular factor `R` of the Jacobian ([`super::solve::r_factor`]),
-//! whose columns have the same lengths and angles as the Jacobian's.
+//! The work is done on a triangular factor `R` with `R^T R = J^T J`, whose columns have the
+//! lengths and angles of the Jacobian's: the identification gives it the Cholesky factor of
+//! the candidates' normal matrix ([`super::solve::r_from_normal`], accurate to about 1 % of the
+//! new part at [`IDENT_TOL`]); the Householder factor ([`super::solve::r_factor`]) serves as
+//! well.
 
 use super::model::Unknown;
 use super::{Artefacts, Observation};
@@ -182,7 +185,13 @@ fn kept_columns(norms: &[Real], scaled: &DMatrix<Real>) -> Vec<usize> {
             continue;
         }
         let mut v = scaled.column(j).into_owned();
-        for _ in 0..2 {
+        // a second pass only where the first took away more than half of the (unit) column:
+        // otherwise the first is as orthogonal as a second would make it (Kahan and Parlett's
+        // "twice is enough")
+        for pass in 0..2 {
+            if pass == 1 && v.norm() >= 0.5 {
+                break;
+            }
             for b in &basis {
                 let c = b.dot(&v);
                 // v -= c b in place (the same operations as `v -= b * c`, no new vector)

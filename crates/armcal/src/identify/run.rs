@@ -174,7 +174,7 @@ fn start_state(
     artefacts: &Artefacts,
     data: &[Observation],
     has_instrument: bool,
-) -> Result<(State, Matrix3<Real>), IdentifyError> {
+) -> Result<(State, Matrix3<Real>, Vec<Vector3<Real>>), IdentifyError> {
     let chain = Chain::new(nominal);
     let pts: Vec<Vector3<Real>> = super::model::probe_points(&chain, data)
         .into_iter()
@@ -242,6 +242,7 @@ fn start_state(
             inst_w: [0.0; 3],
         },
         r0,
+        pts,
     ))
 }
 
@@ -274,7 +275,8 @@ pub fn identify(
         .filter(|o| matches!(o.kind, ObsKind::Point { .. }))
         .count();
     let has_instrument = n_points > 0 && !artefacts.instrument_is_base;
-    let (mut start, r0_nominal) = start_state(nominal, artefacts, data, has_instrument)?;
+    let (mut start, r0_nominal, nominal_points) =
+        start_state(nominal, artefacts, data, has_instrument)?;
     // Sphere rows are the least forgiving of a poor start (a model off by more than the
     // sphere's radius puts its points anywhere around it): with other rows to lean on, solve
     // without the spheres first and start from there.
@@ -284,7 +286,7 @@ pub fn identify(
         .count();
     let presolved = if sphere_rows > 0
         && sphere_rows < data.len()
-        && spheres_off_at_start(nominal, artefacts, data, &start)
+        && spheres_off_at_start(nominal, artefacts, data, &start, &nominal_points)
     {
         presolve_without_spheres(nominal, artefacts, data, opts)
     } else {
@@ -292,7 +294,10 @@ pub fn identify(
     };
     // from the nominal machine, the start values are the ones just found
     let (init, r0) = match &presolved {
-        Some(m) => start_state(m, artefacts, data, has_instrument)?,
+        Some(m) => {
+            let (s, r, _) = start_state(m, artefacts, data, has_instrument)?;
+            (s, r)
+        }
         None => (start.clone(), r0_nominal),
     };
     // the artefacts' and the instrument's start values are the ones found there; the machine's
@@ -532,9 +537,16 @@ pub fn identify(
         };
         let free = problem.free.clone();
         let state = whole_turns_removed(problem.state(&sol.x)?, &start, &free)?;
-        let blocks = problem
-            .residual_blocks(&state)
-            .ok_or_else(|| bad("the residuals are not finite at the solution"))?;
+        // the residuals of every row, and the statistics, side by side
+        let (blocks, stats) = rayon::join(
+            || {
+                problem
+                    .residual_blocks(&state)
+                    .ok_or_else(|| bad("the residuals are not finite at the solution"))
+            },
+            || statistics(&problem, &sol, free.clone(), opts.noise.is_some()),
+        );
+        let (blocks, stats) = (blocks?, stats?);
         let comps: Vec<Real> = blocks
             .iter()
             .zip(&problem.layout.sizes)
@@ -542,70 +554,7 @@ pub fn identify(
             .collect();
         let residual_rms_mm =
             (comps.iter().map(|v| v * v).sum::<Real>() / comps.len().max(1) as Real).sqrt();
-
-        // statistics at the solution
-        let m_res = problem.n_residuals();
-        let n_free = free.len();
-        let dof = m_res.saturating_sub(n_free);
-        // R of the free columns: the Cholesky factor of J^T J at the solution (the solver's
-        // last evaluation, as a rule): the free unknowns are independent (the dependent ones
-        // are held), so squaring their condition number costs nothing that matters for
-        // uncertainties; the Householder factor if Cholesky fails
-        let r = {
-            let cannot = || bad("the model cannot be evaluated at the solution");
-            let ne = match &sol.normal_at_x {
-                Some(ne) => ne.clone(),
-                None => problem.normal_equations(&sol.x).ok_or_else(cannot)?.1,
-            };
-            match ne.a.cholesky() {
-                Some(c) => c.l().transpose(),
-                None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
-            }
-        };
-        let norms: Vec<Real> = (0..n_free)
-            .map(|k| r.column(k).norm().max(Real::MIN_POSITIVE))
-            .collect();
-        let rs = DMatrix::from_fn(n_free, n_free, |i, k| r[(i, k)] / norms[k]);
-        debug_assert!((0..n_free).all(|k| (k + 1..n_free).all(|i| rs[(i, k)] == 0.0)));
-        let sv = singular_values(&rs);
-        let smax = sv.first().copied().unwrap_or(0.0);
-        let smin = sv.last().copied().unwrap_or(0.0);
-        let condition_number = if smin > 0.0 {
-            smax / smin
-        } else {
-            Real::INFINITY
-        };
-        let rank = sv.iter().filter(|s| **s > 1e-12 * smax).count();
-        let observability_index = if rank > 0 {
-            (sv.iter().take(rank).map(|s| s.ln()).sum::<Real>() / rank as Real).exp()
-                / (m_res as Real).sqrt()
-        } else {
-            0.0
-        };
-        let ss = sol.residuals.norm_squared();
-        let s2 = if dof > 0 { ss / dof as Real } else { 0.0 };
-        let chi2_per_dof = opts.noise.map(|_| s2);
-        let factor = if opts.noise.is_some() { 1.0 } else { s2 };
-        // (R^T R)^-1 of the scaled factor: R^-1 R^-T where every singular value counts (R is
-        // upper triangular, from Cholesky or Householder), else the sum over the singular
-        // values that do (a pseudo-inverse)
-        let inverse = (rank == n_free)
-            .then(|| rs.solve_upper_triangular(&DMatrix::identity(n_free, n_free)))
-            .flatten();
-        let mut cov = match inverse {
-            Some(ri) => &ri * ri.transpose(),
-            None => {
-                let (sv, v) = svd_square(&rs);
-                let kept = sv.iter().filter(|s| **s > 1e-12 * smax).count();
-                let w = DMatrix::from_fn(n_free, kept, |i, k| v[(i, k)] / sv[k]);
-                &w * w.transpose()
-            }
-        };
-        for i in 0..n_free {
-            for k in 0..n_free {
-                cov[(i, k)] *= factor / (norms[i] * norms[k]);
-            }
-        }
+        let cov = &stats.cov;
         let newly: Vec<(Unknown, Real)> = free
             .iter()
             .enumerate()
@@ -620,15 +569,6 @@ pub fn identify(
             })
             .collect();
         if newly.is_empty() || weak.len() > all_candidates.len() {
-            let stats = Stats {
-                free,
-                cov,
-                sv,
-                condition_number,
-                observability_index,
-                chi2_per_dof,
-                dof,
-            };
             break (
                 problem,
                 sol,
@@ -659,90 +599,100 @@ pub fn identify(
     } = stats;
     plausible(nominal, &state.machine, &free, residual_rms_mm)?;
     let candidates = all_candidates;
-    let mut words = describe(&selection, artefacts, data);
-    if !rigid.is_empty() {
-        let names: Vec<String> = rigid.iter().map(|u| u.name(artefacts)).collect();
-        words.insert(
-            0,
-            format!(
-                "The arm's placement is not seen: no row refers to a known place (a nest or \
-                 sphere of given position, or instrument readings in the arm's own frame), so \
-                 every rigid motion of the arm is taken up by the unknown {}. {} are held at \
-                 nominal.",
-                if n_points > 0 && !artefacts.instrument_is_base {
-                    "target centres and instrument pose"
+    // the words, the warnings and the residual groups while the point and length uncertainty
+    // is sampled (independent: each is the same whatever the order)
+    let ((point_std_mm, length_500_std_mm), (words, mut warnings, groups)) = rayon::join(
+        || point_and_length_std(&state.machine, &free, &cov, 500.0, 100, opts.seed),
+        || {
+            let mut words = describe(&selection, artefacts, data);
+            if !rigid.is_empty() {
+                let names: Vec<String> = rigid.iter().map(|u| u.name(artefacts)).collect();
+                words.insert(
+                    0,
+                    format!(
+                        "The arm's placement is not seen: no row refers to a known place (a nest or \
+                         sphere of given position, or instrument readings in the arm's own frame), so \
+                         every rigid motion of the arm is taken up by the unknown {}. {} are held at \
+                         nominal.",
+                        if n_points > 0 && !artefacts.instrument_is_base {
+                            "target centres and instrument pose"
+                        } else {
+                            "target centres"
+                        },
+                        names.join(", ")
+                    ),
+                );
+            }
+            if let Some(g) = gauge {
+                words.insert(
+                    0,
+                    format!(
+                        "The overall scale is not seen: the data hold no calibrated length, sphere, \
+                         known nest position or instrument reading, so every length could grow in \
+                         proportion; {} is held at nominal to fix it. Add a calibrated length \
+                         ([[length]] in the artefacts file).",
+                        g.name(artefacts)
+                    ),
+                );
+            }
+            for (u, sd) in &weak {
+                let (v, unit) = if u.is_angle() {
+                    (rad_to_deg(*sd), "deg")
                 } else {
-                    "target centres"
-                },
-                names.join(", ")
-            ),
-        );
-    }
-    if let Some(g) = gauge {
-        words.insert(
-            0,
-            format!(
-                "The overall scale is not seen: the data hold no calibrated length, sphere, \
-                 known nest position or instrument reading, so every length could grow in \
-                 proportion; {} is held at nominal to fix it. Add a calibrated length \
-                 ([[length]] in the artefacts file).",
-                g.name(artefacts)
-            ),
-        );
-    }
-    for (u, sd) in &weak {
-        let (v, unit) = if u.is_angle() {
-            (rad_to_deg(*sd), "deg")
-        } else {
-            (*sd, "mm")
-        };
-        words.push(format!(
-            "{} is barely seen by these data: its standard uncertainty would be {v:.3} {unit}, \
-             so it is held at nominal.",
-            u.name(artefacts)
-        ));
-    }
-    let mut warnings = Vec::new();
-    if condition_number > 1e6 {
-        warnings.push(format!(
-            "the identification is ill-conditioned (condition number {condition_number:.3e}): \
-             some parameters are barely determined; add postures that move every joint"
-        ));
-    }
-    if let Some(c) = chi2_per_dof.filter(|c| *c > limits::CHI2_WARN) {
-        warnings.push(format!(
-            "chi2/dof = {c:.2}: the residuals ({residual_rms_mm:.4} mm RMS) are larger than the \
-             noise model explains (geometry the model lacks, bad seatings, or more noise than \
-             stated); the uncertainties assume the noise model"
-        ));
-    }
-    for (t, tg) in artefacts.targets.iter().enumerate() {
-        if matches!(tg.kind, TargetKind::Nest)
-            && rows_per_target[t] > 0
-            && rows_per_target[t] < limits::NEST_ROWS_WARN
-        {
-            warnings.push(format!(
-                "nest `{}` is seated in only {} postures: record at least {} (20 to 30 is \
-                 usual), turning every joint",
-                tg.name,
-                rows_per_target[t],
-                limits::NEST_ROWS_WARN
-            ));
-        }
-    }
-    for (k, m) in observe::joint_motion_deg(data).iter().enumerate() {
-        if *m < limits::JOINT_MOTION_WARN_DEG {
-            warnings.push(format!(
-                "joint {} moves only {m:.2} deg over all the data: its zero offset and the \
-                 lengths beyond it are weakly seen; add postures with joint {} turned across \
-                 its range",
-                k + 1,
-                k + 1
-            ));
-        }
-    }
+                    (*sd, "mm")
+                };
+                words.push(format!(
+                    "{} is barely seen by these data: its standard uncertainty would be {v:.3} {unit}, \
+                     so it is held at nominal.",
+                    u.name(artefacts)
+                ));
+            }
+            let mut warnings = Vec::new();
+            if condition_number > 1e6 {
+                warnings.push(format!(
+                    "the identification is ill-conditioned (condition number {condition_number:.3e}): \
+                     some parameters are barely determined; add postures that move every joint"
+                ));
+            }
+            if let Some(c) = chi2_per_dof.filter(|c| *c > limits::CHI2_WARN) {
+                warnings.push(format!(
+                    "chi2/dof = {c:.2}: the residuals ({residual_rms_mm:.4} mm RMS) are larger than the \
+                     noise model explains (geometry the model lacks, bad seatings, or more noise than \
+                     stated); the uncertainties assume the noise model"
+                ));
+            }
+            for (t, tg) in artefacts.targets.iter().enumerate() {
+                if matches!(tg.kind, TargetKind::Nest)
+                    && rows_per_target[t] > 0
+                    && rows_per_target[t] < limits::NEST_ROWS_WARN
+                {
+                    warnings.push(format!(
+                        "nest `{}` is seated in only {} postures: record at least {} (20 to 30 is \
+                         usual), turning every joint",
+                        tg.name,
+                        rows_per_target[t],
+                        limits::NEST_ROWS_WARN
+                    ));
+                }
+            }
+            for (k, m) in observe::joint_motion_deg(data).iter().enumerate() {
+                if *m < limits::JOINT_MOTION_WARN_DEG {
+                    warnings.push(format!(
+                        "joint {} moves only {m:.2} deg over all the data: its zero offset and the \
+                         lengths beyond it are weakly seen; add postures with joint {} turned across \
+                         its range",
+                        k + 1,
+                        k + 1
+                    ));
+                }
+            }
 
-    // Monte Carlo
+            // Monte Carlo
+            let groups = residual_groups(artefacts, data, &blocks);
+            (words, warnings, groups)
+        },
+    );
+
     let mc = match (&opts.noise, opts.monte_carlo) {
         (Some(noise), n) if n > 0 => {
             let noop = || {};
@@ -778,9 +728,6 @@ pub fn identify(
         }
     }
 
-    let (point_std_mm, length_500_std_mm) =
-        point_and_length_std(&state.machine, &free, &cov, 500.0, 100, opts.seed);
-
     // reports
     let mut params = Vec::with_capacity(candidates.len());
     for u in &candidates {
@@ -799,7 +746,7 @@ pub fn identify(
         });
     }
     // (the residuals at the solution are the ones its RMS came from)
-    let (by_kind, by_target, worst, row_residuals_mm) = residual_groups(artefacts, data, &blocks);
+    let (by_kind, by_target, worst, row_residuals_mm) = groups;
     let (r_inst, _) = problem.instrument_rotation(&state.inst_w);
     Ok(Identification {
         machine: state.machine.clone(),
@@ -828,6 +775,88 @@ pub fn identify(
         point_std_mm,
         length_500_std_mm,
         warnings,
+    })
+}
+
+/// The statistics at a solution: the covariance of the free unknowns (scaled by the residuals'
+/// variance unless a noise model whitened them), the singular values of the scaled factor,
+/// the condition number, the observability index.
+fn statistics(
+    problem: &Problem<'_>,
+    sol: &LmNormalResult,
+    free: Vec<Unknown>,
+    whitened: bool,
+) -> Result<Stats, IdentifyError> {
+    let m_res = problem.n_residuals();
+    let n_free = free.len();
+    let dof = m_res.saturating_sub(n_free);
+    // R of the free columns: the Cholesky factor of J^T J at the solution (the solver's
+    // last evaluation, as a rule): the free unknowns are independent (the dependent ones
+    // are held), so squaring their condition number costs nothing that matters for
+    // uncertainties; the Householder factor if Cholesky fails
+    let r = {
+        let cannot = || bad("the model cannot be evaluated at the solution");
+        let ne = match &sol.normal_at_x {
+            Some(ne) => ne.clone(),
+            None => problem.normal_equations(&sol.x).ok_or_else(cannot)?.1,
+        };
+        match ne.a.cholesky() {
+            Some(c) => c.l().transpose(),
+            None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
+        }
+    };
+    let norms: Vec<Real> = (0..n_free)
+        .map(|k| r.column(k).norm().max(Real::MIN_POSITIVE))
+        .collect();
+    let rs = DMatrix::from_fn(n_free, n_free, |i, k| r[(i, k)] / norms[k]);
+    debug_assert!((0..n_free).all(|k| (k + 1..n_free).all(|i| rs[(i, k)] == 0.0)));
+    let sv = singular_values(&rs);
+    let smax = sv.first().copied().unwrap_or(0.0);
+    let smin = sv.last().copied().unwrap_or(0.0);
+    let condition_number = if smin > 0.0 {
+        smax / smin
+    } else {
+        Real::INFINITY
+    };
+    let rank = sv.iter().filter(|s| **s > 1e-12 * smax).count();
+    let observability_index = if rank > 0 {
+        (sv.iter().take(rank).map(|s| s.ln()).sum::<Real>() / rank as Real).exp()
+            / (m_res as Real).sqrt()
+    } else {
+        0.0
+    };
+    let ss = sol.residuals.norm_squared();
+    let s2 = if dof > 0 { ss / dof as Real } else { 0.0 };
+    let chi2_per_dof = whitened.then_some(s2);
+    let factor = if whitened { 1.0 } else { s2 };
+    // (R^T R)^-1 of the scaled factor: R^-1 R^-T where every singular value counts (R is
+    // upper triangular, from Cholesky or Householder), else the sum over the singular
+    // values that do (a pseudo-inverse)
+    let inverse = (rank == n_free)
+        .then(|| rs.solve_upper_triangular(&DMatrix::identity(n_free, n_free)))
+        .flatten();
+    let mut cov = match inverse {
+        Some(ri) => &ri * ri.transpose(),
+        None => {
+            let (sv, v) = svd_square(&rs);
+            let kept = sv.iter().filter(|s| **s > 1e-12 * smax).count();
+            let w = DMatrix::from_fn(n_free, kept, |i, k| v[(i, k)] / sv[k]);
+            &w * w.transpose()
+        }
+    };
+    for i in 0..n_free {
+        for k in 0..n_free {
+            cov[(i, k)] *= factor / (norms[i] * norms[k]);
+        }
+    }
+    Ok(Stats {
+        free,
+        cov,
+        sv,
+        condition_number,
+        observability_index,
+        chi2_per_dof,
+        dof,
     })
 }
 
@@ -882,13 +911,12 @@ fn spheres_off_at_start(
     artefacts: &Artefacts,
     data: &[Observation],
     start: &State,
+    probe_points_mm: &[Vector3<Real>],
 ) -> bool {
-    let chain = Chain::new(nominal);
-    data.iter().any(|o| match o.kind {
+    data.iter().zip(probe_points_mm).any(|(o, p)| match o.kind {
         ObsKind::Sphere { target } => match artefacts.targets[target].kind {
             TargetKind::Sphere { diameter_mm } => {
                 let rho = 0.5 * (diameter_mm + nominal.probe().ball_diameter_mm);
-                let p = Vector3::from(chain.fk(&o.joints_rad));
                 ((p - start.centres_mm[target]).norm() - rho).abs() > 0.5 * rho
             }
             TargetKind::Nest => false,
