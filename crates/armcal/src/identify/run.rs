@@ -167,6 +167,10 @@ fn check(
     Ok(rows)
 }
 
+/// The start: the state, the instrument's start rotation, and the probe points of the rows at
+/// the machine the start was made from (mm).
+type Start = (State, Matrix3<Real>, Vec<Vector3<Real>>);
+
 /// Start values: nest centres as the mean of the nominal points, sphere centres by a fit of
 /// known diameter, the instrument by rigid alignment.
 fn start_state(
@@ -174,7 +178,7 @@ fn start_state(
     artefacts: &Artefacts,
     data: &[Observation],
     has_instrument: bool,
-) -> Result<(State, Matrix3<Real>, Vec<Vector3<Real>>), IdentifyError> {
+) -> Result<Start, IdentifyError> {
     let chain = Chain::new(nominal);
     let pts: Vec<Vector3<Real>> = super::model::probe_points(&chain, data)
         .into_iter()
