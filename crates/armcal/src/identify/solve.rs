@@ -134,7 +134,9 @@ pub const NEAR_END_REL: Real = 1e-4;
 
 /// The ratio of actual to predicted decrease above which the step just taken shows the
 /// linear model right: the next trial is then evaluated with its normal equations (one pass
-/// over the rows instead of two when it is taken, a wasted pass when it is not).
+/// over the rows instead of two when it is taken, a wasted pass when it is not). The first
+/// trial is evaluated so too (identification starts near the answer, where the first
+/// Gauss-Newton step is taken); a trial that fails ends the trust until a step earns it.
 pub const TRUSTED_RATIO: Real = 0.5;
 
 /// Minimise `|r(x)|^2`; `eval` gives residuals and Jacobian, `residuals` the residuals alone
@@ -214,8 +216,8 @@ pub fn levenberg_marquardt_normal_from(
     };
     // whether `ne` is at `x`
     let mut ne_at_x = true;
-    // whether the last step taken decreased the cost as predicted (see `TRUSTED_RATIO`)
-    let mut trusted = false;
+    // whether the next trial comes with its normal equations (see `TRUSTED_RATIO`)
+    let mut trusted = true;
     let mut evaluations = 1;
     let mut x = x0;
     let mut cost = r.norm_squared();
