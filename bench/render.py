@@ -405,11 +405,13 @@ def render_md(machine, clock, fk, ident, mc_a, mc_s, results, out, pyb) -> list[
                  f"{e['armcal_pool_s']:.4f} | {given_cell} | {cell('lm')} | {cell('trf')} | {cell('lm_2point')} | "
                  f"{ratio('lm', e['armcal_one_s'])} | {ratio('lm', e['armcal_pool_s'])} | {ratio('lm', given)} | "
                  f"{ratio('lm_2point', e['armcal_pool_s'])} |")
-    blas = [e for e in ident if e.get("lm_blas_all")]
+    blas = [e for e in ident if e.get("lm_blas_all") and int(e.get("blas_all_threads") or 1) > 1]
     for e in blas:
+        gain = e["lm"] / e["lm_blas_all"]
         L += ["", f"scipy with its BLAS on {e['blas_all_threads']} threads ({e['rows']:,} rows, `lm`): "
-              f"{e['lm_blas_all']:.4f} s against {e['lm']:.4f} s on one: MINPACK's solver is sequential Fortran "
-              "and the reference model's numpy work is elementwise, so the second core does not help scipy."]
+              f"{e['lm_blas_all']:.4f} s against {e['lm']:.4f} s on one ({gain:.2f} times as fast). "
+              "MINPACK's solver is sequential Fortran and the reference model's numpy work is elementwise: "
+              "the ratios above are against scipy's one-thread figure."]
     given_rows = [e for e in ident if e.get("given")]
     if given_rows:
         L += ["", "The `given` runs end at armcal's first solution: the largest difference of a value, in its "

@@ -94,7 +94,9 @@ for rows in "${ROWS[@]}"; do
   $TIMED "$PY" identify_scipy.py "$OUT/identify_armcal_$rows.json" "$OUT/identify_scipy_$rows.json"
 done
 echo "-- scipy lm at 3,000 rows with its BLAS on every CPU (does a second core help scipy?)"
-OPENBLAS_NUM_THREADS=$(nproc) OMP_NUM_THREADS=$(nproc) MKL_NUM_THREADS=$(nproc) \
+# (`getconf`: `nproc` itself obeys the OMP_NUM_THREADS=1 exported above)
+CPUS=$(getconf _NPROCESSORS_ONLN)
+OPENBLAS_NUM_THREADS=$CPUS OMP_NUM_THREADS=$CPUS MKL_NUM_THREADS=$CPUS \
   $TIMED "$PY" identify_scipy.py "$OUT/identify_armcal_3000.json" "$OUT/scipy_blas_all_3000.json" --methods lm
 echo "-- pybotics' calibration on the problem it fits: $PYBOTICS_ROWS instrument points"
 $TIMED "$HARNESS" identify-points "$PYBOTICS_ROWS" "$OUT/points_armcal.json"
