@@ -3,7 +3,7 @@
 //!
 //! Run with `cargo bench -p armcal --bench identify`. Issue 7's floors: under 50 ms at 3,000
 //! rows on one core; the Monte Carlo under 2 s on the 2-core machine. The one-core figures run
-//! in a one-thread rayon pool.
+//! in a one-thread rayon pool, the `_all_threads` ones on rayon's default pool.
 
 mod common;
 use armcal::identify::{identify, IdentifyOptions, NoiseModel};
@@ -22,6 +22,9 @@ fn bench(c: &mut Criterion) {
         let opts = IdentifyOptions::all(7);
         c.bench_function(&format!("identify_7axis_{rows}_rows"), |b| {
             b.iter(|| one.install(|| identify(&nominal, &art, &d, &opts).expect("identify")))
+        });
+        c.bench_function(&format!("identify_7axis_{rows}_rows_all_threads"), |b| {
+            b.iter(|| identify(&nominal, &art, &d, &opts).expect("identify"))
         });
     }
     let d = common::data(&truth, 300);
