@@ -189,17 +189,29 @@ fn identify_rows(p: problem::Problem) -> Res<Value> {
     let opts = armcal::identify::IdentifyOptions::all(7);
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let result = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &opts))?;
-    let mut err: Option<String> = None;
-    let (t_one, reps_one) = best_of_for(5, 2.0, || {
-        if let Err(e) = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &opts)) {
-            err = Some(e.to_string());
+    // the best time of `identify` with `opts` on `pool` (the default pool if `None`), and
+    // the repetitions: at least 5, over at least 2 s
+    let time = |opts: &armcal::identify::IdentifyOptions<'_>,
+                pool: Option<&rayon::ThreadPool>|
+     -> Res<(f64, usize)> {
+        let mut err: Option<String> = None;
+        let run = || identify(&p.nominal, &p.artefacts, &p.data, opts);
+        let timed = best_of_for(5, 2.0, || {
+            let r = match pool {
+                Some(pool) => pool.install(run),
+                None => run(),
+            };
+            if let Err(e) = r {
+                err = Some(e.to_string());
+            }
+        });
+        match err {
+            Some(e) => Err(e.into()),
+            None => Ok(timed),
         }
-    });
-    let (t_pool, reps_pool) = best_of_for(5, 2.0, || {
-        if let Err(e) = identify(&p.nominal, &p.artefacts, &p.data, &opts) {
-            err = Some(e.to_string());
-        }
-    });
+    };
+    let (t_one, reps_one) = time(&opts, Some(&one))?;
+    let (t_pool, reps_pool) = time(&opts, None)?;
     // the same identification given exactly the unknowns scipy is given (the machine
     // parameters the first run left free): the choice then has nothing to hold
     let free: Vec<Param> = result
@@ -225,19 +237,8 @@ fn identify_rows(p: problem::Problem) -> Res<Value> {
             Some((r.value - first.value).abs() / first.std?.max(Real::MIN_POSITIVE))
         })
         .fold(0.0, Real::max);
-    let (t_given_one, reps_given_one) = best_of_for(5, 2.0, || {
-        if let Err(e) = one.install(|| identify(&p.nominal, &p.artefacts, &p.data, &given)) {
-            err = Some(e.to_string());
-        }
-    });
-    let (t_given_pool, reps_given_pool) = best_of_for(5, 2.0, || {
-        if let Err(e) = identify(&p.nominal, &p.artefacts, &p.data, &given) {
-            err = Some(e.to_string());
-        }
-    });
-    if let Some(e) = err {
-        return Err(e.into());
-    }
+    let (t_given_one, reps_given_one) = time(&given, Some(&one))?;
+    let (t_given_pool, reps_given_pool) = time(&given, None)?;
     let mut doc = p.to_json(&result);
     doc["timing"] = json!({
         "one_thread_s": t_one, "one_thread_reps": reps_one,
