@@ -40,6 +40,7 @@ use crate::conventions::Real;
 use crate::kinematics::Param;
 use crate::machine::{Machine, Pose};
 use thiserror::Error;
+use nalgebra::DMatrix;
 
 /// What an artefact target is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -269,6 +270,11 @@ pub struct Identification {
     pub length_500_std_mm: Real,
     /// Things a person should know.
     pub warnings: Vec<String>,
+    /// The free unknowns, in the order of [`Identification::covariance`].
+    pub free: Vec<Unknown>,
+    /// The covariance of the free unknowns (mm and rad, in the order of `free`): the
+    /// posterior covariance of the estimate, so that a lab can propagate it to its own task.
+    pub covariance: DMatrix<Real>,
 }
 
 impl Identification {

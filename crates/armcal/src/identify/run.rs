@@ -779,6 +779,8 @@ pub fn identify(
         point_std_mm,
         length_500_std_mm,
         warnings,
+        free,
+        covariance: cov,
     })
 }
 
