@@ -245,10 +245,12 @@ fn held_invisibility(id: &Identification, data: &[Observation]) -> f64 {
 }
 
 /// The names of the held machine parameters.
+/// What the data do not see: the unknowns held by an exact gauge, and those the data leave
+/// to the prior (the selection's held combinations).
 fn held_names(id: &Identification) -> Vec<String> {
     id.params
         .iter()
-        .filter(|p| p.held)
+        .filter(|p| p.held || id.held.iter().any(|h| h.unknown == p.unknown))
         .map(|p| p.name.clone())
         .collect()
 }
@@ -296,12 +298,9 @@ fn noise_free_every_kind_six_and_seven_axes() {
                 "{} {kind:?}: prediction error {err} mm",
                 nominal.name()
             );
-            // the free unknowns are independent: the named set holds every dependency
-            assert!(
-                id.condition_number < 1e5,
-                "{kind:?}: {}",
-                id.condition_number
-            );
+            // the condition number is the data's own over what they see (weakly seen
+            // parameters included: their prior keeps the posterior well-posed)
+            assert!(id.condition_number.is_finite(), "{kind:?}");
             // and what is named is really invisible. The combinations are worked out where the
             // unknowns were last chosen, which may be one solver step (about a millimetre on a
             // metre) from the end: their coefficients are good to about 1e-3, and so is the
@@ -429,11 +428,27 @@ fn uncertainties_are_honest_over_seeds() {
                 }
             }
         }
+        // the parameters the data see (their uncertainty at most half their prior's): for
+        // those the spread about the truth the data see is the reported one; a parameter the
+        // data barely see reports its prior's tolerance, and its estimate does not move with
+        // the noise (tested apart, with the truth drawn from the prior)
         let free: Vec<(String, f64)> = reference
             .params
             .iter()
             .zip(&z2)
-            .filter(|(p, _)| !p.held && p.unknown.is_machine())
+            .filter(|(p, _)| {
+                let in_combination = reference.held.iter().any(|h| {
+                    h.unknown == p.unknown
+                        || h.named_partners().iter().any(|(u, _)| *u == p.unknown)
+                });
+                !p.held
+                    && p.unknown.is_machine()
+                    && !in_combination
+                    && match (p.std, p.prior_std) {
+                        (Some(s), Some(t)) => s < 0.5 * t,
+                        _ => true,
+                    }
+            })
             .map(|(p, z)| (p.name.clone(), *z))
             .collect();
         let (lo, hi) = free

@@ -27,20 +27,23 @@
 
 pub mod model;
 pub mod observe;
+pub mod prior;
 pub mod simulate;
 pub mod solve;
 pub mod uncertainty;
+pub mod validate;
 
 mod run;
 
 pub use model::{ParamSelection, Unknown};
+pub use prior::PriorOptions;
 pub use run::{identify, limits, IdentifyOptions};
 
 use crate::conventions::Real;
 use crate::kinematics::Param;
 use crate::machine::{Machine, Pose};
-use thiserror::Error;
 use nalgebra::DMatrix;
+use thiserror::Error;
 
 /// What an artefact target is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,6 +165,57 @@ pub struct NoiseModel {
     pub encoder_arcsec: Real,
 }
 
+/// The noise of one group of rows (a data kind, or the calibrated lengths).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KindNoise {
+    /// The data kind.
+    pub kind: DataKind,
+    /// Residual components of the group.
+    pub components: usize,
+    /// Per-axis probing noise the rows were weighted by, mm (`None` for the lengths, which are
+    /// weighted by their own `std_mm`).
+    pub sigma_mm: Option<Real>,
+    /// Redundancy: components less the unknowns' worth the group determines.
+    pub redundancy: Real,
+    /// The group's whitened sum of squares over its redundancy.
+    pub chi2_per_dof: Real,
+}
+
+/// The noise the rows were weighted by.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseReport {
+    /// Given by the user (a noise model) rather than estimated from the residuals.
+    pub given: bool,
+    /// Every group of rows present.
+    pub kinds: Vec<KindNoise>,
+    /// Encoder noise, arcsec (0 when estimated: the probing noise takes it up).
+    pub encoder_arcsec: Real,
+    /// The data's whitened sum of squares over their redundancy.
+    pub chi2_per_dof: Real,
+    /// What the covariance was multiplied by: chi2/dof where a given noise model disagrees
+    /// with the residuals, else 1.
+    pub covariance_scale: Real,
+    /// Solutions made to estimate the noise.
+    pub rounds: usize,
+}
+
+/// A row the screening found beyond its threshold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BadRow {
+    /// Index into the data.
+    pub index: usize,
+    /// The row's target, if a nest or sphere row.
+    pub target: Option<usize>,
+    /// Its residual, mm (3-D distance, or a sphere's radial one).
+    pub residual_mm: Real,
+    /// Per-axis residual in robust standard deviations of its kind.
+    pub standardized: Real,
+    /// A nest the row fits far better (mislabelled?).
+    pub better_target: Option<usize>,
+    /// Its distance from that nest's centre, mm.
+    pub better_mm: Option<Real>,
+}
+
 /// One identified parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamReport {
@@ -175,8 +229,11 @@ pub struct ParamReport {
     pub value: Real,
     /// Standard uncertainty from the covariance, mm or rad; `None` when held.
     pub std: Option<Real>,
-    /// Whether the data cannot see it and it was held at its nominal value.
+    /// Whether it was held at its nominal value (an exact gauge freedom, or an artefact
+    /// unknown the data cannot see).
     pub held: bool,
+    /// The prior's tolerance (one standard deviation, mm or rad) of a free machine parameter.
+    pub prior_std: Option<Real>,
     /// Monte Carlo standard uncertainty and 95 % interval `(std, lo, hi)`, if run.
     pub monte_carlo: Option<(Real, Real, Real)>,
 }
@@ -270,6 +327,8 @@ pub struct Identification {
     pub length_500_std_mm: Real,
     /// Things a person should know.
     pub warnings: Vec<String>,
+    /// The noise the rows were weighted by: given, or estimated per data kind.
+    pub noise: NoiseReport,
     /// The free unknowns, in the order of [`Identification::covariance`].
     pub free: Vec<Unknown>,
     /// The covariance of the free unknowns (mm and rad, in the order of `free`): the
@@ -296,6 +355,9 @@ pub enum IdentifyError {
     /// An option is invalid.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+    /// Rows beyond the screening threshold (the run is refused; `robust` down-weights them).
+    #[error("{}", bad_rows_text(.0))]
+    BadRows(Vec<BadRow>),
     /// The solver did not converge.
     #[error(
         "the identification did not converge after {iterations} iterations: residual RMS \
@@ -329,4 +391,28 @@ pub enum IdentifyError {
     /// Inverse kinematics failed (simulation, Monte Carlo).
     #[error(transparent)]
     Ik(#[from] crate::kinematics::IkError),
+}
+
+/// The text of [`IdentifyError::BadRows`] with row numbers (a reader of files names the file
+/// and line instead).
+fn bad_rows_text(rows: &[BadRow]) -> String {
+    let list: Vec<String> = rows
+        .iter()
+        .take(10)
+        .map(|b| {
+            format!(
+                "row {} ({:.3} mm, {:.1} sigma)",
+                b.index + 1,
+                b.residual_mm,
+                b.standardized
+            )
+        })
+        .collect();
+    format!(
+        "{} row(s) beyond the screening threshold (outliers or mislabelled rows): {}{}; check \
+         them, remove them, or give --robust to down-weight them",
+        rows.len(),
+        list.join(", "),
+        if rows.len() > 10 { ", ..." } else { "" }
+    )
 }

@@ -908,6 +908,32 @@ impl<'a> Problem<'a> {
         Some((res, total.finish()))
     }
 
+    /// Every residual component's leverage at `x`: `j_k^T H^-1 j_k` for the (whitened)
+    /// Jacobian row `j_k`, with `H^-1` given (the posterior's: data and prior). Summed over a
+    /// group of rows it is the unknowns' worth the group determines; `1 - h` is a component's
+    /// share of the residual variance. `None` if the model cannot be evaluated at `x`.
+    pub(crate) fn leverages(&self, x: &DVector<Real>, h_inv: &DMatrix<Real>) -> Option<Vec<Real>> {
+        let ctx = self.context(x)?;
+        let n = self.free.len();
+        let mut out = Vec::with_capacity(self.layout.n_residuals);
+        let mut res = vec![0.0; self.layout.n_residuals];
+        let mut v = vec![0.0; n];
+        self.stream_rows(
+            &ctx,
+            0..self.layout.sizes.len(),
+            &mut res,
+            |jac, _, rows| {
+                for row in jac.chunks_exact(n).take(rows) {
+                    for (i, vi) in v.iter_mut().enumerate() {
+                        *vi = (0..n).map(|k| h_inv[(i, k)] * row[k]).sum();
+                    }
+                    out.push(row.iter().zip(&v).map(|(a, b)| a * b).sum());
+                }
+            },
+        )?;
+        Some(out)
+    }
+
     /// The triangular factor `R` of the (whitened) Jacobian at `x` (`J = Q R`), by Householder
     /// reflections block of rows by block of rows ([`RowQr`]) without holding the Jacobian;
     /// `None` if the model cannot be evaluated there.
@@ -940,13 +966,28 @@ impl<'a> Problem<'a> {
                     .into(),
             ));
         }
+        self.set_kind_noise([noise.instrument_mm; 3], noise.encoder_arcsec)
+    }
+
+    /// Whiten every row by a probing noise per data kind (`[point, nest, sphere]`, mm per
+    /// axis; each > 0) and an encoder noise, and each length by its `std_mm`.
+    pub(crate) fn set_kind_noise(
+        &mut self,
+        probe_mm: [Real; 3],
+        encoder_arcsec: Real,
+    ) -> Result<(), IdentifyError> {
+        if probe_mm.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(IdentifyError::InvalidOption(
+                "each data kind's noise must be a positive number of mm".into(),
+            ));
+        }
         let s = &self.base;
         let chain = Chain::new(&s.machine);
         let (r, _) = self.instrument_rotation(&s.inst_w);
-        let s_enc = arcsec_to_rad(noise.encoder_arcsec);
-        let s2 = noise.instrument_mm.powi(2);
+        let s_enc = arcsec_to_rad(encoder_arcsec);
         let mut w = Vec::with_capacity(self.layout.sizes.len());
         for o in self.data {
+            let s2 = probe_mm[kind_index(&o.kind)].powi(2);
             let (p, j) = chain.joint_jacobian(&o.joints_rad);
             let jr = match o.kind {
                 ObsKind::Point { .. } if self.has_instrument => r * &j,
@@ -983,6 +1024,42 @@ impl<'a> Problem<'a> {
         }
         self.weights = Some(w);
         Ok(())
+    }
+
+    /// The weights with every row outside `group` set to zero (`group`: a data kind index of
+    /// [`kind_index`], or 3 for the lengths): the normal equations of one group of rows.
+    pub(crate) fn group_weights(&self, group: usize) -> Option<Vec<Whiten>> {
+        let w = self.weights.as_ref()?;
+        let n_obs = self.data.len();
+        Some(
+            w.iter()
+                .enumerate()
+                .map(|(i, wi)| {
+                    let g = if i < n_obs {
+                        kind_index(&self.data[i].kind)
+                    } else {
+                        3
+                    };
+                    if g == group {
+                        *wi
+                    } else {
+                        match wi {
+                            Whiten::M(_) => Whiten::M(Matrix3::zeros()),
+                            Whiten::S(_) => Whiten::S(0.0),
+                        }
+                    }
+                })
+                .collect(),
+        )
+    }
+}
+
+/// The index of a row's data kind among `[point, nest, sphere]`.
+pub(crate) fn kind_index(k: &ObsKind) -> usize {
+    match k {
+        ObsKind::Point { .. } => 0,
+        ObsKind::Nest { .. } => 1,
+        ObsKind::Sphere { .. } => 2,
     }
 }
 

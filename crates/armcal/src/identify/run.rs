@@ -1,16 +1,17 @@
 //! The identification from start to end: checks, start values, the choice of unknowns, the
 //! solution, the statistics.
 
-use super::model::{ParamSelection, Problem, State, Unknown};
+use super::model::{kind_index, ParamSelection, Problem, State, Unknown, Whiten};
 use super::observe::{self, describe};
+use super::prior::{Prior, PriorOptions};
 use super::solve::{
     levenberg_marquardt_normal_from, r_from_normal, singular_values, svd_square, LmNormalResult,
     LmOptions, NormalEquations,
 };
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
-    Artefacts, DataKind, Identification, IdentifyError, NoiseModel, ObsKind, Observation,
-    ParamReport, ResidualGroup, RowResidual, SolverReport, TargetKind,
+    Artefacts, BadRow, DataKind, Identification, IdentifyError, KindNoise, NoiseModel, NoiseReport,
+    ObsKind, Observation, ParamReport, ResidualGroup, RowResidual, SolverReport, TargetKind,
 };
 use crate::calib::model::rigid_alignment;
 use crate::conventions::{rad_to_deg, Real};
@@ -55,8 +56,13 @@ pub mod limits {
 pub struct IdentifyOptions<'a> {
     /// Which machine parameters may change.
     pub params: ParamSelection,
-    /// The noise model (weights the rows; needed for Monte Carlo).
+    /// The noise model (weights the rows; needed for Monte Carlo). `None`: each data kind's
+    /// noise is estimated from its residuals.
     pub noise: Option<NoiseModel>,
+    /// The prior: every machine parameter's tolerance about its nominal value.
+    pub prior: PriorOptions,
+    /// Down-weight rows beyond the screening threshold (Huber) instead of refusing the run.
+    pub robust: bool,
     /// Monte Carlo trials (0: none).
     pub monte_carlo: usize,
     /// Seed of the Monte Carlo and of the posture sampling.
@@ -71,6 +77,8 @@ impl<'a> IdentifyOptions<'a> {
         IdentifyOptions {
             params: ParamSelection::all(dof),
             noise: None,
+            prior: PriorOptions::default(),
+            robust: false,
             monte_carlo: 0,
             seed: 1,
             progress: None,
@@ -252,15 +260,91 @@ fn start_state(
 
 /// Identify the machine's geometry from the data.
 ///
-/// `nominal` is the start and the value of every held parameter; `artefacts` names the
-/// targets the rows refer to. See the module documentation for the model.
+/// `nominal` is the start and the centre of the prior (and the value of the few unknowns an
+/// exact gauge holds); `artefacts` names the targets the rows refer to. The stages, each a
+/// function below: [`setup`] (checks, start values, the candidates and the exact gauge),
+/// [`weighted_solution`] (the noise, given or estimated, and the posterior mode by
+/// [`solve_stage`]), [`screen`] (bad rows), [`statistics`], [`words_and_warnings`] and
+/// [`report`].
 pub fn identify(
     nominal: &Machine,
     artefacts: &Artefacts,
     data: &[Observation],
     opts: &IdentifyOptions<'_>,
 ) -> Result<Identification, IdentifyError> {
-    let rows_per_target = check(nominal, artefacts, data)?;
+    check_options(opts)?;
+    let setup = setup(nominal, artefacts, data, opts)?;
+    let (solved, noise) = weighted_solution(&setup, opts)?;
+    let screened = screen(&setup, solved, noise, opts)?;
+    let Screened {
+        solved,
+        noise,
+        flagged,
+    } = screened;
+    let Solved {
+        problem,
+        sol,
+        selection,
+        prior,
+        data_sv,
+    } = solved;
+    let free = problem.free.clone();
+    let state = whole_turns_removed(problem.state(&sol.x)?, &setup.start, &free)?;
+    // the residuals of every row, and the statistics, side by side
+    let (blocks, stats) = rayon::join(
+        || {
+            problem
+                .residual_blocks(&state)
+                .ok_or_else(|| bad("the residuals are not finite at the solution"))
+        },
+        || statistics(&problem, &sol, &prior, &data_sv, free.clone(), &noise),
+    );
+    let (blocks, stats) = (blocks?, stats?);
+    let residual_rms_mm = rms_of_blocks(&blocks, &problem.layout.sizes);
+    if !sol.converged {
+        return Err(IdentifyError::NotConverged {
+            iterations: sol.iterations,
+            residual_rms_mm,
+            reason: sol.reason,
+        });
+    }
+    plausible(nominal, &state.machine, &free, residual_rms_mm)?;
+    // the words, the warnings and the residual groups while the point and length uncertainty
+    // is sampled (independent: each is the same whatever the order)
+    let ((point_std_mm, length_500_std_mm), (words, warnings, groups)) = rayon::join(
+        || point_and_length_std(&state.machine, &free, &stats.cov, 500.0, 100, opts.seed),
+        || {
+            let (words, warnings) =
+                words_and_warnings(&setup, &selection, &stats, &prior, &noise, residual_rms_mm);
+            (words, warnings, residual_groups(artefacts, data, &blocks))
+        },
+    );
+    let mut warnings = warnings;
+    warnings.extend(flagged);
+    let mc = monte_carlo_stage(&problem, &sol, &prior, &stats, &setup, opts, &mut warnings)?;
+    Ok(report(
+        &setup,
+        Reported {
+            problem: &problem,
+            sol,
+            selection,
+            prior: &prior,
+            state,
+            stats,
+            noise,
+            mc,
+            blocks_groups: groups,
+            residual_rms_mm,
+            point_std_mm,
+            length_500_std_mm,
+            words,
+            warnings,
+        },
+    ))
+}
+
+/// The options' own checks.
+fn check_options(opts: &IdentifyOptions<'_>) -> Result<(), IdentifyError> {
     if opts.monte_carlo > limits::MAX_MONTE_CARLO {
         return Err(IdentifyError::InvalidOption(format!(
             "at most {} Monte Carlo trials",
@@ -274,6 +358,41 @@ pub fn identify(
                 .into(),
         ));
     }
+    opts.prior.validate().map_err(IdentifyError::InvalidOption)
+}
+
+/// What every stage shares: the data, the start, the candidates and the exact gauge.
+struct Setup<'a> {
+    artefacts: &'a Artefacts,
+    data: &'a [Observation],
+    rows_per_target: Vec<usize>,
+    n_points: usize,
+    has_instrument: bool,
+    /// The nominal machine with the artefacts' and the instrument's start values: the prior's
+    /// centre, and what held unknowns are held at.
+    start: State,
+    /// Where the solver starts (the start, or after a solution without the sphere rows).
+    init: State,
+    r0: Matrix3<Real>,
+    /// Every candidate, in order of preference (the gauge-held ones included).
+    all_candidates: Vec<Unknown>,
+    /// The candidates the solver may free (the gauge-held ones left out).
+    candidates: Vec<Unknown>,
+    /// The rigid motion held when no row refers to a known place.
+    rigid: Vec<Unknown>,
+    /// The length held when nothing fixes the overall scale.
+    scale_gauge: Option<Unknown>,
+}
+
+/// The first stage: checks, start values, the candidates in order of preference, the exact
+/// gauge (from the data's make-up, never from the numbers of a start).
+fn setup<'a>(
+    nominal: &'a Machine,
+    artefacts: &'a Artefacts,
+    data: &'a [Observation],
+    opts: &IdentifyOptions<'_>,
+) -> Result<Setup<'a>, IdentifyError> {
+    let rows_per_target = check(nominal, artefacts, data)?;
     let n_points = data
         .iter()
         .filter(|o| matches!(o.kind, ObsKind::Point { .. }))
@@ -296,7 +415,6 @@ pub fn identify(
     } else {
         None
     };
-    // from the nominal machine, the start values are the ones just found
     let (init, r0) = match &presolved {
         Some(m) => {
             let (s, r, _) = start_state(m, artefacts, data, has_instrument)?;
@@ -305,11 +423,56 @@ pub fn identify(
         None => (start.clone(), r0_nominal),
     };
     // the artefacts' and the instrument's start values are the ones found there; the machine's
-    // nominal values stay the nominal machine's (what held parameters are held at)
+    // nominal values stay the nominal machine's (the prior's centre)
     start.centres_mm = init.centres_mm.clone();
     start.inst_t = init.inst_t;
+    let all_candidates =
+        ordered_candidates(nominal, artefacts, &rows_per_target, has_instrument, opts);
+    let rigid = rigid_gauge(artefacts, &rows_per_target, n_points, &all_candidates);
+    let scale_fixed = !artefacts.lengths.is_empty()
+        || n_points > 0
+        || artefacts.targets.iter().enumerate().any(|(t, tg)| {
+            rows_per_target[t] > 0
+                && (tg.position_mm.is_some() || matches!(tg.kind, TargetKind::Sphere { .. }))
+        });
+    let mut candidates: Vec<Unknown> = all_candidates
+        .iter()
+        .copied()
+        .filter(|u| !rigid.contains(u))
+        .collect();
+    let scale_gauge = if scale_fixed {
+        None
+    } else {
+        scale_gauge_of(artefacts, data, &candidates, &start, r0, has_instrument)?
+    };
+    candidates.retain(|u| Some(*u) != scale_gauge);
+    Ok(Setup {
+        artefacts,
+        data,
+        rows_per_target,
+        n_points,
+        has_instrument,
+        start,
+        init,
+        r0,
+        all_candidates,
+        candidates,
+        rigid,
+        scale_gauge,
+    })
+}
 
-    // candidates, in order of preference
+/// The candidates in order of preference: the artefact centres and the instrument pose, the
+/// links from joint 1 outwards, the probe vector before the last link (a point's Cartesian
+/// place in the probe frame has no polar singularity when the ball is near the last axis),
+/// the base pose.
+fn ordered_candidates(
+    nominal: &Machine,
+    artefacts: &Artefacts,
+    rows_per_target: &[usize],
+    has_instrument: bool,
+    opts: &IdentifyOptions<'_>,
+) -> Vec<Unknown> {
     let mut candidates: Vec<Unknown> = Vec::new();
     for (t, tg) in artefacts.targets.iter().enumerate() {
         let used =
@@ -322,10 +485,6 @@ pub fn identify(
         candidates.extend((0..3).map(Unknown::InstrumentTranslation));
         candidates.extend((0..3).map(Unknown::InstrumentRotation));
     }
-    // the machine's parameters in their canonical order, except that the probe vector comes
-    // before the last link: the ball is a point, and its Cartesian place in the probe frame
-    // describes it without the singularity of the last link's polar offsets (a ball near the
-    // last axis would otherwise put its direction into theta_offset_N)
     let last = nominal.dof() - 1;
     let is_tip = |p: &Param| matches!(p, Param::Tip(_));
     let is_last = |p: &Param| matches!(p, Param::Link(k, _) if *k == last);
@@ -337,181 +496,221 @@ pub fn identify(
         .chain(sel.iter().filter(|p| is_last(p)))
         .chain(sel.iter().filter(|p| !p.is_link() && !is_tip(p)));
     candidates.extend(ordered.map(|p| Unknown::Machine(*p)));
+    candidates
+}
 
-    // The overall scale: nothing in data of nests alone fixes it (every length may grow in
-    // proportion, even down to an arm of no size, where every nest coincides). This is known
-    // from the data's make-up, before any numbers: hold the longest length at nominal.
-    let scale_fixed = !artefacts.lengths.is_empty()
-        || n_points > 0
-        || artefacts.targets.iter().enumerate().any(|(t, tg)| {
-            rows_per_target[t] > 0
-                && (tg.position_mm.is_some() || matches!(tg.kind, TargetKind::Sphere { .. }))
-        });
-    let mut gauge: Option<Unknown> = None;
-    // No absolute frame: when no row refers to a known place (a target of given position, or
-    // instrument readings in the arm's own frame), every rigid motion of the arm is taken up by
-    // the unknown centres or the instrument pose. The unknowns that are rigid motions of all
-    // probed points are the base pose, joint 1's zero offset (a turn about axis 1) and d_1 (a
-    // shift along it): they are held from the start, because at the nominal start the rows of
-    // one nest do not yet coincide and a turn of the whole set is only nearly absorbed there.
+/// No absolute frame: when no row refers to a known place (a target of given position, or
+/// instrument readings in the arm's own frame), every rigid motion of the arm is taken up by
+/// the unknown centres or the instrument pose. The unknowns that are rigid motions of all
+/// probed points are the base pose, joint 1's zero offset (a turn about axis 1) and d_1 (a
+/// shift along it): they are held, exactly, whatever the start.
+fn rigid_gauge(
+    artefacts: &Artefacts,
+    rows_per_target: &[usize],
+    n_points: usize,
+    candidates: &[Unknown],
+) -> Vec<Unknown> {
     let absolute_frame = (n_points > 0 && artefacts.instrument_is_base)
         || artefacts
             .targets
             .iter()
             .enumerate()
             .any(|(t, tg)| tg.position_mm.is_some() && rows_per_target[t] > 0);
-    let rigid: Vec<Unknown> = if absolute_frame {
-        Vec::new()
-    } else {
-        (0..3)
-            .map(Param::BaseTranslation)
-            .chain((0..3).map(Param::BaseRotation))
-            .chain([
-                Param::Link(0, LinkParam::ThetaOffset),
-                Param::Link(0, LinkParam::D),
-            ])
-            .map(Unknown::Machine)
-            .filter(|u| candidates.contains(u))
-            .collect()
-    };
-    // Unknowns the data see so weakly that their standard uncertainty would exceed
-    // `limits::WEAK_*` are held too (found after a solution, then solved again without them).
-    let mut weak: Vec<(Unknown, Real)> = Vec::new();
-    let all_candidates = candidates;
-    let (problem, sol, selection, state, blocks, residual_rms_mm, stats) = loop {
-        let candidates: Vec<Unknown> = all_candidates
+    if absolute_frame {
+        return Vec::new();
+    }
+    (0..3)
+        .map(Param::BaseTranslation)
+        .chain((0..3).map(Param::BaseRotation))
+        .chain([
+            Param::Link(0, LinkParam::ThetaOffset),
+            Param::Link(0, LinkParam::D),
+        ])
+        .map(Unknown::Machine)
+        .filter(|u| candidates.contains(u))
+        .collect()
+}
+
+/// The length held when nothing fixes the overall scale (no calibrated length, no sphere, no
+/// known nest position, no instrument): every length could grow in proportion. It is the
+/// longest machine length that is not one of a few parameters that only the prior could tell
+/// apart (a pair `b_k`, `d_(k+1)` on one line: holding one would leave its partner free to
+/// carry the scale). Which lengths are such pairs is structure, the same at any start near
+/// the answer.
+fn scale_gauge_of(
+    artefacts: &Artefacts,
+    data: &[Observation],
+    candidates: &[Unknown],
+    start: &State,
+    r0: Matrix3<Real>,
+    has_instrument: bool,
+) -> Result<Option<Unknown>, IdentifyError> {
+    let full = Problem::new(
+        artefacts,
+        data,
+        candidates.to_vec(),
+        start.clone(),
+        r0,
+        has_instrument,
+    );
+    let x = full.x0();
+    let (_, ne) = full
+        .normal_equations(&x)
+        .ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+    let r = r_from_normal(&ne.a);
+    let kept = observe::free_columns(&r);
+    let sel = observe::select_given(&r, candidates, x.as_slice(), kept);
+    let mut paired: Vec<Unknown> = Vec::new();
+    for h in &sel.held {
+        let machine: Vec<Unknown> = h
+            .named_partners()
             .iter()
-            .copied()
-            .filter(|u| !weak.iter().any(|(w, _)| w == u) && !rigid.contains(u))
+            .map(|(u, _)| *u)
+            .filter(Unknown::is_machine)
             .collect();
-        let mut full = Problem::new(
-            artefacts,
-            data,
-            candidates.clone(),
-            start.clone(),
-            r0,
-            has_instrument,
-        );
-        if let Some(n) = &opts.noise {
-            full.set_noise(n)?;
+        if machine.len() <= 3 {
+            paired.push(h.unknown);
+            paired.extend(machine);
         }
-        let weights = full.weights.clone();
-        let lm = LmOptions::default();
-        // Choose the free unknowns where the rows agree: at the start they do not (the nominal
-        // model puts one nest's rows at different places, so a rotation of the whole set is not
-        // yet exactly absorbed by the nest centres). Choose, solve, and choose again at the
-        // solution until the choice stands (twice is the rule, three times the limit).
-        let mut current = init.clone();
-        let mut chosen: Option<Vec<Unknown>> = None;
-        let mut outcome: Option<(Problem, LmNormalResult, observe::Selection)> = None;
-        // every candidate's normal equations where the solver last evaluated in Gauss-Newton's
-        // tail (at the unknowns `x` of that solution), to choose again there without another
-        // pass over the rows
-        let mut tail: Option<(DVector<Real>, DVector<Real>, NormalEquations)> = None;
-        for _round in 0..3 {
-            full.base = current.clone();
-            let x_all = full.x0();
-            let cannot = || {
-                bad(
-                    "the model cannot be evaluated (a probe ball at a sphere's centre, or \
-                     non-finite values)",
-                )
-            };
-            // the choice is made on the factor of every candidate's normal matrix, summed
-            // block of rows by block of rows (the Jacobian is never held whole; its accuracy is
-            // `r_from_normal`'s), at the start and again at the solution. At the start the
-            // solver's first evaluation is a part of them when it starts from this state; at
-            // the solution they are those of the solver's last evaluation, when that was at the
-            // solution (the usual case), else one more pass.
-            let at_solution = match (tail.take(), &outcome) {
-                (Some((x, res, ne)), Some((_, sol, _))) if x == sol.x => Some((res, ne)),
-                _ => None,
-            };
-            let (res_all, ne_all) = match at_solution {
-                Some(e) => e,
-                None => full.normal_equations(&x_all).ok_or_else(cannot)?,
-            };
-            let r_all = r_from_normal(&ne_all.a);
-            let mut at_start = chosen.is_none().then_some((res_all, ne_all));
-            // the free unknowns of a choice (candidate indices) and, when nothing fixes the
-            // scale, the length held for it: the longest length the data do see (of a pair
-            // b_k, d_(k+1) the kept one: holding the other would leave its partner free to
-            // carry the scale)
-            let free_of = |idx: &[usize]| {
-                let mut free: Vec<Unknown> = idx.iter().map(|i| candidates[*i]).collect();
-                let mut g = None;
-                if !scale_fixed {
-                    g = free
-                        .iter()
-                        .filter(|u| u.is_machine() && !u.is_angle())
-                        .max_by(|a, b| start.get(**a).abs().total_cmp(&start.get(**b).abs()))
-                        .copied();
-                    free.retain(|u| Some(*u) != g);
-                }
-                (free, g)
-            };
-            // the free unknowns first: a choice that stands needs no more, and the rest of a
-            // new choice (what is held, in which combinations; the singular values) is for
-            // the report, made while the solver runs
-            let kept = observe::free_columns(&r_all);
-            let (free, g) = free_of(&kept);
-            if !scale_fixed {
-                gauge = g;
+    }
+    let longest = |pool: &mut dyn Iterator<Item = &Unknown>| {
+        pool.filter(|u| u.is_machine() && !u.is_angle())
+            .max_by(|a, b| start.get(**a).abs().total_cmp(&start.get(**b).abs()))
+            .copied()
+    };
+    Ok(
+        longest(&mut candidates.iter().filter(|u| !paired.contains(u)))
+            .or_else(|| longest(&mut candidates.iter())),
+    )
+}
+
+/// A solution: the problem over its free unknowns, the solver's end, the choice of what the
+/// data alone see (for the words), the prior of the free unknowns.
+struct Solved<'a> {
+    problem: Problem<'a>,
+    sol: LmNormalResult,
+    selection: observe::Selection,
+    prior: Prior,
+    /// Singular values of the data's own column-scaled Jacobian at the solution, over the
+    /// unknowns the data see (the selection's free ones), largest first.
+    data_sv: Vec<Real>,
+}
+
+/// The posterior mode for given row weights, from `init`.
+///
+/// Every machine candidate is free: its prior keeps the problem well posed where the data do
+/// not see it. Of the artefacts' and the instrument's unknowns (which have no prior), those
+/// the data cannot resolve are held at their start values. That choice is made on the data's
+/// own normal factor, at the start and again at the solution, until it stands; the same
+/// choice of the data alone (with the machine's columns in it) says in words what only the
+/// prior decides.
+fn solve_stage<'a>(
+    setup: &'a Setup<'a>,
+    init: &State,
+    weights: &Option<Vec<Whiten>>,
+    prior_opts: &PriorOptions,
+) -> Result<Solved<'a>, IdentifyError> {
+    let candidates = &setup.candidates;
+    let start = &setup.start;
+    let lm = LmOptions::default();
+    let mut full = Problem::new(
+        setup.artefacts,
+        setup.data,
+        candidates.clone(),
+        start.clone(),
+        setup.r0,
+        setup.has_instrument,
+    );
+    full.weights = weights.clone();
+    let mut current = init.clone();
+    let mut chosen: Option<Vec<Unknown>> = None;
+    let mut outcome: Option<Solved<'a>> = None;
+    // every candidate's normal equations where the solver last evaluated in Gauss-Newton's
+    // tail (at the unknowns `x` of that solution), to choose again there without another
+    // pass over the rows
+    let mut tail: Option<(DVector<Real>, DVector<Real>, NormalEquations)> = None;
+    let mut at_solution_chosen = false;
+    let cannot = || {
+        bad("the model cannot be evaluated (a probe ball at a sphere's centre, or non-finite values)")
+    };
+    for _round in 0..3 {
+        full.base = current.clone();
+        let x_all = full.x0();
+        let at_solution = match (tail.take(), &outcome) {
+            (Some((x, res, ne)), Some(s)) if x == s.sol.x => Some((res, ne)),
+            _ => None,
+        };
+        let (res_all, ne_all) = match at_solution {
+            Some(e) => e,
+            None => full.normal_equations(&x_all).ok_or_else(cannot)?,
+        };
+        let r_all = r_from_normal(&ne_all.a);
+        let mut at_start = chosen.is_none().then_some((res_all, ne_all));
+        let kept = observe::free_columns(&r_all);
+        // every machine candidate, and the artefacts' unknowns the data see
+        let free: Vec<Unknown> = candidates
+            .iter()
+            .enumerate()
+            .filter(|(i, u)| u.is_machine() || kept.contains(i))
+            .map(|(_, u)| *u)
+            .collect();
+        if chosen.as_ref() == Some(&free) {
+            // the choice stands; the words' choice is the one at this solution
+            if let Some(s) = outcome.as_mut() {
+                s.data_sv = kept_singular_values(&r_all, &kept);
+                s.selection = observe::select_given(&r_all, candidates, x_all.as_slice(), kept);
+                at_solution_chosen = true;
             }
-            if chosen.as_ref() == Some(&free) {
-                break;
+            break;
+        }
+        if !free.iter().any(Unknown::is_machine) {
+            let sel = observe::select_given(&r_all, candidates, x_all.as_slice(), kept);
+            return Err(IdentifyError::NothingIdentifiable(
+                describe(&sel, setup.artefacts, setup.data).join(" "),
+            ));
+        }
+        let choice = || observe::select_given(&r_all, candidates, x_all.as_slice(), kept.clone());
+        let only_drops = chosen
+            .as_ref()
+            .is_some_and(|c| free.iter().all(|u| c.contains(u)));
+        // held unknowns go back to their start values
+        let mut moved = false;
+        for u in candidates.iter().filter(|u| !free.contains(u)) {
+            moved |= current.get(*u).to_bits() != start.get(*u).to_bits();
+            current = set_unknown(&current, *u, start.get(*u))?;
+        }
+        let idx: Vec<usize> = free
+            .iter()
+            .filter_map(|u| candidates.iter().position(|c| c == u))
+            .collect();
+        let within = idx.len() == free.len();
+        let prior = Prior::new(&free, |u| start.get(u), prior_opts);
+        let mut problem = Problem::new(
+            setup.artefacts,
+            setup.data,
+            free.clone(),
+            current.clone(),
+            setup.r0,
+            setup.has_instrument,
+        );
+        problem.weights = weights.clone();
+        let x0 = problem.x0();
+        // where nothing moved, the free unknowns' normal equations at the start are a part of
+        // all the candidates'
+        let first = match at_start.take() {
+            Some((res, ne)) if !moved && within => {
+                let ne = prior.add_to(ne.select(&idx), &x0);
+                Some((prior.extend(res, &x0), ne))
             }
-            let choice = || observe::select_given(&r_all, &candidates, x_all.as_slice(), kept);
-            // holding more unknowns cannot make the rest dependent: a choice that only drops
-            // unknowns stands without another look once solved
-            let only_drops = chosen
-                .as_ref()
-                .is_some_and(|c| free.iter().all(|u| c.contains(u)));
-            if !free.iter().any(Unknown::is_machine) {
-                return Err(IdentifyError::NothingIdentifiable(
-                    describe(&choice(), artefacts, data).join(" "),
-                ));
-            }
-            // held unknowns go back to their nominal values
-            let mut moved = false;
-            for u in candidates.iter().filter(|u| !free.contains(u)) {
-                moved |= current.get(*u).to_bits() != start.get(*u).to_bits();
-                current = set_unknown(&current, *u, start.get(*u))?;
-            }
-            // the free unknowns' places among the candidates
-            let idx: Vec<usize> = free
-                .iter()
-                .filter_map(|u| candidates.iter().position(|c| c == u))
-                .collect();
-            let within = idx.len() == free.len();
-            // where nothing moved, the free unknowns' normal equations at the start are a
-            // part of all the candidates'
-            let first = match at_start.take() {
-                Some((res, ne)) if !moved && within => Some((res, ne.select(&idx))),
-                _ => None,
-            };
-            let mut problem = Problem::new(
-                artefacts,
-                data,
-                free.clone(),
-                current.clone(),
-                r0,
-                has_instrument,
-            );
-            problem.weights = weights.clone();
-            let x0 = problem.x0();
-            // the solver works on the normal equations summed over blocks of rows: the
-            // Jacobian (8 bytes x residuals x unknowns) is never held whole
-            drop(outcome.take());
-            // in Gauss-Newton's tail the point is likely the solution: every candidate's
-            // normal equations there (the free unknowns' are a part of them), kept for the
-            // next choice
-            let solve = || {
-                let last_wide = std::cell::RefCell::new(None);
-                let eval = |x: &DVector<Real>, near_end: bool| {
-                    if !(near_end && within) {
-                        return problem.normal_equations(x);
-                    }
+            _ => None,
+        };
+        drop(outcome.take());
+        let solve = || {
+            let last_wide = std::cell::RefCell::new(None);
+            let eval = |x: &DVector<Real>, near_end: bool| {
+                let (res, ne) = if near_end && within {
+                    // in Gauss-Newton's tail the point is likely the solution: every
+                    // candidate's normal equations there, kept for the next choice
                     let s = problem.state(x).ok()?;
                     let xf = DVector::from_iterator(
                         candidates.len(),
@@ -520,324 +719,339 @@ pub fn identify(
                     let (res, ne) = full.normal_equations(&xf)?;
                     let part = ne.select(&idx);
                     *last_wide.borrow_mut() = Some((x.clone(), res.clone(), ne));
-                    Some((res, part))
+                    (res, part)
+                } else {
+                    problem.normal_equations(x)?
                 };
-                let sol =
-                    levenberg_marquardt_normal_from(eval, |x| problem.residuals(x), x0, first, &lm);
-                (sol, last_wide.into_inner())
+                Some((prior.extend(res, x), prior.add_to(ne, x)))
             };
-            let (selection, (sol, last)) = rayon::join(choice, solve);
-            let sol = sol.ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
-            tail = last;
-            current = problem.state(&sol.x)?;
-            chosen = Some(free);
-            outcome = Some((problem, sol, selection));
-            if only_drops {
-                break;
-            }
-        }
-        let Some((problem, sol, selection)) = outcome else {
-            return Err(bad("no unknowns to solve for"));
+            let residuals = |x: &DVector<Real>| Some(prior.extend(problem.residuals(x)?, x));
+            let sol = levenberg_marquardt_normal_from(eval, residuals, x0, first, &lm);
+            (sol, last_wide.into_inner())
         };
-        let free = problem.free.clone();
-        let state = whole_turns_removed(problem.state(&sol.x)?, &start, &free)?;
-        // the residuals of every row, and the statistics, side by side
-        let (blocks, stats) = rayon::join(
-            || {
-                problem
-                    .residual_blocks(&state)
-                    .ok_or_else(|| bad("the residuals are not finite at the solution"))
-            },
-            || statistics(&problem, &sol, free.clone(), opts.noise.is_some()),
-        );
-        let (blocks, stats) = (blocks?, stats?);
-        let comps: Vec<Real> = blocks
-            .iter()
-            .zip(&problem.layout.sizes)
-            .flat_map(|(b, s)| (0..*s).map(move |k| b[k]))
-            .collect();
-        let residual_rms_mm =
-            (comps.iter().map(|v| v * v).sum::<Real>() / comps.len().max(1) as Real).sqrt();
-        let cov = &stats.cov;
-        let newly: Vec<(Unknown, Real)> = free
-            .iter()
-            .enumerate()
-            .filter_map(|(k, u)| {
-                let sd = cov[(k, k)].max(0.0).sqrt();
-                let limit = if u.is_angle() {
-                    limits::WEAK_ANGLE_STD_RAD
-                } else {
-                    limits::WEAK_LENGTH_STD_MM
-                };
-                (u.is_machine() && sd > limit).then_some((*u, sd))
-            })
-            .collect();
-        if newly.is_empty() || weak.len() > all_candidates.len() {
-            break (
-                problem,
-                sol,
-                selection,
-                state,
-                blocks,
-                residual_rms_mm,
-                stats,
-            );
-        }
-        weak.extend(newly);
-    };
-    if !sol.converged {
-        return Err(IdentifyError::NotConverged {
-            iterations: sol.iterations,
-            residual_rms_mm,
-            reason: sol.reason,
+        let (selection, (sol, last)) = rayon::join(choice, solve);
+        let sol = sol.ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
+        tail = last;
+        current = problem.state(&sol.x)?;
+        chosen = Some(free);
+        outcome = Some(Solved {
+            problem,
+            sol,
+            selection,
+            prior,
+            data_sv: Vec::new(),
         });
-    }
-    let Stats {
-        free,
-        cov,
-        sv,
-        condition_number,
-        observability_index,
-        chi2_per_dof,
-        dof,
-    } = stats;
-    plausible(nominal, &state.machine, &free, residual_rms_mm)?;
-    let candidates = all_candidates;
-    // the words, the warnings and the residual groups while the point and length uncertainty
-    // is sampled (independent: each is the same whatever the order)
-    let ((point_std_mm, length_500_std_mm), (words, mut warnings, groups)) = rayon::join(
-        || point_and_length_std(&state.machine, &free, &cov, 500.0, 100, opts.seed),
-        || {
-            let mut words = describe(&selection, artefacts, data);
-            if !rigid.is_empty() {
-                let names: Vec<String> = rigid.iter().map(|u| u.name(artefacts)).collect();
-                words.insert(
-                    0,
-                    format!(
-                        "The arm's placement is not seen: no row refers to a known place (a nest or \
-                         sphere of given position, or instrument readings in the arm's own frame), so \
-                         every rigid motion of the arm is taken up by the unknown {}. {} are held at \
-                         nominal.",
-                        if n_points > 0 && !artefacts.instrument_is_base {
-                            "target centres and instrument pose"
-                        } else {
-                            "target centres"
-                        },
-                        names.join(", ")
-                    ),
-                );
-            }
-            if let Some(g) = gauge {
-                words.insert(
-                    0,
-                    format!(
-                        "The overall scale is not seen: the data hold no calibrated length, sphere, \
-                         known nest position or instrument reading, so every length could grow in \
-                         proportion; {} is held at nominal to fix it. Add a calibrated length \
-                         ([[length]] in the artefacts file).",
-                        g.name(artefacts)
-                    ),
-                );
-            }
-            for (u, sd) in &weak {
-                let (v, unit) = if u.is_angle() {
-                    (rad_to_deg(*sd), "deg")
-                } else {
-                    (*sd, "mm")
-                };
-                words.push(format!(
-                    "{} is barely seen by these data: its standard uncertainty would be {v:.3} {unit}, \
-                     so it is held at nominal.",
-                    u.name(artefacts)
-                ));
-            }
-            let mut warnings = Vec::new();
-            if condition_number > 1e6 {
-                warnings.push(format!(
-                    "the identification is ill-conditioned (condition number {condition_number:.3e}): \
-                     some parameters are barely determined; add postures that move every joint"
-                ));
-            }
-            if let Some(c) = chi2_per_dof.filter(|c| *c > limits::CHI2_WARN) {
-                warnings.push(format!(
-                    "chi2/dof = {c:.2}: the residuals ({residual_rms_mm:.4} mm RMS) are larger than the \
-                     noise model explains (geometry the model lacks, bad seatings, or more noise than \
-                     stated); the uncertainties assume the noise model"
-                ));
-            }
-            for (t, tg) in artefacts.targets.iter().enumerate() {
-                if matches!(tg.kind, TargetKind::Nest)
-                    && rows_per_target[t] > 0
-                    && rows_per_target[t] < limits::NEST_ROWS_WARN
-                {
-                    warnings.push(format!(
-                        "nest `{}` is seated in only {} postures: record at least {} (20 to 30 is \
-                         usual), turning every joint",
-                        tg.name,
-                        rows_per_target[t],
-                        limits::NEST_ROWS_WARN
-                    ));
-                }
-            }
-            for (k, m) in observe::joint_motion_deg(data).iter().enumerate() {
-                if *m < limits::JOINT_MOTION_WARN_DEG {
-                    warnings.push(format!(
-                        "joint {} moves only {m:.2} deg over all the data: its zero offset and the \
-                         lengths beyond it are weakly seen; add postures with joint {} turned across \
-                         its range",
-                        k + 1,
-                        k + 1
-                    ));
-                }
-            }
-
-            // Monte Carlo
-            let groups = residual_groups(artefacts, data, &blocks);
-            (words, warnings, groups)
-        },
-    );
-
-    let mc = match (&opts.noise, opts.monte_carlo) {
-        (Some(noise), n) if n > 0 => {
-            let noop = || {};
-            let progress: &(dyn Fn() + Sync) = opts.progress.unwrap_or(&noop);
-            let trials = monte_carlo(&problem, &sol.x, noise, n, opts.seed, progress)?;
-            if trials.len() < n {
-                warnings.push(format!(
-                    "{} of {n} Monte Carlo trials did not converge and are left out",
-                    n - trials.len()
-                ));
-            }
-            Some(summarise(&trials, free.len()))
-        }
-        _ => None,
-    };
-    if let Some(mc) = &mc {
-        let off: Vec<String> = free
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| {
-                let c = cov[(*k, *k)].max(0.0).sqrt();
-                c > 0.0 && ((mc[*k].0 - c) / c).abs() > limits::MC_DISAGREE
-            })
-            .map(|(_, u)| u.name(artefacts))
-            .collect();
-        if !off.is_empty() {
-            warnings.push(format!(
-                "covariance and Monte Carlo disagree by more than {:.0} % for {}: the problem \
-                 is not linear over the noise (trust the Monte Carlo)",
-                100.0 * limits::MC_DISAGREE,
-                off.join(", ")
-            ));
+        if only_drops {
+            break;
         }
     }
-
-    // reports
-    let mut params = Vec::with_capacity(candidates.len());
-    for u in &candidates {
-        let k = free.iter().position(|f| f == u);
-        params.push(ParamReport {
-            unknown: *u,
-            name: u.name(artefacts),
-            nominal: start.get(*u),
-            value: state.get(*u),
-            std: k.map(|k| cov[(k, k)].max(0.0).sqrt()),
-            held: k.is_none(),
-            monte_carlo: match (k, &mc) {
-                (Some(k), Some(mc)) => Some(mc[k]),
-                _ => None,
-            },
-        });
+    let mut out = outcome.ok_or_else(|| bad("no unknowns to solve for"))?;
+    if !at_solution_chosen {
+        // the words' choice at the solution (the solver's last wide pass, or one more)
+        let s = out.problem.state(&out.sol.x)?;
+        full.base = s;
+        let x_all = full.x0();
+        let ne = match tail {
+            Some((x, _, ne)) if x == out.sol.x => ne,
+            _ => full.normal_equations(&x_all).ok_or_else(cannot)?.1,
+        };
+        let r_all = r_from_normal(&ne.a);
+        let kept = observe::free_columns(&r_all);
+        out.data_sv = kept_singular_values(&r_all, &kept);
+        out.selection = observe::select_given(&r_all, candidates, x_all.as_slice(), kept);
     }
-    // (the residuals at the solution are the ones its RMS came from)
-    let (by_kind, by_target, worst, row_residuals_mm) = groups;
-    let (r_inst, _) = problem.instrument_rotation(&state.inst_w);
-    Ok(Identification {
-        machine: state.machine.clone(),
-        params,
-        instrument: has_instrument.then(|| Pose::from_matrix(&r_inst, &state.inst_t)),
-        target_centres_mm: state.centres_mm.iter().map(|c| [c.x, c.y, c.z]).collect(),
-        unidentifiable: words,
-        held: selection.held.clone(),
-        singular_values: sv,
-        candidate_singular_values: selection.singular_values,
-        condition_number,
-        observability_index,
-        solver: SolverReport {
-            iterations: sol.iterations,
-            evaluations: sol.evaluations,
-            converged: sol.converged,
-            reason: sol.reason,
-        },
-        residuals_by_kind: by_kind,
-        residuals_by_target: by_target,
-        worst_rows: worst,
-        row_residuals_mm,
-        residual_rms_mm,
-        chi2_per_dof,
-        dof,
-        point_std_mm,
-        length_500_std_mm,
-        warnings,
-        free,
-        covariance: cov,
-    })
+    Ok(out)
 }
 
-/// The statistics at a solution: the covariance of the free unknowns (scaled by the residuals'
-/// variance unless a noise model whitened them), the singular values of the scaled factor,
-/// the condition number, the observability index.
+/// The singular values of the columns `kept` of a factor, each column scaled to unit length.
+fn kept_singular_values(r: &DMatrix<Real>, kept: &[usize]) -> Vec<Real> {
+    let m = DMatrix::from_fn(r.nrows(), kept.len(), |i, c| {
+        let n = r.column(kept[c]).norm();
+        if n > 0.0 {
+            r[(i, kept[c])] / n
+        } else {
+            0.0
+        }
+    });
+    singular_values(&m)
+}
+
+/// The most rounds of the noise estimation (each a solution from the last one).
+const NOISE_ROUNDS: usize = 12;
+/// The noise estimate stands when no data kind's changes by more than this fraction.
+const NOISE_REL_TOL: Real = 0.01;
+/// The least noise a data kind is estimated at, mm (noise-free data: the residuals are
+/// round-off, and the rows then weigh 1e9 per mm, far above any prior).
+const NOISE_FLOOR_MM: Real = 1e-9;
+/// The noise the estimate starts from, mm.
+const NOISE_START_MM: Real = 0.01;
+/// A data kind with less redundancy than this (its rows barely outnumber what they alone
+/// determine) takes the pooled noise of the others.
+const MIN_REDUNDANCY: Real = 0.5;
+
+/// The data kinds' groups of rows: point, nest, sphere (the [`kind_index`] order), lengths.
+const GROUP_KINDS: [DataKind; 4] = [
+    DataKind::Point,
+    DataKind::Nest,
+    DataKind::Sphere,
+    DataKind::Length,
+];
+
+/// Per group of rows at a solution: the residual components, the whitened sum of squares,
+/// and the trace `tr(H^-1 N_g)` (the unknowns' worth the group determines; the groups' and
+/// the prior's add up to the number of free unknowns). `n = 0` for a group without rows.
+#[derive(Debug, Clone, Copy, Default)]
+struct GroupFit {
+    n: usize,
+    ss: Real,
+    trace: Real,
+}
+
+impl GroupFit {
+    /// The group's redundancy: its residual components less what it determines.
+    fn redundancy(&self) -> Real {
+        self.n as Real - self.trace
+    }
+}
+
+/// The groups' fits at a solution, and every row's leverage (the sum of its components'
+/// `j^T H^-1 j`: what the row determines of the unknowns, so that its residual's expected
+/// whitened square is its dimension less this).
+fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), IdentifyError> {
+    let p = &solved.problem;
+    let x = &solved.sol.x;
+    let cannot = || bad("the model cannot be evaluated at the solution");
+    let h = match &solved.sol.normal_at_x {
+        Some(ne) => ne.a.clone(),
+        None => {
+            solved
+                .prior
+                .add_to(p.normal_equations(x).ok_or_else(cannot)?.1, x)
+                .a
+        }
+    };
+    let n = h.nrows();
+    let h_inv = match h.clone().cholesky() {
+        Some(c) => c.inverse(),
+        None => {
+            let (sv, v) = svd_square(&h);
+            let smax = sv.first().copied().unwrap_or(0.0);
+            let mut out = DMatrix::zeros(n, n);
+            for (k, s) in sv.iter().enumerate() {
+                if *s > 1e-12 * smax {
+                    let c = v.column(k);
+                    out += &c * c.transpose() / *s;
+                }
+            }
+            out
+        }
+    };
+    let lev = p.leverages(x, &h_inv).ok_or_else(cannot)?;
+    let mut out = [GroupFit::default(); 4];
+    let mut rows = Vec::with_capacity(p.layout.sizes.len());
+    for (i, (off, size)) in p.layout.offsets.iter().zip(&p.layout.sizes).enumerate() {
+        let g = if i < p.data.len() {
+            kind_index(&p.data[i].kind)
+        } else {
+            3
+        };
+        let hi: Real = (0..*size).map(|k| lev[off + k]).sum();
+        out[g].n += size;
+        out[g].trace += hi;
+        out[g].ss += (0..*size)
+            .map(|k| solved.sol.residuals[off + k].powi(2))
+            .sum::<Real>();
+        rows.push(hi);
+    }
+    Ok((out, rows))
+}
+
+/// Weights of 1 on every row.
+fn unit_weights(p: &Problem<'_>) -> Vec<Whiten> {
+    p.layout
+        .sizes
+        .iter()
+        .map(|s| {
+            if *s == 3 {
+                Whiten::M(Matrix3::identity())
+            } else {
+                Whiten::S(1.0)
+            }
+        })
+        .collect()
+}
+
+/// The second stage: the posterior mode with each row weighted by its noise. A given noise
+/// model is used as given (its chi2/dof is checked against the residuals). Without one, each
+/// data kind's probing noise is estimated from its own residuals (variance components:
+/// `sigma_k^2 = |r_k|^2 / (n_k - tr(H^-1 N_k))`, Helmert's and Foerstner's estimate, which
+/// is unbiased for a linear model with a prior), solving again with the new weights until
+/// the estimate stands; a calibrated length is always weighted by its `std_mm`.
+fn weighted_solution<'a>(
+    setup: &'a Setup<'a>,
+    opts: &IdentifyOptions<'_>,
+) -> Result<(Solved<'a>, NoiseReport), IdentifyError> {
+    let mut base = Problem::new(
+        setup.artefacts,
+        setup.data,
+        setup.candidates.clone(),
+        setup.start.clone(),
+        setup.r0,
+        setup.has_instrument,
+    );
+    if let Some(n) = &opts.noise {
+        base.set_noise(n)?;
+        let solved = solve_stage(setup, &setup.init, &base.weights, &opts.prior)?;
+        let (fits, _) = group_fits(&solved)?;
+        let report = noise_report(true, [n.instrument_mm; 3], n.encoder_arcsec, &fits, 1);
+        return Ok((solved, report));
+    }
+    // from a small noise: the first solution follows the data (the prior only decides what
+    // they do not see), and the estimate then grows to what the residuals show (from a large
+    // one, a kind whose rows the first solution fits badly would be judged noisy and
+    // down-weighted for good)
+    let mut sigma = [NOISE_START_MM; 3];
+    let mut init = setup.init.clone();
+    let mut round = 0;
+    loop {
+        round += 1;
+        base.set_kind_noise(sigma, 0.0)?;
+        let solved = solve_stage(setup, &init, &base.weights, &opts.prior)?;
+        let (fits, _) = group_fits(&solved)?;
+        // the new estimate: per kind its own, or the pooled one where it has too little
+        // redundancy of its own
+        let (mut ss_all, mut red_all) = (0.0, 0.0);
+        for k in 0..3 {
+            if fits[k].n > 0 && fits[k].redundancy() >= MIN_REDUNDANCY {
+                ss_all += fits[k].ss * sigma[k].powi(2);
+                red_all += fits[k].redundancy();
+            }
+        }
+        let pooled = (red_all > 0.0).then(|| (ss_all / red_all).sqrt());
+        let mut next = sigma;
+        for k in 0..3 {
+            if fits[k].n == 0 {
+                continue;
+            }
+            let own = (fits[k].redundancy() >= MIN_REDUNDANCY)
+                .then(|| (fits[k].ss * sigma[k].powi(2) / fits[k].redundancy()).sqrt());
+            if let Some(s) = own.or(pooled) {
+                next[k] = s.max(NOISE_FLOOR_MM);
+            }
+        }
+        let stands = (0..3).all(|k| {
+            fits[k].n == 0
+                || (next[k] - sigma[k]).abs() <= NOISE_REL_TOL * sigma[k]
+                || (next[k] <= NOISE_FLOOR_MM && sigma[k] <= NOISE_FLOOR_MM)
+        });
+        if stands || round >= NOISE_ROUNDS {
+            let report = noise_report(false, sigma, 0.0, &fits, round);
+            return Ok((solved, report));
+        }
+        sigma = next;
+        init = solved.problem.state(&solved.sol.x)?;
+    }
+}
+
+/// The noise report of a solution weighted by `sigma` (per kind, mm).
+fn noise_report(
+    given: bool,
+    sigma: [Real; 3],
+    encoder_arcsec: Real,
+    fits: &[GroupFit; 4],
+    rounds: usize,
+) -> NoiseReport {
+    let (ss, red): (Real, Real) = fits
+        .iter()
+        .filter(|f| f.n > 0)
+        .fold((0.0, 0.0), |(a, b), f| (a + f.ss, b + f.redundancy()));
+    let chi2_per_dof = if red > 0.0 { ss / red } else { Real::NAN };
+    let far = chi2_per_dof.is_finite()
+        && (chi2_per_dof > limits::CHI2_WARN || chi2_per_dof < 1.0 / limits::CHI2_WARN);
+    let kinds = (0..4)
+        .filter(|g| fits[*g].n > 0)
+        .map(|g| KindNoise {
+            kind: GROUP_KINDS[g],
+            components: fits[g].n,
+            sigma_mm: if g < 3 { Some(sigma[g]) } else { None },
+            redundancy: fits[g].redundancy(),
+            chi2_per_dof: if fits[g].redundancy() > 0.0 {
+                fits[g].ss / fits[g].redundancy()
+            } else {
+                Real::NAN
+            },
+        })
+        .collect();
+    NoiseReport {
+        given,
+        kinds,
+        encoder_arcsec,
+        chi2_per_dof,
+        covariance_scale: if given && far { chi2_per_dof } else { 1.0 },
+        rounds,
+    }
+}
+
+/// A solution after the screening of its rows.
+struct Screened<'a> {
+    solved: Solved<'a>,
+    noise: NoiseReport,
+    /// Warnings of rows that were down-weighted (`--robust`).
+    flagged: Vec<String>,
+}
+
+/// The statistics at a solution: the posterior covariance of the free unknowns `H^-1` (the
+/// data's normal matrix with the prior's precision added; scaled by chi2/dof where a given
+/// noise model disagrees with the residuals), the singular values of the column-scaled
+/// factor of `H`, its condition number, the observability index.
 fn statistics(
     problem: &Problem<'_>,
     sol: &LmNormalResult,
+    prior: &Prior,
+    data_sv: &[Real],
     free: Vec<Unknown>,
-    whitened: bool,
+    noise: &NoiseReport,
 ) -> Result<Stats, IdentifyError> {
     let m_res = problem.n_residuals();
     let n_free = free.len();
     let dof = m_res.saturating_sub(n_free);
-    // R of the free columns: the Cholesky factor of J^T J at the solution (the solver's
-    // last evaluation, as a rule): the free unknowns are independent (the dependent ones
-    // are held), so squaring their condition number costs nothing that matters for
-    // uncertainties; the Householder factor if Cholesky fails
-    let r = {
-        let cannot = || bad("the model cannot be evaluated at the solution");
-        let ne = match &sol.normal_at_x {
-            Some(ne) => ne.clone(),
-            None => problem.normal_equations(&sol.x).ok_or_else(cannot)?.1,
-        };
-        match ne.a.cholesky() {
-            Some(c) => c.l().transpose(),
-            None => problem.r_factor(&sol.x).ok_or_else(cannot)?,
+    let cannot = || bad("the model cannot be evaluated at the solution");
+    let h = match &sol.normal_at_x {
+        Some(ne) => ne.a.clone(),
+        None => {
+            prior
+                .add_to(
+                    problem.normal_equations(&sol.x).ok_or_else(cannot)?.1,
+                    &sol.x,
+                )
+                .a
         }
     };
     let norms: Vec<Real> = (0..n_free)
-        .map(|k| r.column(k).norm().max(Real::MIN_POSITIVE))
+        .map(|k| h[(k, k)].max(0.0).sqrt().max(Real::MIN_POSITIVE))
         .collect();
-    let rs = DMatrix::from_fn(n_free, n_free, |i, k| r[(i, k)] / norms[k]);
-    debug_assert!((0..n_free).all(|k| (k + 1..n_free).all(|i| rs[(i, k)] == 0.0)));
+    let hs = DMatrix::from_fn(n_free, n_free, |i, k| h[(i, k)] / (norms[i] * norms[k]));
+    // R of the scaled posterior normal matrix (R^T R = Hs): its singular values are the
+    // scaled Jacobian's (the prior's rows stacked under the data's)
+    let rs = match hs.clone().cholesky() {
+        Some(c) => c.l().transpose(),
+        None => r_from_normal(&hs),
+    };
     let sv = singular_values(&rs);
     let smax = sv.first().copied().unwrap_or(0.0);
-    let smin = sv.last().copied().unwrap_or(0.0);
-    let condition_number = if smin > 0.0 {
-        smax / smin
-    } else {
-        Real::INFINITY
+    // the condition number and the observability index are the data's own, over what they
+    // see (the prior makes every posterior well-conditioned; that says nothing of the data)
+    let condition_number = match (data_sv.first(), data_sv.last()) {
+        (Some(a), Some(b)) if *b > 0.0 => a / b,
+        _ => Real::INFINITY,
     };
-    let rank = sv.iter().filter(|s| **s > 1e-12 * smax).count();
-    let observability_index = if rank > 0 {
-        (sv.iter().take(rank).map(|s| s.ln()).sum::<Real>() / rank as Real).exp()
+    let observability_index = if !data_sv.is_empty() && data_sv.iter().all(|s| *s > 0.0) {
+        (data_sv.iter().map(|s| s.ln()).sum::<Real>() / data_sv.len() as Real).exp()
             / (m_res as Real).sqrt()
     } else {
         0.0
     };
-    let ss = sol.residuals.norm_squared();
-    let s2 = if dof > 0 { ss / dof as Real } else { 0.0 };
-    let chi2_per_dof = whitened.then_some(s2);
-    let factor = if whitened { 1.0 } else { s2 };
-    // (R^T R)^-1 of the scaled factor: R^-1 R^-T where every singular value counts (R is
-    // upper triangular, from Cholesky or Householder), else the sum over the singular
-    // values that do (a pseudo-inverse)
+    let rank = sv.iter().filter(|s| **s > 1e-12 * smax).count();
     let inverse = (rank == n_free)
         .then(|| rs.solve_upper_triangular(&DMatrix::identity(n_free, n_free)))
         .flatten();
@@ -850,6 +1064,7 @@ fn statistics(
             &w * w.transpose()
         }
     };
+    let factor = noise.covariance_scale;
     for i in 0..n_free {
         for k in 0..n_free {
             cov[(i, k)] *= factor / (norms[i] * norms[k]);
@@ -858,10 +1073,10 @@ fn statistics(
     Ok(Stats {
         free,
         cov,
-        sv,
+        sv: data_sv.to_vec(),
         condition_number,
         observability_index,
-        chi2_per_dof,
+        chi2_per_dof: Some(noise.chi2_per_dof),
         dof,
     })
 }
@@ -875,6 +1090,498 @@ struct Stats {
     observability_index: Real,
     chi2_per_dof: Option<Real>,
     dof: usize,
+}
+
+/// RMS of the residual components of per-row blocks, mm.
+fn rms_of_blocks(blocks: &[Vector3<Real>], sizes: &[usize]) -> Real {
+    let (ss, n) = blocks
+        .iter()
+        .zip(sizes)
+        .fold((0.0, 0usize), |(ss, n), (b, s)| {
+            (ss + (0..*s).map(|k| b[k] * b[k]).sum::<Real>(), n + s)
+        });
+    (ss / n.max(1) as Real).sqrt()
+}
+
+/// A free machine parameter whose posterior standard uncertainty is at least this fraction
+/// of its prior's is seen only through its prior (the data narrowed it by less than 10 %).
+const PRIOR_ONLY: Real = 0.9;
+
+/// The words (what the data cannot see, what only the prior decides) and the warnings.
+fn words_and_warnings(
+    setup: &Setup<'_>,
+    selection: &observe::Selection,
+    stats: &Stats,
+    prior: &Prior,
+    noise: &NoiseReport,
+    residual_rms_mm: Real,
+) -> (Vec<String>, Vec<String>) {
+    let artefacts = setup.artefacts;
+    let data = setup.data;
+    let mut words = describe(selection, artefacts, data);
+    for w in words.iter_mut() {
+        *w = w.replace(
+            "held at nominal",
+            "left to the prior: it stays near nominal",
+        );
+    }
+    if !setup.rigid.is_empty() {
+        let names: Vec<String> = setup.rigid.iter().map(|u| u.name(artefacts)).collect();
+        words.insert(
+            0,
+            format!(
+                "The arm's placement is not seen: no row refers to a known place (a nest or \
+                 sphere of given position, or instrument readings in the arm's own frame), so \
+                 every rigid motion of the arm is taken up by the unknown {}. {} are held at \
+                 nominal.",
+                if setup.n_points > 0 && !artefacts.instrument_is_base {
+                    "target centres and instrument pose"
+                } else {
+                    "target centres"
+                },
+                names.join(", ")
+            ),
+        );
+    }
+    if let Some(g) = setup.scale_gauge {
+        words.insert(
+            0,
+            format!(
+                "The overall scale is not seen: the data hold no calibrated length, sphere, \
+                 known nest position or instrument reading, so every length could grow in \
+                 proportion; {} is held at nominal to fix it. Add a calibrated length \
+                 ([[length]] in the artefacts file).",
+                g.name(artefacts)
+            ),
+        );
+    }
+    // parameters the data barely narrowed: their value and uncertainty are the prior's
+    let prior_only: Vec<String> = stats
+        .free
+        .iter()
+        .enumerate()
+        .filter(|(k, u)| {
+            let w = prior.inv_tol[*k];
+            u.is_machine() && w > 0.0 && stats.cov[(*k, *k)].max(0.0).sqrt() * w >= PRIOR_ONLY
+        })
+        .map(|(_, u)| u.name(artefacts))
+        .collect();
+    if !prior_only.is_empty() {
+        words.push(format!(
+            "Seen only through the prior (the data narrow them by less than {:.0} %): {}: each \
+             stays within its tolerance of nominal, and its uncertainty is the tolerance's.",
+            100.0 * (1.0 - PRIOR_ONLY),
+            prior_only.join(", ")
+        ));
+    }
+    let mut warnings = Vec::new();
+    if stats.condition_number > 1e6 {
+        warnings.push(format!(
+            "the identification is ill-conditioned (condition number {:.3e}): some parameters \
+             are barely determined; add postures that move every joint",
+            stats.condition_number
+        ));
+    }
+    if noise.given && noise.covariance_scale != 1.0 {
+        warnings.push(format!(
+            "chi2/dof = {:.2}: the residuals ({residual_rms_mm:.4} mm RMS) disagree with the \
+             given noise model ({} noise than stated, geometry the model lacks, or bad \
+             seatings); the uncertainties are scaled by chi2/dof (their standard \
+             uncertainties by {:.2})",
+            noise.chi2_per_dof,
+            if noise.chi2_per_dof > 1.0 {
+                "more"
+            } else {
+                "less"
+            },
+            noise.chi2_per_dof.sqrt()
+        ));
+    }
+    for (t, tg) in artefacts.targets.iter().enumerate() {
+        let rows = setup.rows_per_target[t];
+        if matches!(tg.kind, TargetKind::Nest) && rows > 0 && rows < limits::NEST_ROWS_WARN {
+            warnings.push(format!(
+                "nest `{}` is seated in only {rows} distinct postures: record at least {} (20 to \
+                 30 is usual), turning every joint",
+                tg.name,
+                limits::NEST_ROWS_WARN
+            ));
+        }
+    }
+    for (k, m) in observe::joint_motion_deg(data).iter().enumerate() {
+        if *m < limits::JOINT_MOTION_WARN_DEG {
+            warnings.push(format!(
+                "joint {} moves only {m:.2} deg over all the data: its zero offset and the \
+                 lengths beyond it are weakly seen; add postures with joint {} turned across \
+                 its range",
+                k + 1,
+                k + 1
+            ));
+        }
+    }
+    (words, warnings)
+}
+
+/// Monte Carlo, when asked for: the data re-simulated at the solution with the stated noise
+/// (and the prior's pseudo-observations redrawn), identified again.
+fn monte_carlo_stage(
+    problem: &Problem<'_>,
+    sol: &LmNormalResult,
+    prior: &Prior,
+    stats: &Stats,
+    setup: &Setup<'_>,
+    opts: &IdentifyOptions<'_>,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Vec<(Real, Real, Real)>>, IdentifyError> {
+    let (Some(noise), n) = (&opts.noise, opts.monte_carlo) else {
+        return Ok(None);
+    };
+    if n == 0 {
+        return Ok(None);
+    }
+    let noop = || {};
+    let progress: &(dyn Fn() + Sync) = opts.progress.unwrap_or(&noop);
+    let trials = monte_carlo(problem, &sol.x, prior, noise, n, opts.seed, progress)?;
+    if trials.len() < n {
+        warnings.push(format!(
+            "{} of {n} Monte Carlo trials did not converge and are left out",
+            n - trials.len()
+        ));
+    }
+    let mc = summarise(&trials, stats.free.len());
+    let off: Vec<String> = stats
+        .free
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| {
+            let c = stats.cov[(*k, *k)].max(0.0).sqrt();
+            c > 0.0 && ((mc[*k].0 - c) / c).abs() > limits::MC_DISAGREE
+        })
+        .map(|(_, u)| u.name(setup.artefacts))
+        .collect();
+    if !off.is_empty() {
+        warnings.push(format!(
+            "covariance and Monte Carlo disagree by more than {:.0} % for {}: the problem is \
+             not linear over the noise (trust the Monte Carlo)",
+            100.0 * limits::MC_DISAGREE,
+            off.join(", ")
+        ));
+    }
+    Ok(Some(mc))
+}
+
+/// What the report is made of.
+struct Reported<'p, 'a> {
+    problem: &'p Problem<'a>,
+    sol: LmNormalResult,
+    selection: observe::Selection,
+    prior: &'p Prior,
+    state: State,
+    stats: Stats,
+    noise: NoiseReport,
+    mc: Option<Vec<(Real, Real, Real)>>,
+    blocks_groups: Groups,
+    residual_rms_mm: Real,
+    point_std_mm: Real,
+    length_500_std_mm: Real,
+    words: Vec<String>,
+    warnings: Vec<String>,
+}
+
+/// The last stage: the identification's report.
+fn report(setup: &Setup<'_>, r: Reported<'_, '_>) -> Identification {
+    let artefacts = setup.artefacts;
+    let Stats {
+        free,
+        cov,
+        sv,
+        condition_number,
+        observability_index,
+        chi2_per_dof,
+        dof,
+    } = r.stats;
+    let mut params = Vec::with_capacity(setup.all_candidates.len());
+    for u in &setup.all_candidates {
+        let k = free.iter().position(|f| f == u);
+        params.push(ParamReport {
+            unknown: *u,
+            name: u.name(artefacts),
+            nominal: setup.start.get(*u),
+            value: r.state.get(*u),
+            std: k.map(|k| cov[(k, k)].max(0.0).sqrt()),
+            held: k.is_none(),
+            prior_std: k
+                .map(|k| r.prior.inv_tol[k])
+                .filter(|w| *w > 0.0)
+                .map(|w| 1.0 / w),
+            monte_carlo: match (k, &r.mc) {
+                (Some(k), Some(mc)) => Some(mc[k]),
+                _ => None,
+            },
+        });
+    }
+    let (by_kind, by_target, worst, row_residuals_mm) = r.blocks_groups;
+    let (r_inst, _) = r.problem.instrument_rotation(&r.state.inst_w);
+    Identification {
+        machine: r.state.machine.clone(),
+        params,
+        instrument: setup
+            .has_instrument
+            .then(|| Pose::from_matrix(&r_inst, &r.state.inst_t)),
+        target_centres_mm: r.state.centres_mm.iter().map(|c| [c.x, c.y, c.z]).collect(),
+        unidentifiable: r.words,
+        held: r.selection.held.clone(),
+        singular_values: sv,
+        candidate_singular_values: r.selection.singular_values,
+        condition_number,
+        observability_index,
+        solver: SolverReport {
+            iterations: r.sol.iterations,
+            evaluations: r.sol.evaluations,
+            converged: r.sol.converged,
+            reason: r.sol.reason,
+        },
+        residuals_by_kind: by_kind,
+        residuals_by_target: by_target,
+        worst_rows: worst,
+        row_residuals_mm,
+        residual_rms_mm: r.residual_rms_mm,
+        chi2_per_dof,
+        dof,
+        point_std_mm: r.point_std_mm,
+        length_500_std_mm: r.length_500_std_mm,
+        warnings: r.warnings,
+        noise: r.noise,
+        free,
+        covariance: cov,
+    }
+}
+
+/// The family-wise false-alarm rate of the screening: under the noise model, a clean data
+/// set has a row flagged with about this probability (Bonferroni over the rows): one run in
+/// ten thousand, so that a user is never sent hunting for a bad row that is only noise.
+const SCREEN_ALPHA: Real = 1e-4;
+/// A row whose residual is below this is round-off, whatever its standardized size, mm.
+const SCREEN_FLOOR_MM: Real = 1e-6;
+/// Huber's constant (per-axis standardized residual): 2 keeps 95 % efficiency and bounds
+/// an outlier's pull to that of a 2-sigma row.
+const HUBER_K: Real = 2.0;
+/// Rounds of the robust reweighting at most.
+const ROBUST_ROUNDS: usize = 10;
+
+/// Median of `chi2(nu)` for 1 and 3 degrees of freedom.
+fn chi2_median(nu: usize) -> Real {
+    if nu == 1 {
+        0.454_936_423_119_572_8
+    } else {
+        2.365_973_884_375_338
+    }
+}
+
+/// The upper `p` quantile of the standard normal (Abramowitz and Stegun 26.2.23, error below
+/// 4.5e-4), for `0 < p <= 0.5`.
+fn normal_upper_quantile(p: Real) -> Real {
+    let t = (-2.0 * p.ln()).sqrt();
+    t - (2.515_517 + 0.802_853 * t + 0.010_328 * t * t)
+        / (1.0 + 1.432_788 * t + 0.189_269 * t * t + 0.001_308 * t * t * t)
+}
+
+/// The upper `p` quantile of `chi2(nu)` (Wilson and Hilferty's cube-root normal form).
+fn chi2_upper_quantile(nu: usize, p: Real) -> Real {
+    let nu = nu as Real;
+    let z = normal_upper_quantile(p);
+    let c = 2.0 / (9.0 * nu);
+    nu * (1.0 - c + z * c.sqrt()).powi(3)
+}
+
+/// Every data row's standardized squared residual, with its dimension: the whitened squared
+/// residual over its expected value (the dimension less the row's leverage), times the
+/// dimension, over what the bulk of its group's rows shows where that exceeds the weights'
+/// noise (the median over the median of chi2: an outlier cannot hide by inflating it):
+/// chi2-distributed with that many degrees of freedom for a clean row.
+fn standardized_rows(solved: &Solved<'_>, leverage: &[Real]) -> Vec<(Real, usize)> {
+    let p = &solved.problem;
+    let r = &solved.sol.residuals;
+    let rows: Vec<(Real, usize, usize)> = p
+        .data
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let (off, size) = (p.layout.offsets[i], p.layout.sizes[i]);
+            let t = (0..size).map(|k| r[off + k].powi(2)).sum::<Real>();
+            // a row the unknowns follow almost entirely says nothing of itself
+            let expected = (size as Real - leverage[i]).max(0.05 * size as Real);
+            (t * size as Real / expected, size, kind_index(&o.kind))
+        })
+        .collect();
+    let mut scale = [1.0; 3];
+    for (g, s) in scale.iter_mut().enumerate() {
+        let mut ts: Vec<Real> = rows
+            .iter()
+            .filter(|(_, _, k)| *k == g)
+            .map(|(t, _, _)| *t)
+            .collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let dim = rows.iter().find(|(_, _, k)| *k == g).map_or(3, |r| r.1);
+        ts.sort_by(|a, b| a.total_cmp(b));
+        let med = ts[ts.len() / 2];
+        // judged against the noise the rows were weighted by, or against the bulk where that
+        // is larger (a noise model that understates the scatter): never against a bulk that
+        // is tighter than the weights say (a noise model that overstates some rows' noise
+        // would make the others look like outliers)
+        *s = (med / chi2_median(dim)).max(1.0);
+    }
+    if std::env::var("ARMCAL_DEBUG_SCREEN").is_ok() {
+        for (i, (t, _, g)) in rows.iter().enumerate() {
+            eprintln!(
+                "row {i} g {g} t {t:.3} lev {:.3} u {:.3}",
+                leverage[i],
+                t / scale[*g]
+            );
+        }
+        eprintln!("scale {scale:?}");
+    }
+    rows.iter()
+        .map(|(t, size, g)| (t / scale[*g], *size))
+        .collect()
+}
+
+/// The rows beyond the screening threshold, with what they fit better.
+fn bad_rows(solved: &Solved<'_>, leverage: &[Real]) -> Result<Vec<BadRow>, IdentifyError> {
+    let p = &solved.problem;
+    let u = standardized_rows(solved, leverage);
+    let n_rows = u.len().max(1) as Real;
+    let state = p.state(&solved.sol.x)?;
+    let blocks = p
+        .residual_blocks(&state)
+        .ok_or_else(|| bad("the residuals are not finite at the solution"))?;
+    let mut out = Vec::new();
+    for (i, (ui, dim)) in u.iter().enumerate() {
+        if *ui <= chi2_upper_quantile(*dim, SCREEN_ALPHA / n_rows) {
+            continue;
+        }
+        let o = &p.data[i];
+        let b = blocks[i];
+        let (target, residual_mm) = match o.kind {
+            ObsKind::Nest { target } => (Some(target), b.norm()),
+            ObsKind::Sphere { target } => (Some(target), b[0].abs()),
+            ObsKind::Point { .. } => (None, b.norm()),
+        };
+        if residual_mm < SCREEN_FLOOR_MM {
+            continue;
+        }
+        // a nest row that sits far better in another nest: mislabelled?
+        let mut better = None;
+        if let ObsKind::Nest { target } = o.kind {
+            let point = b + state.centres_mm[target];
+            for (t, tg) in p.artefacts.targets.iter().enumerate() {
+                if t == target || !matches!(tg.kind, TargetKind::Nest) {
+                    continue;
+                }
+                let d = (point - state.centres_mm[t]).norm();
+                if d < residual_mm / 3.0 && better.is_none_or(|(_, bd)| d < bd) {
+                    better = Some((t, d));
+                }
+            }
+        }
+        out.push(BadRow {
+            index: i,
+            target,
+            residual_mm,
+            standardized: (ui / *dim as Real).sqrt(),
+            better_target: better.map(|b| b.0),
+            better_mm: better.map(|b| b.1),
+        });
+    }
+    Ok(out)
+}
+
+/// The screening stage: rows beyond a robust threshold are named and the run refused, unless
+/// robust weights are asked for, which down-weight them by iterative reweighting (Huber's
+/// weights: a convex cost, so the solution does not depend on the start, and an outlier
+/// pulls no harder than a row at `HUBER_K` sigma).
+fn screen<'a>(
+    setup: &'a Setup<'a>,
+    solved: Solved<'a>,
+    noise: NoiseReport,
+    opts: &IdentifyOptions<'_>,
+) -> Result<Screened<'a>, IdentifyError> {
+    let (_, leverage) = group_fits(&solved)?;
+    let bad = bad_rows(&solved, &leverage)?;
+    if !opts.robust {
+        if !bad.is_empty() {
+            return Err(IdentifyError::BadRows(bad));
+        }
+        return Ok(Screened {
+            solved,
+            noise,
+            flagged: Vec::new(),
+        });
+    }
+    let base = solved
+        .problem
+        .weights
+        .clone()
+        .unwrap_or_else(|| unit_weights(&solved.problem));
+    let mut current = solved;
+    let mut w_prev: Vec<Real> = vec![1.0; setup.data.len()];
+    for _ in 0..ROBUST_ROUNDS {
+        let (_, leverage) = group_fits(&current)?;
+        let u = standardized_rows(&current, &leverage);
+        let w: Vec<Real> = u
+            .iter()
+            .map(|(ui, dim)| {
+                let a = (ui / *dim as Real).sqrt();
+                if a <= HUBER_K {
+                    1.0
+                } else {
+                    HUBER_K / a
+                }
+            })
+            .collect();
+        let change = w
+            .iter()
+            .zip(&w_prev)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, Real::max);
+        if change < 1e-3 {
+            break;
+        }
+        let weights: Vec<Whiten> = base
+            .iter()
+            .enumerate()
+            .map(|(i, wi)| {
+                let s = w.get(i).map_or(1.0, |v| v.sqrt());
+                match wi {
+                    Whiten::M(l) => Whiten::M(l * s),
+                    Whiten::S(k) => Whiten::S(k * s),
+                }
+            })
+            .collect();
+        let init = current.problem.state(&current.sol.x)?;
+        current = solve_stage(setup, &init, &Some(weights), &opts.prior)?;
+        w_prev = w;
+    }
+    let flagged = w_prev
+        .iter()
+        .enumerate()
+        .filter(|(_, w)| **w < 1.0)
+        .map(|(i, w)| {
+            format!(
+                "row {} is down-weighted to {w:.3} by the robust weights (an outlier by {:.1} \
+                 sigma)",
+                i + 1,
+                HUBER_K / w
+            )
+        })
+        .collect();
+    Ok(Screened {
+        solved: current,
+        noise,
+        flagged,
+    })
 }
 
 /// Zero offsets are periodic: a change of whole turns (the solver may wander by one where

@@ -14,6 +14,7 @@
 //!   deviation and 95 % interval (2.5 and 97.5 percentiles) are reported.
 
 use super::model::{Problem, State, Unknown};
+use super::prior::Prior;
 use super::solve::{levenberg_marquardt_normal, LmOptions};
 use super::{IdentifyError, NoiseModel, ObsKind, Observation};
 use crate::conventions::{arcsec_to_rad, Real};
@@ -198,9 +199,10 @@ struct RowTruth {
 /// Monte Carlo of the identification: `n` trials, each re-simulating the data at the solution
 /// `x_hat` with `noise` and solving again from `x_hat` with the same free unknowns. Returns one
 /// solution vector per trial that converged. `progress` is called after each trial.
-pub fn monte_carlo(
+pub(crate) fn monte_carlo(
     problem: &Problem<'_>,
     x_hat: &DVector<Real>,
+    prior: &Prior,
     noise: &NoiseModel,
     n: usize,
     seed: u64,
@@ -331,9 +333,30 @@ pub fn monte_carlo(
                 layout: problem.layout.clone(),
                 weights: problem.weights.clone(),
             };
+            // the prior is a set of pseudo-observations of the truth (here the solution):
+            // redrawn with their tolerances, so the trials' spread is the posterior's
+            let trial_prior = Prior {
+                mean: prior
+                    .mean
+                    .iter()
+                    .zip(&prior.inv_tol)
+                    .enumerate()
+                    .map(|(k, (m, w))| {
+                        if *w > 0.0 {
+                            x_hat[k] + gauss(1.0 / w)
+                        } else {
+                            *m
+                        }
+                    })
+                    .collect(),
+                inv_tol: prior.inv_tol.clone(),
+            };
             let out = levenberg_marquardt_normal(
-                |x| trial_problem.normal_equations(x),
-                |x| trial_problem.residuals(x),
+                |x| {
+                    let (r, ne) = trial_problem.normal_equations(x)?;
+                    Some((trial_prior.extend(r, x), trial_prior.add_to(ne, x)))
+                },
+                |x| Some(trial_prior.extend(trial_problem.residuals(x)?, x)),
                 x_hat.clone(),
                 &lm,
             )
