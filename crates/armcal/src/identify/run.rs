@@ -1361,6 +1361,10 @@ fn report(setup: &Setup<'_>, r: Reported<'_, '_>) -> Identification {
 /// set has a row flagged with about this probability (Bonferroni over the rows): one run in
 /// ten thousand, so that a user is never sent hunting for a bad row that is only noise.
 const SCREEN_ALPHA: Real = 1e-4;
+/// A row is never flagged below this many standard deviations per axis: real seatings have
+/// heavier tails than Gaussian noise (hand-guided robots show rows of up to 5.5 sigma that are no
+/// mistake), while a mislabelled row or a dropped ball is tens of sigma off.
+const SCREEN_MIN_SIGMA: Real = 7.0;
 /// A row whose residual is below this is round-off, whatever its standardized size, mm.
 const SCREEN_FLOOR_MM: Real = 1e-6;
 /// Huber's constant (per-axis standardized residual): 2 keeps 95 % efficiency and bounds
@@ -1459,7 +1463,9 @@ fn bad_rows(solved: &Solved<'_>, leverage: &[Real]) -> Result<Vec<BadRow>, Ident
         .ok_or_else(|| bad("the residuals are not finite at the solution"))?;
     let mut out = Vec::new();
     for (i, (ui, dim)) in u.iter().enumerate() {
-        if *ui <= chi2_upper_quantile(*dim, SCREEN_ALPHA / n_rows) {
+        let threshold = chi2_upper_quantile(*dim, SCREEN_ALPHA / n_rows)
+            .max(SCREEN_MIN_SIGMA.powi(2) * *dim as Real);
+        if *ui <= threshold {
             continue;
         }
         let o = &p.data[i];
