@@ -2,6 +2,7 @@
 
 use armcal::calib::plan::PlanOptions;
 use armcal::machine::Pose;
+use armcal_io::ident_data::JointLogKind;
 use armcal_io::limits::{
     MAX_ENCODER_NOISE_ARCSEC, MAX_INSTRUMENT_NOISE_MM, MAX_LENGTH_MM, MAX_MACHINE_ANGLE_DEG,
     MAX_POSTURES, MAX_REFERENCE_POINTS, MAX_REPEATS, MAX_SPHERE_POINTS, MAX_SWEEP_POINTS,
@@ -596,6 +597,62 @@ pub struct VerifyArgs {
     pub json: bool,
 }
 
+/// The identification data options (`armcal identify`, and every command that reads the
+/// same data): loaded by `cmd::ident_input::load`.
+#[derive(Debug, Args, Clone)]
+pub struct IdentDataArgs {
+    /// Identification data (CSV: kind,target,theta1_deg..thetaN_deg,x_mm,y_mm,z_mm, or a
+    /// calibration measurement file); give --data once per file.
+    #[arg(long, required_unless_present = "joint_log")]
+    pub data: Vec<PathBuf>,
+    /// A robot's joint log (headerless CSV, radians, one posture a line, joint 1 first, as
+    /// numpy's savetxt writes it): every line a nest (KIND `nest`, the default) or sphere
+    /// (`sphere`) row of TARGET, a target of the artefacts file; repeatable.
+    #[arg(long = "joint-log", value_name = "[KIND:]TARGET=PATH", value_parser = parse_joint_log)]
+    pub joint_log: Vec<JointLogArg>,
+}
+
+/// One `--joint-log [KIND:]TARGET=PATH`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JointLogArg {
+    /// `nest` (the default) or `sphere`.
+    pub kind: JointLogKind,
+    /// The target's name in the artefacts file.
+    pub target: String,
+    /// The joint log.
+    pub path: PathBuf,
+    /// The option's value as given (for messages).
+    pub spec: String,
+}
+
+/// `[KIND:]TARGET=PATH`: split at the first `=` (a target has none; a path may), KIND a
+/// prefix `nest:` or `sphere:` of the left part (so a target may hold a colon).
+pub fn parse_joint_log(s: &str) -> Result<JointLogArg, String> {
+    let form = "expected [KIND:]TARGET=PATH, e.g. front/hole_0=data/front/hole_0.csv or \
+                sphere:s1=log.csv (KIND nest, the default, or sphere)";
+    let (left, path) = s.split_once('=').ok_or_else(|| form.to_string())?;
+    let (kind, target) = match left.split_once(':') {
+        Some((k, t)) => match JointLogKind::from_word(k.trim()) {
+            Some(kind) => (kind, t),
+            None => (JointLogKind::Nest, left),
+        },
+        None => (JointLogKind::Nest, left),
+    };
+    let target = target.trim();
+    if target.is_empty() {
+        return Err(format!("no TARGET: {form}"));
+    }
+    if path.is_empty() {
+        return Err(format!("no PATH: {form}"));
+    }
+    Ok(JointLogArg {
+        kind,
+        target: target.to_string(),
+        path: PathBuf::from(path),
+        spec: s.to_string(),
+    })
+}
+
 /// `armcal identify`.
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
@@ -603,10 +660,9 @@ pub struct IdentifyArgs {
     /// cannot see.
     #[arg(long)]
     pub machine: PathBuf,
-    /// Identification data (CSV: kind,target,theta1_deg..thetaN_deg,x_mm,y_mm,z_mm, or a
-    /// calibration measurement file); give --data once per file.
-    #[arg(long, required = true)]
-    pub data: Vec<PathBuf>,
+    /// The data: --data files and --joint-log recordings.
+    #[command(flatten)]
+    pub input: IdentDataArgs,
     /// Artefacts file (TOML: [[nest]], [[sphere]], [[length]], [instrument]); positions
     /// given there are held known.
     #[arg(long)]
@@ -823,6 +879,25 @@ mod tests {
         assert!(parse_nonneg("-1").is_err() && parse_pos("0").is_err());
         assert!(parse_pose("1e300,0,0,0,0,0").is_err());
         assert!(parse_pose("0,0,0,0,0,400").is_err());
+    }
+
+    #[test]
+    fn joint_log_specs() {
+        let j = parse_joint_log("front/hole_0=data/a=b.csv").unwrap();
+        assert_eq!(
+            (j.kind, j.target.as_str(), j.path.to_str()),
+            (JointLogKind::Nest, "front/hole_0", Some("data/a=b.csv"))
+        );
+        let j = parse_joint_log("sphere:s1=log.csv").unwrap();
+        assert_eq!((j.kind, j.target.as_str()), (JointLogKind::Sphere, "s1"));
+        let j = parse_joint_log("nest:a:b=log.csv").unwrap();
+        assert_eq!((j.kind, j.target.as_str()), (JointLogKind::Nest, "a:b"));
+        // a colon that is no kind belongs to the target
+        assert_eq!(parse_joint_log("a:b=l.csv").unwrap().target, "a:b");
+        for bad in ["log.csv", "=log.csv", "hole_0=", "sphere:=x.csv"] {
+            let e = parse_joint_log(bad).unwrap_err();
+            assert!(e.contains("[KIND:]TARGET=PATH"), "{bad}: {e}");
+        }
     }
 
     #[test]

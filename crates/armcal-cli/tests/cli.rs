@@ -357,11 +357,24 @@ fn bad_machine_file_and_bad_points_exit_2_with_location() {
     let (code, err) = fails(&["fit", "sphere", "--points", s(&p)]);
     assert_eq!(code, 2);
     assert!(err.contains("missing column `x_mm`"), "{err}");
-    // an angle out of the machine's range in a pose file
+    // an angle out of the machine's range in a pose file: accepted with a warning; beyond
+    // one turn, refused
     let q = d.join("q.csv");
     std::fs::write(
         &q,
         "theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,0,0,160,0,0\n",
+    )
+    .unwrap();
+    let o = armcal(&["fk", "--machine", ROMER, "--angles", s(&q)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("joint 4 recorded 160.00..160.00 deg, beyond its declared range [-150, 150]"),
+        "{err}"
+    );
+    std::fs::write(
+        &q,
+        "theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n0,0,0,460,0,0\n",
     )
     .unwrap();
     let (code, err) = fails(&["fk", "--machine", ROMER, "--angles", s(&q)]);

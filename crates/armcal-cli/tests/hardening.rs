@@ -865,26 +865,39 @@ fn line_numbers_are_right_in_crlf_files_after_comments_blank_lines_and_quoted_ne
         err.contains("issue6_crlf_points.csv, line 9, column y_mm: `five` is not a number"),
         "{err}"
     );
+    // the fixture's 160 deg is beyond joint 4's range: accepted with a warning since the
+    // joint-limit policy (issue 18); turned into 400 deg (beyond one turn) it is refused
+    let d = dir();
+    let crlf = d.path().join("issue6_crlf_poses.csv");
+    let text = fs::read_to_string(root().join(fixture("issue6_crlf_poses.csv"))).unwrap();
+    assert!(text.contains("\r\n2,0,0,0,160,0,0\r\n"));
+    fs::write(&crlf, text.replace("\r\n2,0,0,0,160,", "\r\n2,0,0,0,400,")).unwrap();
     for cmd in ["fk", "verify"] {
         let flag = if cmd == "fk" { "--angles" } else { "--points" };
-        let err = fails(
-            2,
-            &[
-                cmd,
-                "--machine",
-                ROMER,
-                flag,
-                &fixture("issue6_crlf_poses.csv"),
-            ],
-        );
+        let err = fails(2, &[cmd, "--machine", ROMER, flag, s(&crlf)]);
         assert!(
             err.contains(
-                "issue6_crlf_poses.csv, line 7, column theta4_deg: joint 4 at 160 deg \
+                "issue6_crlf_poses.csv, line 7, column theta4_deg: joint 4 at 400 deg \
                           is outside the range [-150, 150] deg"
             ),
             "{cmd}: {err}"
         );
     }
+    let r = ok(&[
+        "fk",
+        "--machine",
+        ROMER,
+        "--angles",
+        &fixture("issue6_crlf_poses.csv"),
+    ]);
+    assert!(
+        r.stderr.contains(
+            "issue6_crlf_poses.csv: joint 4 recorded 0.00..160.00 deg, beyond its declared \
+             range [-150, 150] deg"
+        ),
+        "{}",
+        r.stderr
+    );
     // a measurement file turned into CRLF with a blank line and a comment inserted
     let d = dir();
     let cal = cal_file(d.path());
@@ -1003,14 +1016,14 @@ fn every_subcommand_checks_joint_angles_against_the_machine() {
         .map(String::from)
         .collect();
     let mut f: Vec<String> = lines[10].split(',').map(String::from).collect();
-    f[5] = "160".into(); // theta4 of the ROMER: [-150, 150]
+    f[5] = "-361".into(); // theta4 of the ROMER: [-150, 150], and beyond one turn
     lines[10] = f.join(",");
     let bad = d.path().join("bad.csv");
     fs::write(&bad, lines.join("\n")).unwrap();
     let err = fails(2, &["calibrate", "--machine", ROMER, "--data", s(&bad)]);
     assert!(
         err.contains(
-            "bad.csv, line 11, column theta4_deg: joint 4 at 160 deg is outside the range"
+            "bad.csv, line 11, column theta4_deg: angle -361 deg is out of range (|angle| <= 360"
         ),
         "{err}"
     );
@@ -1028,7 +1041,78 @@ fn every_subcommand_checks_joint_angles_against_the_machine() {
         s(&noisy),
     ]);
     assert!(fs::read_to_string(&noisy).unwrap().contains(",180.0"));
-    ok(&["calibrate", "--machine", ROMER, "--data", s(&noisy)]);
+    let r = ok(&["calibrate", "--machine", ROMER, "--data", s(&noisy)]);
+    assert!(!r.stderr.contains("warning"), "{}", r.stderr);
+}
+
+#[test]
+fn angles_beyond_the_declared_range_are_accepted_with_one_warning_per_joint_and_file() {
+    let d = dir();
+    // the ROMER's joint 4 is declared [-150, 150] deg and joint 6 [-88.02, 124.38] deg
+    let log = d.path().join("log.csv");
+    fs::write(
+        &log,
+        "point,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg\n\
+         1,0,10,0,151,0,0\n2,10,0,0,-20,0,0\n3,20,0,0,160.5,0,-100\n4,0,0,10,155,0,0\n\
+         5,0,10,0,0,10,0\n",
+    )
+    .unwrap();
+    let want = [
+        format!(
+            "warning: {}: joint 4 recorded -20.00..160.50 deg, beyond its declared range \
+             [-150, 150] deg (the machine file's limits are not the robot's?): accepted",
+            s(&log)
+        ),
+        format!(
+            "warning: {}: joint 6 recorded -100.00..0.00 deg, beyond its declared range \
+             [-88.02, 124.38] deg (the machine file's limits are not the robot's?): accepted",
+            s(&log)
+        ),
+    ];
+    for (cmd, flag) in [("fk", "--angles"), ("verify", "--points")] {
+        let r = ok(&[cmd, "--machine", ROMER, flag, s(&log)]);
+        let warnings: Vec<&str> = r.stderr.lines().filter(|l| l.contains("warning")).collect();
+        assert_eq!(warnings, want, "{cmd}: {}", r.stderr);
+        assert!(!r.stdout.contains("warning"), "{cmd}: stdout {}", r.stdout);
+    }
+    // streamed to a file: the span is the whole file's, across blocks
+    let out = d.path().join("out.csv");
+    let r = ok(&[
+        "fk",
+        "--machine",
+        ROMER,
+        "--angles",
+        s(&log),
+        "--output",
+        s(&out),
+    ]);
+    let warnings: Vec<&str> = r.stderr.lines().filter(|l| l.contains("warning")).collect();
+    assert_eq!(warnings, want, "{}", r.stderr);
+    // 400 deg (beyond one turn) and NaN stay errors, at their line and column
+    for (value, line, message) in [
+        (
+            "400",
+            4,
+            "joint 4 at 400 deg is outside the range [-150, 150] deg",
+        ),
+        ("-400.5", 4, "joint 4 at -400.5 deg is outside the range"),
+        ("NaN", 4, "not a finite number"),
+        ("inf", 4, "not a finite number"),
+    ] {
+        let bad = d.path().join("bad.csv");
+        let text = fs::read_to_string(&log)
+            .unwrap()
+            .replacen("160.5", value, 1);
+        fs::write(&bad, text).unwrap();
+        for (cmd, flag) in [("fk", "--angles"), ("verify", "--points")] {
+            let err = fails(2, &[cmd, "--machine", ROMER, flag, s(&bad)]);
+            assert!(
+                err.contains(&format!("bad.csv, line {line}, column theta4_deg: "))
+                    && err.contains(message),
+                "{cmd} {value}: {err}"
+            );
+        }
+    }
 }
 
 #[test]

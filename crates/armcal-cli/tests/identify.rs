@@ -4,6 +4,7 @@
 //! measures like the truth, writes a result and a machine file that read back, and bad input
 //! gets exit code 2 and a message that names the file, line and column.
 
+use armcal::conventions::rad_to_deg;
 use armcal::kinematics::Chain;
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::read_machine;
@@ -568,15 +569,347 @@ fn data_errors_name_file_line_and_column() {
         e.contains("line 7, column kind") && e.contains("is a sphere"),
         "{e}"
     );
-    // an angle outside its joint's range
+    // an angle beyond one turn (beyond its joint's range only, it is accepted: see
+    // joint_logs_of_a_real_kinova_are_read_as_recorded), and a NaN
     let mut f: Vec<String> = lines[5].split(',').map(String::from).collect();
-    f[3] = "150".into(); // theta2_deg, range +-100
+    f[3] = "400".into(); // theta2_deg, range +-100
     let bad = edit(6, &f.join(","));
     let e = run(2, identify(&bad, ARM7));
     assert!(
-        e.contains("line 6, column theta2_deg") && e.contains("outside the range"),
+        e.contains("line 6, column theta2_deg: joint 2 at 400 deg is outside the range"),
         "{e}"
     );
+    f[3] = "NaN".into();
+    let bad = edit(6, &f.join(","));
+    let e = run(2, identify(&bad, ARM7));
+    assert!(
+        e.contains("line 6, column theta2_deg") && e.contains("not a finite number"),
+        "{e}"
+    );
+    assert!(!out.exists(), "nothing written");
+}
+
+/// `<repo>/../shared/realdata/mukca`, relative to the repository (the directory the tests
+/// run armcal in), if it is there.
+fn mukca() -> Option<&'static str> {
+    const D: &str = "../shared/realdata/mukca";
+    if root().join(D).join("urdf/gen3lite.urdf").is_file() {
+        Some(D)
+    } else {
+        println!(
+            "NOTICE: {D} is absent beside the repository: the tests on the real Kinova are skipped"
+        );
+        None
+    }
+}
+
+/// The `warning:` lines of a run's standard error.
+fn warnings(o: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&o.stderr)
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn joint_logs_of_a_real_kinova_are_read_as_recorded() {
+    let Some(mukca) = mukca() else { return };
+    let dir = tmp();
+    let kinova = dir.path().join("kinova.toml");
+    ok(
+        &armcal(&[
+            "import",
+            "urdf",
+            &format!("{mukca}/urdf/gen3lite.urdf"),
+            "--base",
+            "kinova_base_link",
+            "--tip",
+            "ball_link",
+            "--output",
+            s(&kinova),
+        ]),
+        "import urdf",
+    );
+    let art = dir.path().join("sockets.toml");
+    std::fs::write(
+        &art,
+        "[[nest]]\nname = \"front/hole_0\"\n[[nest]]\nname = \"front/hole_1\"\n\
+         [[length]]\nbetween = [\"front/hole_0\", \"front/hole_1\"]\nlength_mm = 50.0\n\
+         std_mm = 0.05\n",
+    )
+    .unwrap();
+    let logs: Vec<String> = (0..2)
+        .map(|k| format!("{mukca}/data/dinova_1/front/hole_{k}.csv"))
+        .collect();
+    // the recorded angles, read here independently: joint 6 beyond the URDF's +-119.75 deg
+    let m = read_machine(&kinova).unwrap();
+    let rows: Vec<Vec<Vec<f64>>> = logs
+        .iter()
+        .map(|p| {
+            std::fs::read_to_string(root().join(p))
+                .unwrap()
+                .lines()
+                .filter(|l| !l.trim().is_empty())
+                .map(|l| l.split(',').map(|v| v.trim().parse().unwrap()).collect())
+                .collect()
+        })
+        .collect();
+    let mut want = Vec::new();
+    for (p, q) in logs.iter().zip(&rows) {
+        for (k, link) in m.links().iter().enumerate() {
+            let deg: Vec<f64> = q.iter().map(|r| rad_to_deg(r[k])).collect();
+            let lo = deg.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = deg.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (dlo, dhi) = link.range_deg();
+            if lo < dlo - 0.01 || hi > dhi + 0.01 {
+                assert_eq!(k, 5, "only joint 6 is beyond its range in {p}");
+                want.push(format!(
+                    "warning: {p}: joint 6 recorded {lo:.2}..{hi:.2} deg, beyond its declared \
+                     range [-119.75, 119.75] deg (the machine file's limits are not the \
+                     robot's?): accepted"
+                ));
+            }
+        }
+    }
+    assert_eq!(want.len(), 2, "joint 6 is beyond its range in both files");
+    let identify = |data: &[&str], out: &Path| {
+        let mut args: Vec<&str> = vec!["identify", "--machine", s(&kinova), "--artefacts", s(&art)];
+        args.extend_from_slice(data);
+        args.extend(["--output", s(out)]);
+        armcal(&args)
+    };
+    let from_logs = dir.path().join("logs.json");
+    let spec: Vec<String> = logs
+        .iter()
+        .enumerate()
+        .map(|(k, p)| format!("front/hole_{k}={p}"))
+        .collect();
+    let o = identify(
+        &[
+            "--joint-log",
+            &spec[0],
+            "--joint-log",
+            &format!("nest:{}", spec[1]),
+        ],
+        &from_logs,
+    );
+    ok(&o, "identify --joint-log");
+    assert_eq!(
+        warnings(&o),
+        want,
+        "one warning per joint and file, on standard error"
+    );
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("recorded"));
+    let r = read_ident_result(&from_logs).unwrap();
+    for w in &want {
+        assert!(
+            r.warnings.iter().any(|x| w.ends_with(x.as_str())),
+            "{w} not in the result's warnings {:?}",
+            r.warnings
+        );
+    }
+    // the same angles as a headered degree CSV give the same rows, so the same result
+    let mut csv = String::from("kind,target");
+    for k in 1..=6 {
+        csv.push_str(&format!(",theta{k}_deg"));
+    }
+    csv.push('\n');
+    for (k, q) in rows.iter().enumerate() {
+        for r in q {
+            let deg: Vec<String> = r.iter().map(|v| rad_to_deg(*v).to_string()).collect();
+            csv.push_str(&format!("nest,front/hole_{k},{}\n", deg.join(",")));
+        }
+    }
+    let deg_file = dir.path().join("front-deg.csv");
+    std::fs::write(&deg_file, csv).unwrap();
+    let from_deg = dir.path().join("deg.json");
+    let o = identify(&["--data", s(&deg_file)], &from_deg);
+    ok(&o, "identify --data");
+    // one file now: one warning, over the span of both recordings
+    let six: Vec<f64> = rows.iter().flatten().map(|r| rad_to_deg(r[5])).collect();
+    let (lo, hi) = six
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    assert_eq!(
+        warnings(&o),
+        [format!(
+            "warning: {}: joint 6 recorded {lo:.2}..{hi:.2} deg, beyond its declared range \
+             [-119.75, 119.75] deg (the machine file's limits are not the robot's?): accepted",
+            s(&deg_file)
+        )]
+    );
+    let d = read_ident_result(&from_deg).unwrap();
+    assert_eq!((r.data.rows, d.data.rows), (40, 40));
+    assert_eq!(r.data.by_target, d.data.by_target);
+    assert_eq!(r.params.len(), d.params.len());
+    for (x, y) in r.params.iter().zip(&d.params) {
+        assert_eq!((&x.name, x.held), (&y.name, y.held));
+        assert!(
+            (x.value - y.value).abs() < 1e-9,
+            "{}: {} {}",
+            x.name,
+            x.value,
+            y.value
+        );
+    }
+    assert!((r.residual_rms_mm - d.residual_rms_mm).abs() < 1e-9 * d.residual_rms_mm);
+}
+
+#[test]
+fn joint_log_errors_name_the_place() {
+    let dir = tmp();
+    let out = dir.path().join("r.json");
+    let log = |name: &str, text: &str| -> PathBuf {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let run = |code: i32, joint_logs: &[String]| {
+        let mut args: Vec<&str> = vec!["identify", "--machine", ARM7, "--artefacts", ARM7_ART];
+        for j in joint_logs {
+            args.extend(["--joint-log", j.as_str()]);
+        }
+        args.extend(["--output", s(&out)]);
+        fails(code, &args)
+    };
+    let row = "0.1, 0.2,0.3,0.4,0.5,0.6,0.7\n";
+    let good = log("good.csv", &row.repeat(3));
+    // a target the artefacts file does not define: named, with the ones it does
+    let e = run(2, &[format!("hole_9={}", s(&good))]);
+    assert!(
+        e.contains(&format!("--joint-log hole_9={}", s(&good)))
+            && e.contains(&format!(
+                "{}: the joint log's target `hole_9` is not in the artefacts file {ARM7_ART} \
+                 (it defines the nests: hole_0, hole_1, hole_2, hole_3)",
+                s(&good)
+            )),
+        "{e}"
+    );
+    let e = run(2, &[format!("sphere:hole_0={}", s(&good))]);
+    assert!(
+        e.contains("`hole_0` is a nest in the artefacts file") && e.contains("as sphere rows"),
+        "{e}"
+    );
+    let e = run(2, &[format!("cone:hole_0={}", s(&good))]);
+    assert!(
+        e.contains("`cone:hole_0` is not in the artefacts file"),
+        "{e}"
+    );
+    // a wrong column count, a value beyond one turn, a NaN, a header: file, line, column
+    let cases = [
+        ("six.csv", format!("{row}\n0.1,0.2,0.3,0.4,0.5,0.6\n"), "line 3, column 7: expected 7 joint angles in radians separated by commas, found 6 fields"),
+        ("eight.csv", format!("{row}0,0,0,0,0,0,0,0\n"), "line 2, column 8: expected 7 joint angles in radians separated by commas, found 8 fields"),
+        ("far.csv", format!("{row}0,6.981317007977318,0,0,0,0,0\n"), "line 2, column 2: joint 2 at 6.98131700797731"),
+        ("nan.csv", format!("{row}{row}0,0,0,nan,0,0,0\n"), "line 3, column 4: joint 4: `nan` is not a finite number (radians)"),
+        ("header.csv", format!("q1,q2,q3,q4,q5,q6,q7\n{row}"), "line 1: expected 7 joint angles in radians separated by commas (a joint log has no header row)"),
+    ];
+    for (name, text, want) in cases {
+        let p = log(name, &text);
+        let e = run(
+            2,
+            &[format!("hole_0={}", s(&good)), format!("hole_1={}", s(&p))],
+        );
+        assert!(e.contains(&format!("{}, {want}", s(&p))), "{name}: {e}");
+    }
+    let e = run(
+        2,
+        &[format!("hole_0={}", s(&dir.path().join("missing.csv")))],
+    );
+    assert!(e.contains("missing.csv"), "{e}");
+    // the option's own form, and no data at all
+    let e = run(2, &[s(&good).to_string()]);
+    assert!(e.contains("[KIND:]TARGET=PATH"), "{e}");
+    let e = fails(
+        2,
+        &[
+            "identify",
+            "--machine",
+            ARM7,
+            "--artefacts",
+            ARM7_ART,
+            "--output",
+            s(&out),
+        ],
+    );
+    assert!(e.contains("--data"), "{e}");
+    only(
+        dir.path(),
+        &[
+            "good.csv",
+            "six.csv",
+            "eight.csv",
+            "far.csv",
+            "nan.csv",
+            "header.csv",
+        ],
+    );
+}
+
+#[test]
+fn the_same_file_twice_is_refused_through_a_hard_link_or_a_symbolic_link() {
+    let dir = tmp();
+    let out = dir.path().join("r.json");
+    let data = dir.path().join("d.csv");
+    std::fs::write(
+        &data,
+        "kind,target,theta1_deg,theta2_deg,theta3_deg,theta4_deg,theta5_deg,theta6_deg,theta7_deg\n\
+         nest,hole_0,1,2,3,4,5,6,7\n",
+    )
+    .unwrap();
+    let hard = dir.path().join("hard.csv");
+    std::fs::hard_link(&data, &hard).unwrap();
+    let log = dir.path().join("log.csv");
+    std::fs::write(&log, "0.1,0.2,0.3,0.4,0.5,0.6,0.7\n").unwrap();
+    let log_hard = dir.path().join("log-hard.csv");
+    std::fs::hard_link(&log, &log_hard).unwrap();
+    let link = dir.path().join("link.csv");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&log, &link).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["identify", "--machine", ARM7, "--artefacts", ARM7_ART];
+        args.extend_from_slice(extra);
+        args.extend(["--output", s(&out)]);
+        fails(2, &args)
+    };
+    let e = run(&["--data", s(&data), "--data", s(&hard)]);
+    assert!(
+        e.contains(&format!(
+            "--data {} is the same file as --data {}: its rows would count twice",
+            s(&hard),
+            s(&data)
+        )),
+        "{e}"
+    );
+    let j0 = format!("hole_0={}", s(&log));
+    let j1 = format!("hole_1={}", s(&log_hard));
+    let e = run(&["--joint-log", &j0, "--joint-log", &j1]);
+    assert!(
+        e.contains(&format!(
+            "--joint-log {} is the same file as --joint-log {}",
+            s(&log_hard),
+            s(&log)
+        )),
+        "{e}"
+    );
+    let j1 = format!("sphere:sphere_25={}", s(&hard));
+    let e = run(&["--data", s(&data), "--joint-log", &j1]);
+    assert!(
+        e.contains(&format!(
+            "--joint-log {} is the same file as --data {}",
+            s(&hard),
+            s(&data)
+        )),
+        "{e}"
+    );
+    #[cfg(unix)]
+    {
+        let j1 = format!("hole_1={}", s(&link));
+        let e = run(&["--joint-log", &j0, "--joint-log", &j1]);
+        assert!(e.contains("is the same file as --joint-log"), "{e}");
+    }
     assert!(!out.exists(), "nothing written");
 }
 

@@ -18,12 +18,15 @@
 //! `N` is the machine's joint count: the file's angle columns must be exactly
 //! `theta1_deg..thetaN_deg` ([`crate::poses::angle_indices`]). Rows may come in any order;
 //! other columns are ignored; a file without point rows may leave out `x_mm, y_mm, z_mm`.
-//! Every angle passes the joint-angle rule ([`crate::poses::check_joint_ranges`]), and every
-//! coordinate the limit of [`crate::limits::MAX_COORDINATE_MM`]. Errors name the file, line
-//! and column.
+//! Every angle passes the joint-angle rule ([`crate::poses::JointRangeCheck`]: beyond its
+//! joint's declared range accepted, noted in [`IdentData::range_notes`]; beyond one turn
+//! refused), and every coordinate the limit of [`crate::limits::MAX_COORDINATE_MM`]. Errors
+//! name the file, line and column.
 //!
 //! A calibration measurement file (`experiment,posture,theta1_deg..theta6_deg,x_mm,y_mm,
 //! z_mm`, [`crate::measurements`]) is read too, as `point` rows (told apart by its header).
+//! So is a robot's headerless joint log in radians ([`add_joint_log`],
+//! [`crate::poses::read_joint_log`]): every line a `nest` (or `sphere`) row of one target.
 //!
 //! Every observation keeps its source (file and line), so that a report can say where the
 //! worst rows are. At most [`MAX_ROWS`] rows are read over all the files.
@@ -31,7 +34,7 @@
 use crate::artefacts::{kind_word, ArtefactsFile};
 use crate::error::{echo, escape_path, FormatError, Location};
 use crate::limits::MAX_ROWS;
-use crate::poses::{angle_columns, angle_indices, check_joint_ranges};
+use crate::poses::{angle_columns, angle_indices, read_joint_log, JointRangeCheck, RangeNote};
 use crate::table::{fmt_f64, Columns, CsvOut, Record, Table, TableReader};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::{Artefacts, ObsKind, Observation, TargetKind};
@@ -52,6 +55,37 @@ pub enum DataFormat {
     Identification,
     /// A calibration measurement file (`experiment,posture,...`), read as point rows.
     Measurements,
+    /// A headerless joint log in radians, every row a nest or sphere row of one target
+    /// ([`add_joint_log`]).
+    JointLog,
+}
+
+/// What the rows of a joint log are ([`add_joint_log`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointLogKind {
+    /// The probe ball sat in the nest.
+    Nest,
+    /// The probe ball touched the sphere.
+    Sphere,
+}
+
+impl JointLogKind {
+    /// `nest` or `sphere`.
+    pub fn word(self) -> &'static str {
+        match self {
+            JointLogKind::Nest => "nest",
+            JointLogKind::Sphere => "sphere",
+        }
+    }
+
+    /// From `nest` or `sphere`.
+    pub fn from_word(w: &str) -> Option<Self> {
+        match w {
+            "nest" => Some(JointLogKind::Nest),
+            "sphere" => Some(JointLogKind::Sphere),
+            _ => None,
+        }
+    }
 }
 
 /// Where an observation came from.
@@ -77,6 +111,9 @@ pub struct IdentData {
     pub observations: Vec<Observation>,
     /// The source of each row (parallel to `observations`).
     pub sources: Vec<RowSource>,
+    /// The joints recorded beyond their declared range (accepted), one per joint and file,
+    /// in file order.
+    pub range_notes: Vec<RangeNote>,
 }
 
 /// Rows of one kind and target.
@@ -176,8 +213,9 @@ pub fn read_ident_data(
         let cols = IdentColumns::of(reader.columns(), m)?;
         let file = data.files.len();
         let before = data.observations.len();
+        let mut ranges = JointRangeCheck::new(p, m);
         while let Some(r) = reader.next_record()? {
-            let (o, line, label) = ident_row(reader.columns(), &cols, &r, m, a)?;
+            let (o, line, label) = ident_row(reader.columns(), &cols, &r, &mut ranges, a)?;
             if data.observations.len() == MAX_ROWS {
                 return Err(too_many_rows(p));
             }
@@ -189,8 +227,82 @@ pub fn read_ident_data(
         }
         data.files.push(p.clone());
         data.formats.push(DataFormat::Identification);
+        data.range_notes.extend(ranges.notes());
     }
     Ok(data)
+}
+
+/// Add the rows of a headerless joint log in radians ([`read_joint_log`]: one configuration
+/// a line, exactly the machine's joint count, joint 1 first) to `data`: every row a `kind`
+/// row of `target`, which must be a target of that kind in the artefacts `a`. The rows'
+/// source is the file and line, their label the target.
+///
+/// # Errors
+/// [`FormatError::Invalid`] at the file for a target the artefacts do not define (listing
+/// those they do) or of the other kind; the reader's errors (line and field); an angle
+/// beyond one turn; more than [`MAX_ROWS`] rows over all the files.
+pub fn add_joint_log(
+    data: &mut IdentData,
+    path: &Path,
+    kind: JointLogKind,
+    target: &str,
+    m: &Machine,
+    a: &ArtefactsFile,
+) -> Result<(), FormatError> {
+    let word = kind.word();
+    let want_nest = kind == JointLogKind::Nest;
+    let at = || Location::file(path);
+    let Some(i) = a.artefacts.target_index(target) else {
+        return Err(FormatError::invalid(
+            at(),
+            format!(
+                "the joint log's target `{}` is not in the artefacts file {} (it defines the \
+                 {word}s: {})",
+                echo(target),
+                escape_path(&a.path),
+                a.names_for_message(Some(&wanted_kind(want_nest)))
+            ),
+        ));
+    };
+    let tk = &a.artefacts.targets[i].kind;
+    if matches!(tk, TargetKind::Nest) != want_nest {
+        return Err(FormatError::invalid(
+            at(),
+            format!(
+                "`{}` is a {} in the artefacts file {} (line {}), but the joint log's rows are \
+                 given as {word} rows",
+                echo(target),
+                kind_word(tk),
+                escape_path(&a.path),
+                a.target_lines.get(i).copied().unwrap_or(0)
+            ),
+        ));
+    }
+    let log = read_joint_log(path, m.dof())?;
+    let notes = log.check_ranges(path, m)?;
+    if data.observations.len() + log.rows_rad.len() > MAX_ROWS {
+        return Err(too_many_rows(path));
+    }
+    let file = data.files.len();
+    data.files.push(path.to_path_buf());
+    data.formats.push(DataFormat::JointLog);
+    for (q, line) in log.rows_rad.into_iter().zip(log.lines) {
+        data.observations.push(Observation {
+            kind: if want_nest {
+                ObsKind::Nest { target: i }
+            } else {
+                ObsKind::Sphere { target: i }
+            },
+            joints_rad: q,
+        });
+        data.sources.push(RowSource {
+            file,
+            line,
+            label: target.to_string(),
+        });
+    }
+    data.range_notes.extend(notes);
+    Ok(())
 }
 
 /// Whether a header is that of a calibration measurement file ([`crate::measurements`]).
@@ -224,10 +336,17 @@ pub fn add_table(
     m: &Machine,
     a: &ArtefactsFile,
 ) -> Result<(), FormatError> {
+    let mut ranges = JointRangeCheck::new(t.path(), m);
     let (format, rows) = if is_measurement_file(t) {
-        (DataFormat::Measurements, measurement_rows(t, m)?)
+        (
+            DataFormat::Measurements,
+            measurement_rows(t, m, &mut ranges)?,
+        )
     } else {
-        (DataFormat::Identification, ident_rows(t, m, a)?)
+        (
+            DataFormat::Identification,
+            ident_rows(t, m, &mut ranges, a)?,
+        )
     };
     if rows.is_empty() {
         return Err(no_rows(t.path()));
@@ -242,13 +361,18 @@ pub fn add_table(
         data.observations.push(o);
         data.sources.push(RowSource { file, line, label });
     }
+    data.range_notes.extend(ranges.notes());
     Ok(())
 }
 
 type Row = (Observation, usize, String);
 
 /// A measurement file's rows as point rows.
-fn measurement_rows(t: &Table, m: &Machine) -> Result<Vec<Row>, FormatError> {
+fn measurement_rows(
+    t: &Table,
+    m: &Machine,
+    ranges: &mut JointRangeCheck,
+) -> Result<Vec<Row>, FormatError> {
     if m.dof() != 6 {
         return Err(FormatError::invalid(
             Location::file(t.path()).at_line(t.header_line()),
@@ -270,7 +394,7 @@ fn measurement_rows(t: &Table, m: &Machine) -> Result<Vec<Row>, FormatError> {
             .iter()
             .map(|c| t.number(r, *c))
             .collect::<Result<_, _>>()?;
-        check_joint_ranges(t.path(), m, [(deg.as_slice(), r.line)])?;
+        ranges.row(&deg, r.line)?;
         rows.push((
             Observation {
                 kind: ObsKind::Point {
@@ -286,11 +410,16 @@ fn measurement_rows(t: &Table, m: &Machine) -> Result<Vec<Row>, FormatError> {
 }
 
 /// The rows of a file in the identification format.
-fn ident_rows(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<Vec<Row>, FormatError> {
+fn ident_rows(
+    t: &Table,
+    m: &Machine,
+    ranges: &mut JointRangeCheck,
+    a: &ArtefactsFile,
+) -> Result<Vec<Row>, FormatError> {
     let cols = IdentColumns::of(t, m)?;
     t.records()
         .iter()
-        .map(|r| ident_row(t, &cols, r, m, a))
+        .map(|r| ident_row(t, &cols, r, ranges, a))
         .collect()
 }
 
@@ -340,7 +469,7 @@ fn ident_row(
     t: &Columns,
     cols: &IdentColumns,
     r: &Record,
-    m: &Machine,
+    ranges: &mut JointRangeCheck,
     a: &ArtefactsFile,
 ) -> Result<Row, FormatError> {
     let IdentColumns {
@@ -357,7 +486,7 @@ fn ident_row(
             .iter()
             .map(|c| t.number(r, *c))
             .collect::<Result<_, _>>()?;
-        check_joint_ranges(t.path(), m, [(deg.as_slice(), r.line)])?;
+        ranges.row(&deg, r.line)?;
         let obs = match kind {
             "point" => {
                 let Some(xyz) = xyz else {
@@ -645,12 +774,40 @@ mod tests {
         assert!(e.contains("empty field"), "{e}");
         let (e, _) = err(&format!("{H6}point,,0,0,0,0,0,0,1,2,1e9\n"), &m);
         assert!(e.contains("beyond the limit"), "{e}");
-        let (e, loc) = err(&format!("{H6}nest,hole_0,0,0,0,170,0,0,,,\n"), &m);
+        // beyond the declared range: accepted, noted once for the joint with its span
+        let d = parse(
+            &format!(
+                "{H6}nest,hole_0,0,0,0,170,0,0,,,\nnest,hole_0,0,0,0,-20,0,0,,,\n\
+                 nest,hole_0,0,0,0,155.5,0,0,,,\n"
+            ),
+            &m,
+        )
+        .unwrap();
+        assert_eq!(d.observations.len(), 3);
+        assert_eq!(d.range_notes.len(), 1, "{:?}", d.range_notes);
+        let n = &d.range_notes[0];
+        assert_eq!(
+            (n.joint, n.min_deg, n.max_deg, n.declared),
+            (4, -20.0, 170.0, (-150.0, 150.0))
+        );
+        assert_eq!(
+            n.to_string(),
+            "D.csv: joint 4 recorded -20.00..170.00 deg, beyond its declared range \
+             [-150, 150] deg (the machine file's limits are not the robot's?): accepted"
+        );
+        // beyond one turn: refused at the line and column
+        let (e, loc) = err(
+            &format!("{H6}nest,hole_0,0,0,0,170,0,0,,,\nnest,hole_0,0,0,0,0,-400,0,,,\n"),
+            &m,
+        );
         assert_eq!(
             (loc.line, loc.column.as_deref()),
-            (Some(2), Some("theta4_deg"))
+            (Some(3), Some("theta5_deg"))
         );
-        assert!(e.contains("outside the range"), "{e}");
+        assert!(
+            e.contains("joint 5 at -400 deg is outside the range") && e.contains("360 deg"),
+            "{e}"
+        );
         let (e, loc) = err(&format!("{H6}nest,hole_0,0,nan,0,0,0,0,,,\n"), &m);
         assert_eq!(loc.column.as_deref(), Some("theta2_deg"));
         assert!(e.contains("not a finite number"), "{e}");
@@ -703,15 +860,30 @@ mod tests {
             e.contains("machine `7-axis") && e.contains("7 joints"),
             "{e}"
         );
-        let (e, loc) = err(
+        let d = parse(
             &format!(
                 "{}\nda1,A,0,10,0,170,0,10,1,2,3\n",
                 crate::measurements::HEADER.join(",")
             ),
             &romer(),
+        )
+        .unwrap();
+        assert_eq!(
+            d.range_notes
+                .iter()
+                .map(|n| (n.joint, n.max_deg))
+                .collect::<Vec<_>>(),
+            vec![(4, 170.0)]
+        );
+        let (e, loc) = err(
+            &format!(
+                "{}\nda1,A,0,10,0,370,0,10,1,2,3\n",
+                crate::measurements::HEADER.join(",")
+            ),
+            &romer(),
         );
         assert_eq!(loc.column.as_deref(), Some("theta4_deg"));
-        assert!(e.contains("outside the range"), "{e}");
+        assert!(e.contains("out of range"), "{e}");
     }
 
     #[test]
@@ -762,5 +934,136 @@ mod tests {
         let mut bad = obs.clone();
         bad[2].joints_rad.pop();
         assert!(ident_data_to_csv(Path::new("o.csv"), &bad, &a.artefacts, &[], "").is_err());
+    }
+
+    fn joint_log(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn joint_logs_are_nest_or_sphere_rows_of_their_target() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = romer();
+        let a = art();
+        // radians, numpy's savetxt form, blank lines and spaces
+        let log = joint_log(
+            dir.path(),
+            "hole_1.csv",
+            "1.000000000000000000e-01,2.0e-01, 0.3 ,0,0,0\n\n-0.1,0,0,0,0,1.5707963267948966\n",
+        );
+        let mut d = IdentData::default();
+        add_joint_log(&mut d, &log, JointLogKind::Nest, "hole_1", &m, &a).unwrap();
+        add_joint_log(&mut d, &log, JointLogKind::Sphere, "s1", &m, &a).unwrap();
+        assert_eq!(d.formats, vec![DataFormat::JointLog; 2]);
+        assert_eq!(d.observations.len(), 4);
+        assert_eq!(d.observations[0].kind, ObsKind::Nest { target: 1 });
+        assert_eq!(d.observations[3].kind, ObsKind::Sphere { target: 2 });
+        assert_eq!(
+            d.observations[0].joints_rad,
+            vec![0.1, 0.2, 0.3, 0.0, 0.0, 0.0]
+        );
+        let lines: Vec<(usize, usize, &str)> = d
+            .sources
+            .iter()
+            .map(|s| (s.file, s.line, s.label.as_str()))
+            .collect();
+        assert_eq!(
+            lines,
+            vec![
+                (0, 1, "hole_1"),
+                (0, 3, "hole_1"),
+                (1, 1, "s1"),
+                (1, 3, "s1")
+            ]
+        );
+        assert!(d.range_notes.is_empty());
+        // the same angles as a headered degree file give the same rows
+        let mut text = H6.to_string();
+        for o in &d.observations[..2] {
+            let deg: Vec<String> = o
+                .joints_rad
+                .iter()
+                .map(|q| fmt_f64(rad_to_deg(*q)))
+                .collect();
+            text.push_str(&format!("nest,hole_1,{},,,\n", deg.join(",")));
+        }
+        let from_deg = parse(&text, &m).unwrap();
+        for (x, y) in from_deg.observations.iter().zip(&d.observations) {
+            assert_eq!(x.kind, y.kind);
+            for (p, q) in x.joints_rad.iter().zip(&y.joints_rad) {
+                assert!((p - q).abs() <= 4.0 * f64::EPSILON * q.abs(), "{p} {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn joint_log_errors_name_the_place() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = romer();
+        let a = art();
+        let add = |p: &Path, kind, target: &str| {
+            let mut d = IdentData::default();
+            add_joint_log(&mut d, p, kind, target, &m, &a).map(|_| d)
+        };
+        let good = joint_log(dir.path(), "good.csv", "0,0,0,0,0,0\n");
+        let e = add(&good, JointLogKind::Nest, "hole_9").unwrap_err();
+        assert_eq!(e.location().map(|l| l.line), Some(None));
+        let t = e.to_string();
+        assert!(
+            t.contains(
+                "good.csv: the joint log's target `hole_9` is not in the artefacts file \
+                        A.toml (it defines the nests: hole_0, hole_1)"
+            ),
+            "{t}"
+        );
+        let t = add(&good, JointLogKind::Nest, "s1")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            t.contains("`s1` is a sphere in the artefacts file A.toml (line 7)")
+                && t.contains("given as nest rows"),
+            "{t}"
+        );
+        // a wrong joint count: line and column of the first field too many / missing
+        let seven = joint_log(dir.path(), "seven.csv", "0,0,0,0,0,0\n0,0,0,0,0,0,0\n");
+        let e = add(&seven, JointLogKind::Nest, "hole_0").unwrap_err();
+        let loc = e.location().cloned().unwrap();
+        assert_eq!((loc.line, loc.column.as_deref()), (Some(2), Some("7")));
+        assert!(e.to_string().contains("found 7 fields"), "{e}");
+        let five = joint_log(dir.path(), "five.csv", "\n0,0,0,0,0\n");
+        let loc = add(&five, JointLogKind::Nest, "hole_0")
+            .unwrap_err()
+            .location()
+            .cloned()
+            .unwrap();
+        assert_eq!((loc.line, loc.column.as_deref()), (Some(2), Some("6")));
+        // beyond the declared range: noted with the span; beyond one turn: refused
+        let wide = joint_log(dir.path(), "wide.csv", "0,0,0,2.8,0,0\n0,0,0,-0.5,0,0\n");
+        let d = add(&wide, JointLogKind::Nest, "hole_0").unwrap();
+        let n = &d.range_notes;
+        assert_eq!((n.len(), n[0].joint), (1, 4), "{n:?}");
+        assert!(
+            n[0].to_string().contains(
+                "wide.csv: joint 4 recorded -28.65..160.43 deg, beyond its declared range \
+                 [-150, 150] deg"
+            ),
+            "{}",
+            n[0]
+        );
+        let far = joint_log(
+            dir.path(),
+            "far.csv",
+            "0,0,0,0,0,0\n0,0,6.981317007977318,0,0,0\n",
+        );
+        let e = add(&far, JointLogKind::Nest, "hole_0").unwrap_err();
+        let loc = e.location().cloned().unwrap();
+        assert_eq!((loc.line, loc.column.as_deref()), (Some(2), Some("3")));
+        assert!(e.to_string().contains("joint 3 at 6.98"), "{e}");
+        let nan = joint_log(dir.path(), "nan.csv", "0,0,0,0,nan,0\n");
+        let e = add(&nan, JointLogKind::Nest, "hole_0").unwrap_err();
+        let loc = e.location().cloned().unwrap();
+        assert_eq!((loc.line, loc.column.as_deref()), (Some(1), Some("5")));
     }
 }

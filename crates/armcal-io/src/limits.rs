@@ -26,6 +26,12 @@ pub const MAX_COORDINATE_MM: Real = 1e6;
 /// turns of sections 3.1, 3.3, 3.5 end at the +-180 deg limit of a full-turn joint).
 pub const JOINT_RANGE_TOLERANCE_DEG: Real = 0.01;
 
+/// Largest magnitude of a joint angle read from a file, deg: one full turn either way. An
+/// angle beyond its joint's declared range but within this is accepted with a warning (a
+/// URDF's limits are not always the robot's: a Kinova Gen3 lite's joint 6 is recorded at
+/// +-155 deg against +-119.75 deg declared); beyond it the value is not an encoder reading.
+pub const MAX_JOINT_ANGLE_DEG: Real = 360.0;
+
 /// Most data rows of a CSV file, and most points of a NIST `.ds` file: one million (a
 /// calibration has about a hundred points, a sphere log tens; larger batches of poses are
 /// split into several files). Bounds the memory a file can make armcal allocate.

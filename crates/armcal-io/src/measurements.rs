@@ -9,7 +9,7 @@
 //! (deg) and `x_mm, y_mm, z_mm` the probe-ball centre in the reference instrument's frame.
 
 use crate::error::{echo, FormatError, Location};
-use crate::poses::{angles_of, check_joint_ranges};
+use crate::poses::{angles_of, check_joint_ranges, RangeNote};
 use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::calib::{Experiment, Measurement, Posture};
 use armcal::conventions::Real;
@@ -32,8 +32,9 @@ pub const HEADER: [&str; 11] = [
 ];
 
 /// Encoder readings beyond this magnitude are rejected as out of range, deg (a joint turned
-/// more than a full turn either way is not a reading of this procedure).
-pub const MAX_ABS_ANGLE_DEG: Real = 360.0;
+/// more than a full turn either way is not a reading of this procedure): the joint-angle
+/// rule's [`crate::limits::MAX_JOINT_ANGLE_DEG`].
+pub const MAX_ABS_ANGLE_DEG: Real = crate::limits::MAX_JOINT_ANGLE_DEG;
 
 /// Read a measurement file. Errors name the file, line and column.
 pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>, FormatError> {
@@ -42,14 +43,20 @@ pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>, FormatError> {
 }
 
 /// Read a measurement file to be used with machine `m`: [`read_measurements`], and every
-/// angle inside the machine's joint ranges (the joint-angle rule,
-/// [`crate::poses::check_joint_ranges`]).
-pub fn read_measurements_for(path: &Path, m: &Machine) -> Result<Vec<Measurement>, FormatError> {
+/// angle through the joint-angle rule ([`crate::poses::check_joint_ranges`]): the
+/// measurements, and the joints recorded beyond their declared range (accepted).
+///
+/// # Errors
+/// As [`read_measurements`]; an angle beyond one turn, located.
+pub fn read_measurements_for(
+    path: &Path,
+    m: &Machine,
+) -> Result<(Vec<Measurement>, Vec<RangeNote>), FormatError> {
     let t = Table::read(path)?;
     let data = parse_table(&t)?;
     let rows = angles_of(&t, 6)?;
-    check_joint_ranges(path, m, rows.iter().map(|(q, line)| (q.as_slice(), *line)))?;
-    Ok(data)
+    let notes = check_joint_ranges(path, m, rows.iter().map(|(q, line)| (q.as_slice(), *line)))?;
+    Ok((data, notes))
 }
 
 /// Parse an already-read table.

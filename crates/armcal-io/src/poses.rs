@@ -2,21 +2,27 @@
 //! joint of the machine); other columns are kept and passed through to outputs.
 //!
 //! **The joint-angle rule**, one for every file armcal reads angles from (pose files,
-//! sphere logs, measurement files, identification data) and every subcommand:
-//! [`check_joint_ranges`]. Each angle must lie inside its joint's `[min_deg, max_deg]` in the
-//! machine file the angles are used with, widened by [`JOINT_RANGE_TOLERANCE_DEG`] for
-//! encoder noise at a limit; the error names the file, line and column.
-//! Also joint logs as robot software writes them ([`read_headerless_rad`]): no header, one
-//! configuration a line, the joint angles in radians (the MUKCa recordings of a Franka Panda
-//! in `shared/realdata/mukca`).
+//! sphere logs, measurement files, identification data, joint logs, test logs) and every
+//! subcommand: [`JointRangeCheck`] (and [`check_joint_ranges`] on rows in hand). An angle that
+//! is not finite or beyond one turn either way ([`MAX_JOINT_ANGLE_DEG`]) is an error naming
+//! the file, line and column. An angle outside its joint's `[min_deg, max_deg]` in the
+//! machine file, widened by [`JOINT_RANGE_TOLERANCE_DEG`] for encoder noise at a limit, is
+//! **accepted**: the reader returns a [`RangeNote`] per joint and file (the recorded span and
+//! the declared range) for the caller to show, since the limits a URDF declares are not
+//! always the robot's. Planning postures keeps to the declared ranges (the library's).
+//! Also joint logs as robot software writes them ([`read_joint_log`], [`read_headerless_rad`]):
+//! no header, one configuration a line, the joint angles in radians (the MUKCa recordings in
+//! `shared/realdata/mukca`).
 
+use crate::error::escape_path;
 use crate::error::{escape, FormatError, Location};
-use crate::limits::{JOINT_RANGE_TOLERANCE_DEG, MAX_ROWS};
+use crate::limits::{JOINT_RANGE_TOLERANCE_DEG, MAX_JOINT_ANGLE_DEG, MAX_ROWS};
 use crate::table::{fmt_f64, Columns, CsvOut, Table, TableReader};
-use armcal::conventions::{Real, MAX_JOINTS};
+use armcal::conventions::{rad_to_deg, Real, MAX_JOINTS};
 use armcal::machine::Machine;
+use std::fmt;
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The six angle columns of the paper's arm, in order.
 pub const ANGLE_COLUMNS: [&str; 6] = [
@@ -245,37 +251,195 @@ impl<R: Read> PoseReader<R> {
     }
 }
 
-/// The joint-angle rule (see the module documentation): every row of angles (deg, with
-/// its 1-based line in `path`) inside the joint ranges of `m`, widened by
-/// [`JOINT_RANGE_TOLERANCE_DEG`]. The error names the line and the column of the first angle
-/// out of range.
+/// An angle beyond its joint's declared range, accepted (the joint-angle rule of the module
+/// documentation): one per joint and file, whatever the number of rows beyond. Its
+/// [`Display`](fmt::Display) is the warning armcal shows, e.g. `data/front.csv: joint 6
+/// recorded -157.20..152.50 deg, beyond its declared range [-119.75, 119.75] deg (the machine
+/// file's limits are not the robot's?): accepted`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangeNote {
+    /// The file the angles came from.
+    pub path: PathBuf,
+    /// The joint, 1-based.
+    pub joint: usize,
+    /// The smallest angle of this joint over the whole file, deg.
+    pub min_deg: Real,
+    /// The largest, deg.
+    pub max_deg: Real,
+    /// The joint's `[min_deg, max_deg]` in the machine file, deg.
+    pub declared: (Real, Real),
+}
+
+impl fmt::Display for RangeNote {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}: joint {} recorded {:.2}..{:.2} deg, beyond its declared range [{}, {}] deg \
+             (the machine file's limits are not the robot's?): accepted",
+            escape_path(&self.path),
+            self.joint,
+            self.min_deg,
+            self.max_deg,
+            short(self.declared.0),
+            short(self.declared.1)
+        )
+    }
+}
+
+/// A limit for a warning: two decimals at most, trailing zeros dropped (`-150`, `119.75`).
+fn short(deg: Real) -> String {
+    let s = format!("{deg:.2}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
+    }
+}
+
+/// How a file's angles are written, for the messages of [`JointRangeCheck`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AngleColumns {
+    /// Degrees in columns `theta<k>_deg`.
+    Degrees,
+    /// Radians in the 1-based fields of a headerless joint log.
+    Radians,
+}
+
+/// The joint-angle rule over the rows of one file, a row at a time (so a streamed file is
+/// checked as it is read): [`row`](Self::row) refuses an angle that is not finite or beyond
+/// [`MAX_JOINT_ANGLE_DEG`], and keeps each joint's span; [`notes`](Self::notes) gives a
+/// [`RangeNote`] for each joint that went beyond its declared range (and the tolerance).
+///
+/// ```
+/// use armcal_io::poses::JointRangeCheck;
+/// let m = armcal_io::machine_toml::read_machine(std::path::Path::new(concat!(
+///     env!("CARGO_MANIFEST_DIR"), "/../../machines/romer-infinite-2.0.toml")))?;
+/// let mut c = JointRangeCheck::new(std::path::Path::new("log.csv"), &m);
+/// c.row(&[0.0, 0.0, 0.0, 160.0, 0.0, 0.0], 2)?; // joint 4: [-150, 150] deg
+/// c.row(&[0.0, 0.0, 0.0, -10.0, 0.0, 0.0], 3)?;
+/// assert!(c.row(&[0.0, 0.0, 0.0, 400.0, 0.0, 0.0], 4).is_err());
+/// let n = c.notes();
+/// assert_eq!((n.len(), n[0].joint, n[0].min_deg, n[0].max_deg), (1, 4, -10.0, 160.0));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct JointRangeCheck {
+    path: PathBuf,
+    machine: String,
+    declared: Vec<(Real, Real)>,
+    span: Vec<(Real, Real)>,
+    beyond: Vec<bool>,
+    columns: AngleColumns,
+}
+
+impl JointRangeCheck {
+    /// The rule for the degree columns `theta<k>_deg` of `path`, with machine `m`.
+    pub fn new(path: &Path, m: &Machine) -> Self {
+        let declared: Vec<(Real, Real)> = m.links().iter().map(|l| l.range_deg()).collect();
+        JointRangeCheck {
+            path: path.to_path_buf(),
+            machine: m.name().to_string(),
+            span: vec![(Real::INFINITY, Real::NEG_INFINITY); declared.len()],
+            beyond: vec![false; declared.len()],
+            declared,
+            columns: AngleColumns::Degrees,
+        }
+    }
+
+    /// The rule for a headerless joint log in radians ([`read_joint_log`]): the same, the
+    /// messages naming the 1-based field and the angle in radians too. The rows are still
+    /// given to [`row`](Self::row) in degrees.
+    pub fn for_joint_log(path: &Path, m: &Machine) -> Self {
+        JointRangeCheck {
+            columns: AngleColumns::Radians,
+            ..JointRangeCheck::new(path, m)
+        }
+    }
+
+    /// Check one row of angles (deg) on 1-based `line`.
+    ///
+    /// # Errors
+    /// [`FormatError::Invalid`] at the line and column of the first angle that is not finite
+    /// or beyond [`MAX_JOINT_ANGLE_DEG`] in magnitude.
+    pub fn row(&mut self, q_deg: &[Real], line: usize) -> Result<(), FormatError> {
+        let tol = JOINT_RANGE_TOLERANCE_DEG;
+        for (k, angle) in q_deg.iter().enumerate() {
+            let Some(&(lo, hi)) = self.declared.get(k) else {
+                break;
+            };
+            let angle = *angle;
+            if !angle.is_finite() || angle.abs() > MAX_JOINT_ANGLE_DEG {
+                return Err(self.refused(k, angle, line));
+            }
+            let s = &mut self.span[k];
+            s.0 = s.0.min(angle);
+            s.1 = s.1.max(angle);
+            if angle < lo - tol || angle > hi + tol {
+                self.beyond[k] = true;
+            }
+        }
+        Ok(())
+    }
+
+    fn refused(&self, k: usize, angle: Real, line: usize) -> FormatError {
+        let (lo, hi) = self.declared[k];
+        let (column, value) = match self.columns {
+            AngleColumns::Degrees => (angle_column(k + 1), format!("{angle} deg")),
+            AngleColumns::Radians => (
+                (k + 1).to_string(),
+                format!("{} rad ({angle} deg)", angle.to_radians()),
+            ),
+        };
+        FormatError::invalid(
+            Location::file(&self.path).at_line(line).at_column(column),
+            if angle.is_finite() {
+                format!(
+                    "joint {} at {value} is outside the range [{}, {}] deg of machine `{}` and \
+                     beyond one turn: angles beyond a joint's range are accepted (with a \
+                     warning) up to |angle| <= {MAX_JOINT_ANGLE_DEG} deg, not beyond",
+                    k + 1,
+                    tidy(lo),
+                    tidy(hi),
+                    escape(&self.machine)
+                )
+            } else {
+                format!("joint {} at {value} is not a finite angle", k + 1)
+            },
+        )
+    }
+
+    /// The joints whose angles went beyond their declared range (by more than
+    /// [`JOINT_RANGE_TOLERANCE_DEG`]), each with its span over every row checked.
+    pub fn notes(&self) -> Vec<RangeNote> {
+        (0..self.declared.len())
+            .filter(|k| self.beyond[*k])
+            .map(|k| RangeNote {
+                path: self.path.clone(),
+                joint: k + 1,
+                min_deg: self.span[k].0,
+                max_deg: self.span[k].1,
+                declared: self.declared[k],
+            })
+            .collect()
+    }
+}
+
+/// The joint-angle rule (see the module documentation) on rows in hand: every row of angles
+/// (deg, with its 1-based line in `path`) through one [`JointRangeCheck`].
+///
+/// # Errors
+/// The line and column of the first angle that is not finite or beyond one turn.
 pub fn check_joint_ranges<'a>(
     path: &Path,
     m: &Machine,
     rows: impl IntoIterator<Item = (&'a [Real], usize)>,
-) -> Result<(), FormatError> {
+) -> Result<Vec<RangeNote>, FormatError> {
+    let mut c = JointRangeCheck::new(path, m);
     for (q, line) in rows {
-        for (k, (angle, link)) in q.iter().zip(m.links()).enumerate() {
-            let (lo, hi) = link.range_deg();
-            let tol = JOINT_RANGE_TOLERANCE_DEG;
-            if angle.is_nan() || *angle < lo - tol || *angle > hi + tol {
-                return Err(FormatError::invalid(
-                    Location::file(path)
-                        .at_line(line)
-                        .at_column(angle_column(k + 1)),
-                    format!(
-                        "joint {} at {angle} deg is outside the range [{}, {}] deg of \
-                         machine `{}` (by more than the {tol} deg allowed for encoder noise)",
-                        k + 1,
-                        tidy(lo),
-                        tidy(hi),
-                        escape(m.name())
-                    ),
-                ));
-            }
-        }
+        c.row(q, line)?;
     }
-    Ok(())
+    Ok(c.notes())
 }
 
 /// A range limit as the machine file wrote it: the degree/radian round trip's last-bit
@@ -285,8 +449,12 @@ fn tidy(deg: Real) -> String {
 }
 
 impl PoseFile {
-    /// Check every pose against the machine's joint ranges ([`check_joint_ranges`]).
-    pub fn check_ranges(&self, path: &Path, m: &Machine) -> Result<(), FormatError> {
+    /// Check every pose against the machine's joint ranges ([`check_joint_ranges`]): the
+    /// joints beyond their declared range, accepted.
+    ///
+    /// # Errors
+    /// An angle that is not finite or beyond one turn, located.
+    pub fn check_ranges(&self, path: &Path, m: &Machine) -> Result<Vec<RangeNote>, FormatError> {
         check_joint_ranges(
             path,
             m,
@@ -360,11 +528,52 @@ pub fn poses_to_csv(
     w.into_bytes()
 }
 
+/// A headerless joint log as read ([`read_joint_log`]): the configurations and the line of
+/// each.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct JointLog {
+    /// Joint angles, **radians**, one row per configuration, joint 1 first.
+    pub rows_rad: Vec<Vec<Real>>,
+    /// 1-based line of each row in the file.
+    pub lines: Vec<usize>,
+}
+
+impl JointLog {
+    /// The joint-angle rule ([`JointRangeCheck::for_joint_log`]) on every row: the joints
+    /// beyond their declared range, accepted.
+    ///
+    /// # Errors
+    /// An angle beyond one turn, at its line and 1-based field.
+    pub fn check_ranges(&self, path: &Path, m: &Machine) -> Result<Vec<RangeNote>, FormatError> {
+        let mut c = JointRangeCheck::for_joint_log(path, m);
+        let mut deg = Vec::with_capacity(m.dof());
+        for (q, line) in self.rows_rad.iter().zip(&self.lines) {
+            deg.clear();
+            deg.extend(q.iter().map(|v| rad_to_deg(*v)));
+            c.row(&deg, *line)?;
+        }
+        Ok(c.notes())
+    }
+}
+
 /// Read a headerless joint log: one configuration a line, exactly `dof` comma-separated
 /// finite numbers, **radians**, joint 1 first (as numpy's `savetxt(..., delimiter=",")`
-/// writes them). Blank lines and lines starting with `#` are skipped; a UTF-8 byte-order
-/// mark at the start is accepted; at most [`MAX_ROWS`] configurations. Every error names the
-/// file, the line and the 1-based field.
+/// writes them); whitespace around a value is allowed. Blank lines and lines starting with
+/// `#` are skipped; a UTF-8 byte-order mark at the start is accepted; at most [`MAX_ROWS`]
+/// configurations. Every error names the file, the line and the 1-based field. The joint
+/// ranges are not checked here: [`JointLog::check_ranges`].
+///
+/// ```no_run
+/// let log = armcal_io::poses::read_joint_log(std::path::Path::new("hole_0.csv"), 7)?;
+/// assert_eq!((log.rows_rad[0].len(), log.lines[0]), (7, 1));
+/// # Ok::<(), armcal_io::FormatError>(())
+/// ```
+pub fn read_joint_log(path: &Path, dof: usize) -> Result<JointLog, FormatError> {
+    let text = crate::error::read_text(path)?;
+    parse_joint_log(path, &text, dof)
+}
+
+/// [`read_joint_log`] without the lines: the configurations, radians.
 ///
 /// ```no_run
 /// let q = armcal_io::poses::read_headerless_rad(std::path::Path::new("hole_0.csv"), 7)?;
@@ -372,8 +581,7 @@ pub fn poses_to_csv(
 /// # Ok::<(), armcal_io::FormatError>(())
 /// ```
 pub fn read_headerless_rad(path: &Path, dof: usize) -> Result<Vec<Vec<Real>>, FormatError> {
-    let text = crate::error::read_text(path)?;
-    parse_headerless_rad(path, &text, dof)
+    Ok(read_joint_log(path, dof)?.rows_rad)
 }
 
 /// [`read_headerless_rad`] on text; `path` is used only in messages.
@@ -382,9 +590,14 @@ pub fn parse_headerless_rad(
     text: &str,
     dof: usize,
 ) -> Result<Vec<Vec<Real>>, FormatError> {
+    Ok(parse_joint_log(path, text, dof)?.rows_rad)
+}
+
+/// [`read_joint_log`] on text; `path` is used only in messages.
+pub fn parse_joint_log(path: &Path, text: &str, dof: usize) -> Result<JointLog, FormatError> {
     // a UTF-8 byte-order mark is accepted, as in every text format (issue 10)
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut rows = Vec::new();
+    let mut log = JointLog::default();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let t = raw.trim();
@@ -392,7 +605,7 @@ pub fn parse_headerless_rad(
             continue;
         }
         let at = || Location::file(path).at_line(line);
-        if rows.len() == MAX_ROWS {
+        if log.lines.len() == MAX_ROWS {
             return Err(FormatError::invalid(
                 at(),
                 format!(
@@ -401,7 +614,7 @@ pub fn parse_headerless_rad(
                 ),
             ));
         }
-        if rows.is_empty()
+        if log.lines.is_empty()
             && t.chars()
                 .any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
         {
@@ -419,8 +632,9 @@ pub fn parse_headerless_rad(
         }
         let fields: Vec<&str> = t.split(',').map(str::trim).collect();
         if fields.len() != dof {
+            // the column of the first field too many, or of the first one missing
             return Err(FormatError::invalid(
-                at(),
+                at().at_column((fields.len().min(dof) + 1).to_string()),
                 format!(
                     "expected {dof} joint angles in radians separated by commas, found {} \
                      field{}",
@@ -441,15 +655,16 @@ pub fn parse_headerless_rad(
                 }
             }
         }
-        rows.push(q);
+        log.rows_rad.push(q);
+        log.lines.push(line);
     }
-    if rows.is_empty() {
+    if log.lines.is_empty() {
         return Err(FormatError::invalid(
             Location::file(path),
             "the file holds no joint angles",
         ));
     }
-    Ok(rows)
+    Ok(log)
 }
 
 fn shorten(t: &str) -> String {
@@ -549,5 +764,100 @@ mod tests {
         assert_eq!(loc.line, None);
         let e = read_headerless_rad(Path::new("/nonexistent/log.csv"), 3).unwrap_err();
         assert!(matches!(e, FormatError::Io { .. }));
+    }
+
+    fn romer() -> Machine {
+        crate::machine_toml::read_machine(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../machines/romer-infinite-2.0.toml"),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn beyond_the_declared_range_is_noted_once_per_joint_with_the_files_span() {
+        let m = romer(); // joint 4: [-150, 150], joint 5: [-180, 180], joint 6: [-88.02, 124.38]
+        let p = Path::new("data/front.csv");
+        let rows: Vec<(Vec<Real>, usize)> = vec![
+            (vec![0.0, 0.0, 0.0, 151.0, 0.0, 0.0], 2),
+            (vec![0.0, 0.0, 0.0, -12.5, 0.0, 180.25], 3),
+            (vec![0.0, 0.0, 0.0, 160.25, 0.0, -200.0], 4),
+            (vec![0.0, 0.0, 0.0, 155.0, 0.0, 0.0], 5),
+            // 180.01: within the tolerance, no note for joint 5
+            (vec![0.0, 0.0, 0.0, 0.0, 180.01, 0.0], 6),
+        ];
+        let notes =
+            check_joint_ranges(p, &m, rows.iter().map(|(q, l)| (q.as_slice(), *l))).unwrap();
+        let brief: Vec<(usize, Real, Real)> = notes
+            .iter()
+            .map(|n| (n.joint, n.min_deg, n.max_deg))
+            .collect();
+        assert_eq!(brief, vec![(4, -12.5, 160.25), (6, -200.0, 180.25)]);
+        assert_eq!(
+            notes[0].to_string(),
+            "data/front.csv: joint 4 recorded -12.50..160.25 deg, beyond its declared range \
+             [-150, 150] deg (the machine file's limits are not the robot's?): accepted"
+        );
+        assert!(notes[1].to_string().contains(
+            "joint 6 recorded -200.00..180.25 deg, beyond its declared range [-88.02, 124.38] deg"
+        ));
+        assert_eq!(
+            [
+                short(-119.748179182),
+                short(150.0),
+                short(-0.001),
+                short(0.5)
+            ],
+            ["-119.75", "150", "0", "0.5"]
+        );
+        // inside the ranges (and the tolerance): no note
+        let inside = [(&[0.0, 0.0, 0.0, 150.005, 0.0, -88.025][..], 2)];
+        assert!(check_joint_ranges(p, &m, inside).unwrap().is_empty());
+    }
+
+    #[test]
+    fn beyond_one_turn_and_not_finite_are_refused_where_they_are() {
+        let m = romer();
+        let p = Path::new("q.csv");
+        let e = |q: &[Real], line| {
+            let e = check_joint_ranges(p, &m, [(q, line)]).unwrap_err();
+            (e.to_string(), e.location().cloned().unwrap())
+        };
+        let (t, loc) = e(&[0.0, 400.0, 0.0, 0.0, 0.0, 0.0], 7);
+        assert_eq!(
+            (loc.line, loc.column.as_deref()),
+            (Some(7), Some("theta2_deg"))
+        );
+        assert!(
+            t.contains("joint 2 at 400 deg is outside the range [-100, 100] deg of machine")
+                && t.contains("|angle| <= 360 deg"),
+            "{t}"
+        );
+        // exactly one turn is still an angle
+        let turn = [(&[360.0, 0.0, 0.0, 0.0, 0.0, -360.0][..], 2)];
+        assert_eq!(
+            check_joint_ranges(p, &m, turn).map(|n| n.len()).ok(),
+            Some(2)
+        );
+        let (t, loc) = e(&[0.0, 0.0, 0.0, 0.0, Real::NAN, 0.0], 3);
+        assert_eq!(loc.column.as_deref(), Some("theta5_deg"));
+        assert!(
+            t.contains("joint 5 at NaN deg is not a finite angle"),
+            "{t}"
+        );
+        let (_, loc) = e(&[Real::NEG_INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0], 4);
+        assert_eq!(
+            (loc.line, loc.column.as_deref()),
+            (Some(4), Some("theta1_deg"))
+        );
+        // a joint log: the field and the radians
+        let log = parse_joint_log(p, "0,0,0,0,0,0\n\n0,-7,0,0,0,0\n", 6).unwrap();
+        assert_eq!(log.lines, vec![1, 3]);
+        let err = log.check_ranges(p, &m).unwrap_err();
+        let loc = err.location().cloned().unwrap();
+        assert_eq!((loc.line, loc.column.as_deref()), (Some(3), Some("2")));
+        assert!(
+            err.to_string().contains("joint 2 at -7 rad (-401.07"),
+            "{err}"
+        );
     }
 }

@@ -9,14 +9,16 @@
 //!   whole number (empty: 1); other tests ignore it;
 //! * `target`: a nest or sphere of the artefacts file (`e_uni`, `volumetric`: the end of the
 //!   length that row measures);
-//! * the encoder angles, degrees, inside the machine's joint ranges.
+//! * the encoder angles, degrees, by the joint-angle rule ([`crate::poses::JointRangeCheck`]:
+//!   beyond a joint's declared range accepted and noted in [`TestLog::range_notes`], beyond one
+//!   turn refused).
 //!
 //! A specification is a TOML table of limits, mm: `p_form_mm = 0.02`, any of
 //! [`armcal::standards::FIGURE_NAMES`]; a figure passes when `|figure| <= limit`.
 
 use crate::artefacts::ArtefactsFile;
 use crate::error::{echo, escape_path, FormatError, Location};
-use crate::poses::{angle_columns, angle_indices, check_joint_ranges};
+use crate::poses::{angle_columns, angle_indices, JointRangeCheck, RangeNote};
 use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::Artefacts;
@@ -35,6 +37,8 @@ pub struct TestLog {
     pub rows: Vec<TestRow>,
     /// The line of each row.
     pub lines: Vec<usize>,
+    /// The joints recorded beyond their declared range (accepted), one per joint.
+    pub range_notes: Vec<RangeNote>,
 }
 
 impl TestLog {
@@ -78,7 +82,9 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
     let mut log = TestLog {
         rows: Vec::with_capacity(t.records().len()),
         lines: Vec::with_capacity(t.records().len()),
+        range_notes: Vec::new(),
     };
+    let mut ranges = JointRangeCheck::new(t.path(), m);
     let codes = TestKind::ALL.map(TestKind::code).join(", ");
     for r in t.records() {
         let code = t.text(r, ck);
@@ -106,7 +112,7 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
             .iter()
             .map(|c| t.number(r, *c))
             .collect::<Result<_, _>>()?;
-        check_joint_ranges(t.path(), m, [(deg.as_slice(), r.line)])?;
+        ranges.row(&deg, r.line)?;
         log.rows.push(TestRow {
             test,
             position,
@@ -122,6 +128,7 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
             "the file has a header but no rows",
         ));
     }
+    log.range_notes = ranges.notes();
     Ok(log)
 }
 
@@ -517,6 +524,21 @@ mod tests {
             "{e}"
         );
         assert!(parse(HEAD).unwrap_err().to_string().contains("no rows"));
+        // beyond joint 2's declared +-100 deg: accepted, noted once with the file's span
+        let log = parse(&format!(
+            "{HEAD}spat,1,1,n0,0,130,0,0,0,0,0\nspat,1,2,n0,0,-5,0,0,0,0,0\n\
+             spat,1,3,n0,0,101,0,0,0,0,0\n"
+        ))
+        .expect("accepted");
+        let n: Vec<(usize, f64, f64)> = log
+            .range_notes
+            .iter()
+            .map(|n| (n.joint, n.min_deg, n.max_deg))
+            .collect();
+        assert_eq!(n, vec![(2, -5.0, 130.0)]);
+        assert!(log.range_notes[0]
+            .to_string()
+            .starts_with("log.csv: joint 2 recorded -5.00..130.00 deg, beyond its declared range [-100, 100] deg"));
     }
 
     #[test]

@@ -1366,7 +1366,8 @@ fn calibrate(
     if noise.is_some() && method == "paper" {
         return Err(bad("noise weights apply to method `model` only"));
     }
-    let data = read_measurements_for(&measurements, nominal).map_err(err)?;
+    // angles beyond a joint's declared range are accepted; their notes are not shown here
+    let (data, _range_notes) = read_measurements_for(&measurements, nominal).map_err(err)?;
     let from_data = |e: CalibError| {
         to_py(anyhow::Error::new(e).context(format!(
             "{}: cannot calibrate `{}` from these measurements",

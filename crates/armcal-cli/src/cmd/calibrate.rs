@@ -34,7 +34,8 @@ pub fn run(a: CalibrateArgs, t: &mut Term) -> anyhow::Result<()> {
     }
     let nominal = read_machine(&a.machine)?;
     let truth = a.truth.as_ref().map(|t| read_machine(t)).transpose()?;
-    let data = read_measurements_for(&a.data, &nominal)?;
+    let (data, range_notes) = read_measurements_for(&a.data, &nominal)?;
+    super::ident_input::range_warnings(t, &range_notes);
     let from_data = |e: CalibError| {
         anyhow::Error::new(e).context(format!(
             "{}: cannot calibrate `{}` from these measurements",

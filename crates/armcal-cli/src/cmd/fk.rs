@@ -62,6 +62,7 @@ fn stream_to_file(
     let mut q_rad: Vec<f64> = Vec::with_capacity(BLOCK_POSES * dof);
     let mut pts = vec![[0.0; 3]; BLOCK_POSES];
     let mut count = 0usize;
+    let mut ranges = poses::JointRangeCheck::new(angles, m);
     loop {
         block.clear();
         while block.len() < BLOCK_POSES {
@@ -73,11 +74,9 @@ fn stream_to_file(
         if block.is_empty() {
             break;
         }
-        poses::check_joint_ranges(
-            angles,
-            m,
-            block.iter().map(|p| (p.joints_deg.as_slice(), p.line)),
-        )?;
+        for p in &block {
+            ranges.row(&p.joints_deg, p.line)?;
+        }
         q_rad.clear();
         q_rad.extend(
             block
@@ -111,6 +110,7 @@ fn stream_to_file(
     }
     outs.set_stream(stream)?;
     outs.commit()?;
+    super::ident_input::range_warnings(t, &ranges.notes());
     t.line(format!(
         "armcal fk: {count} poses of `{}` -> {} (full precision)",
         name(m.name()),
@@ -130,7 +130,8 @@ fn stream_to_file(
 /// read by a person when it is short).
 fn table_to_terminal(angles: &Path, m: &Machine, t: &mut Term) -> anyhow::Result<()> {
     let file = poses::read_poses(angles, m.dof())?;
-    file.check_ranges(angles, m)?;
+    let range_notes = file.check_ranges(angles, m)?;
+    super::ident_input::range_warnings(t, &range_notes);
     let chain = Chain::new(m);
     let q_rad: Vec<f64> = file
         .joints_deg

@@ -1,7 +1,7 @@
 //! `armcal identify` (every geometric parameter from nest, sphere, length and reference-point
 //! data) and `armcal simulate-artefacts` (such data from a virtual arm).
 
-use super::{name, shown};
+use super::{ident_input, name, shown};
 use crate::args::{IdentifyArgs, SimulateArtefactsArgs, UsageError};
 use crate::report::{e, f, v3, TextTable};
 use crate::term::Term;
@@ -11,7 +11,7 @@ use armcal::identify::{
     identify, IdentifyError, IdentifyOptions, NoiseModel, ObsKind, ParamSelection,
 };
 use armcal_io::artefacts::read_artefacts;
-use armcal_io::ident_data::{ident_data_to_csv, read_ident_data};
+use armcal_io::ident_data::ident_data_to_csv;
 use armcal_io::ident_result::{IdentInputs, IdentResult, ParamJson};
 use armcal_io::machine_toml::{machine_to_toml, read_machine};
 use armcal_io::output::{ensure_finite, Outputs};
@@ -34,34 +34,11 @@ fn file_list(paths: &[PathBuf]) -> String {
         .join(", ")
 }
 
-/// Refuse a data file given twice (its rows would count double).
-fn refuse_repeated(paths: &[PathBuf]) -> Result<(), UsageError> {
-    let ids: Vec<Option<PathBuf>> = paths
-        .iter()
-        .map(|p| std::fs::canonicalize(p).ok())
-        .collect();
-    for (i, a) in ids.iter().enumerate() {
-        if let Some(a) = a {
-            if let Some(j) = ids[..i].iter().position(|b| b.as_ref() == Some(a)) {
-                return Err(UsageError(format!(
-                    "--data {} is the same file as --data {}: each file's rows would count \
-                     twice",
-                    shown(&paths[i]),
-                    shown(&paths[j])
-                )));
-            }
-        }
-    }
-    Ok(())
-}
-
 pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
     let mut outs = Outputs::new(a.out.overwrite);
     outs.input("--machine", &a.machine);
     outs.input("--artefacts", &a.artefacts);
-    for d in &a.data {
-        outs.input("--data", d);
-    }
+    ident_input::declare(&mut outs, &a.input);
     let result_slot = outs.output("--output", &a.output)?;
     let machine_slot = outs.optional("--write-machine", a.write_machine.as_deref())?;
     let noise = match (a.instrument_noise_mm, a.encoder_noise_arcsec) {
@@ -79,13 +56,12 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
         )
         .into());
     }
-    refuse_repeated(&a.data)?;
 
     let nominal = read_machine(&a.machine)?;
     let params = ParamSelection::parse(&a.params, nominal.dof())
         .map_err(|m| UsageError(format!("--params: {m}")))?;
     let art = read_artefacts(&a.artefacts)?;
-    let data = read_ident_data(&a.data, &nominal, &art)?;
+    let data = ident_input::load(&a.input, &nominal, &art, t)?;
 
     let bar =
         (a.monte_carlo >= PROGRESS_MIN_TRIALS && std::io::stderr().is_terminal()).then(|| {
@@ -118,7 +94,7 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
         anyhow::Error::new(err).context(format!(
             "cannot identify `{}` from {} (artefacts {})",
             name(nominal.name()),
-            file_list(&a.data),
+            file_list(&data.files),
             shown(&a.artefacts)
         ))
     })?;
@@ -162,7 +138,7 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
          Residual RMS {:.3e} mm; uncertainties in the result file {}.",
         shown(&a.machine),
         name(nominal.name()),
-        file_list(&a.data),
+        file_list(&data.files),
         data.observations.len(),
         shown(&a.artefacts),
         name(&a.params),
@@ -177,7 +153,7 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
         }
     }
     let toml = machine_to_toml(&corrected, &header);
-    let result = IdentResult::new(IdentInputs {
+    let mut result = IdentResult::new(IdentInputs {
         nominal: &nominal,
         artefacts: &art,
         data: &data,
@@ -186,7 +162,13 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
         monte_carlo_trials: a.monte_carlo,
         corrected_machine: toml.clone(),
     });
+    // the joint ranges' warnings in the result too (the terminal has them on standard error)
+    let own_warnings = result.warnings.len();
+    result
+        .warnings
+        .extend(data.range_notes.iter().map(ToString::to_string));
     outs.set(result_slot, result.to_json(&a.output)?);
+    result.warnings.truncate(own_warnings);
     outs.set_optional(machine_slot, || toml.into_bytes());
     // every file is written before the terminal hears of it
     outs.commit()?;
@@ -472,7 +454,7 @@ pub fn simulate(a: SimulateArtefactsArgs, t: &mut Term) -> anyhow::Result<()> {
         .iter()
         .map(|o| o.joints_rad.iter().map(|q| rad_to_deg(*q)).collect())
         .collect();
-    if let Err(err) = check_joint_ranges(
+    match check_joint_ranges(
         Path::new(&a.output),
         &truth,
         // the rows follow the comment and the header
@@ -480,10 +462,18 @@ pub fn simulate(a: SimulateArtefactsArgs, t: &mut Term) -> anyhow::Result<()> {
             .map(Vec::as_slice)
             .zip(comment.lines().count() + 2..),
     ) {
-        t.line(format!(
-            "warning: an encoder reading lies outside its joint's range by more than the \
-             tolerance (the encoder noise), so reading this file will refuse it: {err}"
-        ));
+        Ok(notes) => {
+            for n in notes {
+                t.line(format!(
+                    "warning: the encoder noise takes a reading beyond its joint's range, so \
+                     reading this file will warn: {n}"
+                ));
+            }
+        }
+        Err(err) => t.line(format!(
+            "warning: an encoder reading is beyond one turn, so reading this file will refuse \
+             it: {err}"
+        )),
     }
     Ok(())
 }

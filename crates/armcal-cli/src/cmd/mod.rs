@@ -5,6 +5,7 @@
 mod calibrate;
 mod fit;
 mod fk;
+mod ident_input;
 mod identify;
 mod import;
 mod paper_check;

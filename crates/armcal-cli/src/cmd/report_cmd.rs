@@ -8,7 +8,7 @@ use armcal_io::error::{FormatError, Location};
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::parse_machine;
 use armcal_io::output::Outputs;
-use armcal_io::poses::angles_of;
+use armcal_io::poses::{angles_of, check_joint_ranges};
 use armcal_io::report_html::{render_report, utc_date_time, Coverage, ReportMeta, TestDoc};
 use armcal_io::table::Table;
 
@@ -69,7 +69,12 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
                 shown(p),
                 format!("{} rows", table.records().len()),
             ));
-            for (q, _) in angles_of(&table, m.dof())? {
+            // the joint-angle rule: beyond one turn refused, beyond the range a warning
+            let rows = angles_of(&table, m.dof())?;
+            let notes =
+                check_joint_ranges(p, &m, rows.iter().map(|(q, line)| (q.as_slice(), *line)))?;
+            super::ident_input::range_warnings(t, &notes);
+            for (q, _) in rows {
                 for (j, v) in joints.iter_mut().zip(q) {
                     j.1.push(v);
                 }

@@ -81,7 +81,8 @@ pub fn verify(a: VerifyArgs, t: &mut Term) -> anyhow::Result<()> {
         None => None,
     };
     let log = read_poses(&a.points, nominal.dof())?;
-    log.check_ranges(&a.points, &nominal)?;
+    let range_notes = log.check_ranges(&a.points, &nominal)?;
+    super::ident_input::range_warnings(t, &range_notes);
     let q: Vec<Vec<f64>> = log
         .joints_deg
         .iter()

@@ -45,6 +45,7 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
     let art = read_artefacts(&a.artefacts)?;
     let spec = a.spec.as_deref().map(read_spec).transpose()?;
     let log = read_test_log(&a.log, &m, &art)?;
+    super::ident_input::range_warnings(t, &log.range_notes);
     let suite = a.suite.suite();
     let used = suite_rows(&log, &a.log, suite)?;
     let f = evaluate_log(&m, &art, &log, &a.log, suite)?;
