@@ -684,6 +684,19 @@ pub struct IdentifyArgs {
     /// Seed of the Monte Carlo and of the postures the uncertainties are evaluated at.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Down-weight rows beyond the screening threshold (Huber weights) instead of refusing
+    /// the run.
+    #[arg(long)]
+    pub robust: bool,
+    /// The prior: multiply every parameter's tolerance by this and keep it (the tolerances
+    /// are link lengths 1 mm, zero offsets 0.5 deg, twists 0.2 deg, probe 2 mm, base 100 mm
+    /// and 10 deg). Without it the scale is estimated from the data (evidence maximisation).
+    #[arg(long, value_parser = parse_prior_scale)]
+    pub prior_scale: Option<f64>,
+    /// The prior tolerance of one parameter, NAME=TOL (mm for lengths, deg for angles), e.g.
+    /// b_4=5 or dalpha_2=0.05; repeatable. Names as in the result (without the unit).
+    #[arg(long = "prior", value_name = "NAME=TOL")]
+    pub prior: Vec<String>,
     /// The result (JSON).
     #[arg(long)]
     pub output: PathBuf,
@@ -862,6 +875,20 @@ pub struct SimulateTestArgs {
     /// Output options.
     #[command(flatten)]
     pub out: OutputFlags,
+}
+
+/// A prior scale: a positive number from 1e-3 to 1e3.
+fn parse_prior_scale(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| {
+        format!(
+            "`{}` is not a number",
+            s.chars().take(40).collect::<String>()
+        )
+    })?;
+    if !(v.is_finite() && (1e-3..=1e3).contains(&v)) {
+        return Err("the prior scale must lie between 0.001 and 1000".into());
+    }
+    Ok(v)
 }
 
 #[cfg(test)]

@@ -242,6 +242,7 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
             | IdentifyError::Machine(_) => 2,
             IdentifyError::NotConverged { .. }
             | IdentifyError::Implausible { .. }
+            | IdentifyError::BadRows(_)
             | IdentifyError::NothingIdentifiable(_)
             | IdentifyError::Ik(_) => 1,
         });

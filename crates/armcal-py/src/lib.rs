@@ -878,6 +878,8 @@ fn identify(
     let opts = IdentifyOptions {
         params: selection,
         noise,
+        prior: armcal::identify::PriorOptions::default(),
+        robust: false,
         monte_carlo,
         seed,
         progress: None,

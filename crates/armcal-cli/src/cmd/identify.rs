@@ -8,8 +8,9 @@ use crate::term::Term;
 use armcal::conventions::rad_to_deg;
 use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
 use armcal::identify::{
-    identify, IdentifyError, IdentifyOptions, NoiseModel, ObsKind, ParamSelection,
+    identify, IdentifyError, IdentifyOptions, NoiseModel, ObsKind, ParamSelection, PriorOptions,
 };
+use armcal::kinematics::Param;
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::ident_data::ident_data_to_csv;
 use armcal_io::ident_result::{IdentInputs, IdentResult, ParamJson};
@@ -32,6 +33,97 @@ fn file_list(paths: &[PathBuf]) -> String {
         .map(|p| shown(p))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// The prior of `--prior-scale` and `--prior NAME=TOL`.
+fn prior_options(a: &IdentifyArgs, dof: usize) -> Result<PriorOptions, UsageError> {
+    let mut p = PriorOptions {
+        scale: a.prior_scale.unwrap_or(1.0),
+        estimate_scale: a.prior_scale.is_none(),
+        ..PriorOptions::default()
+    };
+    for spec in &a.prior {
+        let shown_spec: String = spec.chars().take(60).collect();
+        let (name, tol) = spec.split_once('=').ok_or_else(|| {
+            UsageError(format!(
+                "--prior `{shown_spec}`: expected NAME=TOL, e.g. b_4=5"
+            ))
+        })?;
+        let name = name.trim();
+        let param = Param::all(dof)
+            .into_iter()
+            .find(|q| {
+                let n = q.name();
+                let bare = n
+                    .strip_suffix("_mm")
+                    .or_else(|| n.strip_suffix("_rad"))
+                    .unwrap_or(&n);
+                bare == name || n == name
+            })
+            .ok_or_else(|| {
+                UsageError(format!(
+                    "--prior `{shown_spec}`: no parameter `{name}` on a {dof}-joint machine \
+                     (names as in the result: b_4, dalpha_2, theta_offset_3, tip_x, base_tz)"
+                ))
+            })?;
+        let tol: f64 = tol.trim().parse().map_err(|_| {
+            UsageError(format!(
+                "--prior `{shown_spec}`: the tolerance is not a number"
+            ))
+        })?;
+        let limit = if param.is_angle() { 180.0 } else { 1000.0 };
+        if !(tol.is_finite() && tol > 0.0 && tol <= limit) {
+            return Err(UsageError(format!(
+                "--prior `{shown_spec}`: the tolerance must be a positive number of {} (at \
+                 most {limit})",
+                if param.is_angle() { "deg" } else { "mm" }
+            )));
+        }
+        p.overrides.push((param, tol));
+    }
+    Ok(p)
+}
+
+/// The screening's refusal, each row by its file and line.
+fn bad_rows_message(
+    rows: &[armcal::identify::BadRow],
+    data: &armcal_io::ident_data::IdentData,
+    art: &armcal::identify::Artefacts,
+) -> String {
+    let target_name = |t: usize| art.targets.get(t).map_or("?", |t| t.name.as_str());
+    let mut lines = Vec::new();
+    for b in rows.iter().take(10) {
+        let at = match data.sources.get(b.index) {
+            Some(s) => format!(
+                "line {} of {}",
+                s.line,
+                data.files.get(s.file).map_or("?".to_string(), |p| shown(p))
+            ),
+            None => format!("row {}", b.index + 1),
+        };
+        let mut s = format!(
+            "{at}: residual {:.3} mm ({:.1} sigma of its kind)",
+            b.residual_mm, b.standardized
+        );
+        if let (Some(own), Some(t), Some(d)) = (b.target, b.better_target, b.better_mm) {
+            s.push_str(&format!(
+                "; it fits {} to {d:.3} mm and {} to {:.3} mm: mislabelled?",
+                name(target_name(t)),
+                name(target_name(own)),
+                b.residual_mm
+            ));
+        }
+        lines.push(s);
+    }
+    if rows.len() > 10 {
+        lines.push(format!("... and {} more", rows.len() - 10));
+    }
+    format!(
+        "{} row(s) lie beyond the screening threshold (outliers or mislabelled rows): {}. \
+         Check them and remove them, or give --robust to down-weight them",
+        rows.len(),
+        lines.join("; ")
+    )
 }
 
 pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
@@ -82,6 +174,8 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
     let opts = IdentifyOptions {
         params,
         noise,
+        prior: prior_options(&a, nominal.dof())?,
+        robust: a.robust,
         monte_carlo: a.monte_carlo,
         seed: a.seed,
         progress: bar.as_ref().map(|_| &tick as &(dyn Fn() + Sync)),
@@ -91,7 +185,13 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
         b.finish_and_clear();
     }
     let id = outcome.map_err(|err: IdentifyError| {
-        anyhow::Error::new(err).context(format!(
+        let err = match err {
+            IdentifyError::BadRows(rows) => {
+                anyhow::anyhow!(bad_rows_message(&rows, &data, &art.artefacts))
+            }
+            other => anyhow::Error::new(other),
+        };
+        err.context(format!(
             "cannot identify `{}` from {} (artefacts {})",
             name(nominal.name()),
             file_list(&data.files),

@@ -197,6 +197,9 @@ pub struct NoiseReport {
     pub covariance_scale: Real,
     /// Solutions made to estimate the noise.
     pub rounds: usize,
+    /// The scale of the prior's tolerances the solution used (estimated from the data unless
+    /// fixed by the options).
+    pub prior_scale: Real,
 }
 
 /// A row the screening found beyond its threshold.

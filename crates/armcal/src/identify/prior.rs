@@ -53,6 +53,8 @@ pub struct PriorOptions {
     pub base_deg: Real,
     /// Every tolerance is multiplied by this (1: the defaults as stated).
     pub scale: Real,
+    /// Estimate the scale from the data (evidence maximisation), starting from `scale`.
+    pub estimate_scale: bool,
     /// Tolerances of single parameters (mm for lengths, deg for angles), before `scale`.
     pub overrides: Vec<(Param, Real)>,
 }
@@ -67,6 +69,7 @@ impl Default for PriorOptions {
             base_mm: 100.0,
             base_deg: 10.0,
             scale: 1.0,
+            estimate_scale: true,
             overrides: Vec::new(),
         }
     }

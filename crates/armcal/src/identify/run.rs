@@ -783,6 +783,8 @@ const NOISE_REL_TOL: Real = 0.01;
 /// The least noise a data kind is estimated at, mm (noise-free data: the residuals are
 /// round-off, and the rows then weigh 1e9 per mm, far above any prior).
 const NOISE_FLOOR_MM: Real = 1e-9;
+/// The prior's estimated scale stays within this factor of the stated one.
+const PRIOR_SCALE_RANGE: Real = 10.0;
 /// The noise the estimate starts from, mm.
 const NOISE_START_MM: Real = 0.01;
 /// A data kind with less redundancy than this (its rows barely outnumber what they alone
@@ -899,58 +901,107 @@ fn weighted_solution<'a>(
         setup.r0,
         setup.has_instrument,
     );
-    if let Some(n) = &opts.noise {
-        base.set_noise(n)?;
-        let solved = solve_stage(setup, &setup.init, &base.weights, &opts.prior)?;
-        let (fits, _) = group_fits(&solved)?;
-        let report = noise_report(true, [n.instrument_mm; 3], n.encoder_arcsec, &fits, 1);
-        return Ok((solved, report));
-    }
     // from a small noise: the first solution follows the data (the prior only decides what
     // they do not see), and the estimate then grows to what the residuals show (from a large
     // one, a kind whose rows the first solution fits badly would be judged noisy and
     // down-weighted for good)
-    let mut sigma = [NOISE_START_MM; 3];
+    let mut sigma = match &opts.noise {
+        Some(n) => [n.instrument_mm; 3],
+        None => [NOISE_START_MM; 3],
+    };
+    let mut prior = opts.prior.clone();
     let mut init = setup.init.clone();
     let mut round = 0;
     loop {
         round += 1;
-        base.set_kind_noise(sigma, 0.0)?;
-        let solved = solve_stage(setup, &init, &base.weights, &opts.prior)?;
+        match &opts.noise {
+            Some(n) => base.set_noise(n)?,
+            None => base.set_kind_noise(sigma, 0.0)?,
+        }
+        let solved = solve_stage(setup, &init, &base.weights, &prior)?;
         let (fits, _) = group_fits(&solved)?;
-        // the new estimate: per kind its own, or the pooled one where it has too little
-        // redundancy of its own
-        let (mut ss_all, mut red_all) = (0.0, 0.0);
-        for k in 0..3 {
-            if fits[k].n > 0 && fits[k].redundancy() >= MIN_REDUNDANCY {
-                ss_all += fits[k].ss * sigma[k].powi(2);
-                red_all += fits[k].redundancy();
-            }
-        }
-        let pooled = (red_all > 0.0).then(|| (ss_all / red_all).sqrt());
-        let mut next = sigma;
-        for k in 0..3 {
-            if fits[k].n == 0 {
-                continue;
-            }
-            let own = (fits[k].redundancy() >= MIN_REDUNDANCY)
-                .then(|| (fits[k].ss * sigma[k].powi(2) / fits[k].redundancy()).sqrt());
-            if let Some(s) = own.or(pooled) {
-                next[k] = s.max(NOISE_FLOOR_MM);
-            }
-        }
-        let stands = (0..3).all(|k| {
+        let next = if opts.noise.is_some() {
+            sigma
+        } else {
+            next_noise(&fits, sigma)
+        };
+        let noise_stands = (0..3).all(|k| {
             fits[k].n == 0
                 || (next[k] - sigma[k]).abs() <= NOISE_REL_TOL * sigma[k]
                 || (next[k] <= NOISE_FLOOR_MM && sigma[k] <= NOISE_FLOOR_MM)
         });
-        if stands || round >= NOISE_ROUNDS {
-            let report = noise_report(false, sigma, 0.0, &fits, round);
+        let next_scale = if opts.prior.estimate_scale {
+            next_prior_scale(&solved, &fits, prior.scale, opts.prior.scale)
+        } else {
+            prior.scale
+        };
+        let prior_stands = (next_scale - prior.scale).abs() <= NOISE_REL_TOL * prior.scale;
+        if (noise_stands && prior_stands) || round >= NOISE_ROUNDS {
+            let mut report = noise_report(
+                opts.noise.is_some(),
+                sigma,
+                opts.noise.map_or(0.0, |n| n.encoder_arcsec),
+                &fits,
+                round,
+            );
+            report.prior_scale = prior.scale;
             return Ok((solved, report));
         }
         sigma = next;
+        prior.scale = next_scale;
         init = solved.problem.state(&solved.sol.x)?;
     }
+}
+
+/// The next noise estimate of each data kind: its own, or the pooled one where it has too
+/// little redundancy of its own.
+fn next_noise(fits: &[GroupFit; 4], sigma: [Real; 3]) -> [Real; 3] {
+    let (mut ss_all, mut red_all) = (0.0, 0.0);
+    for k in 0..3 {
+        if fits[k].n > 0 && fits[k].redundancy() >= MIN_REDUNDANCY {
+            ss_all += fits[k].ss * sigma[k].powi(2);
+            red_all += fits[k].redundancy();
+        }
+    }
+    let pooled = (red_all > 0.0).then(|| (ss_all / red_all).sqrt());
+    let mut next = sigma;
+    for k in 0..3 {
+        if fits[k].n == 0 {
+            continue;
+        }
+        let own = (fits[k].redundancy() >= MIN_REDUNDANCY)
+            .then(|| (fits[k].ss * sigma[k].powi(2) / fits[k].redundancy()).sqrt());
+        if let Some(s) = own.or(pooled) {
+            next[k] = s.max(NOISE_FLOOR_MM);
+        }
+    }
+    next
+}
+
+/// The prior's strength from the data (evidence maximisation, MacKay 1992): the tolerances'
+/// common scale `s` such that `s^2 = sum ((x_p - nominal_p) / tol_p)^2 / gamma`, where
+/// `gamma = n_p - tr(H^-1 P)` counts the parameters the data determine (each counts by how
+/// far the data narrow it). The parameters the data see well say how far a built arm departs
+/// from its drawing; the prior of those they barely see is scaled to match. Kept within
+/// [`PRIOR_SCALE_RANGE`] of the stated scale, and unchanged when the data determine fewer
+/// than two parameters.
+fn next_prior_scale(solved: &Solved<'_>, fits: &[GroupFit; 4], scale: Real, stated: Real) -> Real {
+    let n_free = solved.problem.free.len() as Real;
+    let n_prior = solved.prior.inv_tol.iter().filter(|w| **w > 0.0).count() as Real;
+    let tr_data: Real = fits.iter().map(|f| f.trace).sum();
+    let tr_prior = n_free - tr_data;
+    let gamma = n_prior - tr_prior;
+    let m = solved.sol.residuals.len() - n_prior as usize;
+    let ss: Real = solved
+        .sol
+        .residuals
+        .rows(m, n_prior as usize)
+        .norm_squared();
+    if gamma < 2.0 || !ss.is_finite() {
+        return scale;
+    }
+    let next = scale * (ss / gamma).sqrt();
+    next.clamp(stated / PRIOR_SCALE_RANGE, stated * PRIOR_SCALE_RANGE)
 }
 
 /// The noise report of a solution weighted by `sigma` (per kind, mm).
@@ -989,6 +1040,7 @@ fn noise_report(
         chi2_per_dof,
         covariance_scale: if given && far { chi2_per_dof } else { 1.0 },
         rounds,
+        prior_scale: 1.0,
     }
 }
 
