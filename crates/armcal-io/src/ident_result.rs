@@ -36,6 +36,13 @@
 //! * `noise`: `{instrument_mm, encoder_arcsec}` or `null` (unweighted);
 //!   `monte_carlo_trials` (0: none).
 //! * `warnings`; `corrected_machine`: the identified machine as a machine file (TOML text).
+//! * `covariance`: `{names, matrix_mm_rad}`, the covariance of the free unknowns (mm and
+//!   rad), `names` in the matrix's order (the `params` names of the unknowns not held:
+//!   machine parameters, target centres, instrument pose), `matrix_mm_rad` its rows; what a
+//!   lab propagates to its own task (`armcal validate` takes the machine parameters' block).
+//!   Absent in results written before this key existed. A document whose covariance is not
+//!   square, finite and symmetric, or names an unknown twice or one that is not a free
+//!   unknown of `params`, is refused when read.
 
 use crate::artefacts::{kind_word, ArtefactsFile};
 use crate::calib_result::PoseJson;
@@ -43,8 +50,11 @@ use crate::error::{FormatError, Location};
 use crate::ident_data::IdentData;
 use crate::output::ensure_finite;
 use armcal::conventions::rad_to_deg;
+use armcal::identify::validate::ParamCovariance;
 use armcal::identify::{DataKind, Identification, NoiseModel, TargetKind, Unknown};
+use armcal::kinematics::Param;
 use armcal::machine::Machine;
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -200,6 +210,15 @@ pub struct NoiseJson {
     pub encoder_arcsec: f64,
 }
 
+/// The covariance of the free unknowns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CovarianceJson {
+    /// The unknowns' names, in the matrix's order.
+    pub names: Vec<String>,
+    /// The matrix, row by row, mm and rad.
+    pub matrix_mm_rad: Vec<Vec<f64>>,
+}
+
 /// An identification result; see the module documentation for the keys.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IdentResult {
@@ -258,6 +277,9 @@ pub struct IdentResult {
     pub warnings: Vec<String>,
     /// The identified machine (TOML text).
     pub corrected_machine: String,
+    /// The covariance of the free unknowns (`None` in results written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<CovarianceJson>,
 }
 
 /// What an identification result is made from.
@@ -455,6 +477,12 @@ impl IdentResult {
             monte_carlo_trials: i.monte_carlo_trials,
             warnings: id.warnings.clone(),
             corrected_machine: i.corrected_machine,
+            covariance: Some(CovarianceJson {
+                names: id.free.iter().map(|u| u.name(a)).collect(),
+                matrix_mm_rad: (0..id.covariance.nrows())
+                    .map(|r| id.covariance.row(r).iter().copied().collect())
+                    .collect(),
+            }),
         }
     }
 
@@ -518,6 +546,157 @@ impl IdentResult {
         if let Some(n) = &self.noise {
             check("noise", &[n.instrument_mm, n.encoder_arcsec])?;
         }
+        if let Some(c) = &self.covariance {
+            for (r, row) in c.matrix_mm_rad.iter().enumerate() {
+                let name = c.names.get(r).map_or("?", String::as_str);
+                check(&format!("the covariance row of {name}"), row)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The covariance's block of the machine parameters of a `dof`-joint machine, in its
+    /// order (target-centre and instrument unknowns left out: their marginal is the block);
+    /// `None` for a result without a covariance. `path` is used only in messages.
+    ///
+    /// # Errors
+    /// [`FormatError::Invalid`] (exit code 2) when the result was made for a machine of
+    /// another joint count, when the covariance names an unknown that is neither a parameter
+    /// of such a machine nor a target or instrument unknown of the result, or when it is not
+    /// a covariance ([`check_covariance`]).
+    pub fn machine_covariance(
+        &self,
+        path: &Path,
+        dof: usize,
+    ) -> Result<Option<ParamCovariance>, FormatError> {
+        let Some(c) = &self.covariance else {
+            return Ok(None);
+        };
+        let loc = || Location::file(path);
+        if self.dof != dof {
+            return Err(FormatError::invalid(
+                loc(),
+                format!(
+                    "the result is of a {}-joint machine, the machine judged has {dof} joints",
+                    self.dof
+                ),
+            ));
+        }
+        self.check_covariance(path)?;
+        let all = Param::all(dof);
+        let mut idx = Vec::new();
+        let mut params = Vec::new();
+        for (i, n) in c.names.iter().enumerate() {
+            if let Some(p) = all.iter().find(|p| p.name() == *n) {
+                idx.push(i);
+                params.push(*p);
+                continue;
+            }
+            let other = self
+                .params
+                .iter()
+                .any(|p| p.name == *n && p.group != "machine");
+            if !other {
+                return Err(FormatError::invalid(
+                    loc(),
+                    format!(
+                        "covariance: `{}` is not a parameter of a {dof}-joint machine (such as \
+                         theta_offset_1_rad, d_1_mm, dalpha_1_rad, tip_x_mm, base_tx_mm) nor a \
+                         target or instrument unknown of the result",
+                        crate::error::echo(n)
+                    ),
+                ));
+            }
+        }
+        let m = &c.matrix_mm_rad;
+        let block = DMatrix::from_fn(idx.len(), idx.len(), |a, b| m[idx[a]][idx[b]]);
+        ParamCovariance::new(params, block)
+            .map(Some)
+            .map_err(|e| FormatError::invalid(loc(), format!("covariance: {e}")))
+    }
+
+    /// Check the covariance's form: as many names as rows, each row as long, every entry
+    /// finite, the matrix symmetric (to [`armcal::identify::validate::SYMMETRY_TOL`] of
+    /// `sqrt(C_ii C_jj)`) with a non-negative diagonal, each name once and the name of a free
+    /// unknown of `params`. `path` is used only in messages.
+    ///
+    /// # Errors
+    /// [`FormatError::Invalid`] (exit code 2) naming the rule and the entry.
+    pub fn check_covariance(&self, path: &Path) -> Result<(), FormatError> {
+        self.check_covariance_at(&Location::file(path))
+    }
+
+    fn check_covariance_at(&self, loc: &Location) -> Result<(), FormatError> {
+        let Some(c) = &self.covariance else {
+            return Ok(());
+        };
+        let err = |m: String| FormatError::invalid(loc.clone(), format!("covariance: {m}"));
+        let n = c.names.len();
+        if c.matrix_mm_rad.len() != n {
+            return Err(err(format!(
+                "{} names but {} rows in matrix_mm_rad: the matrix must be square, one row and \
+                 column per name",
+                n,
+                c.matrix_mm_rad.len()
+            )));
+        }
+        for (r, row) in c.matrix_mm_rad.iter().enumerate() {
+            if row.len() != n {
+                return Err(err(format!(
+                    "row {} ({}) of matrix_mm_rad has {} values for {n} names: the matrix must \
+                     be square",
+                    r + 1,
+                    crate::error::echo(&c.names[r]),
+                    row.len()
+                )));
+            }
+        }
+        for (i, name) in c.names.iter().enumerate() {
+            if c.names[..i].contains(name) {
+                return Err(err(format!(
+                    "`{}` is named twice",
+                    crate::error::echo(name)
+                )));
+            }
+            if !self.params.iter().any(|p| p.name == *name && !p.held) {
+                return Err(err(format!(
+                    "`{}` is not a free unknown of the result's params",
+                    crate::error::echo(name)
+                )));
+            }
+        }
+        let m = &c.matrix_mm_rad;
+        let tol = armcal::identify::validate::SYMMETRY_TOL;
+        for (i, row) in m.iter().enumerate() {
+            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+                return Err(err(format!(
+                    "the entry of {} and {} is not finite",
+                    crate::error::echo(&c.names[i]),
+                    crate::error::echo(&c.names[j])
+                )));
+            }
+            if row[i] < 0.0 {
+                return Err(err(format!(
+                    "the variance of {} is negative ({})",
+                    crate::error::echo(&c.names[i]),
+                    row[i]
+                )));
+            }
+        }
+        for i in 0..n {
+            for j in 0..i {
+                if (m[i][j] - m[j][i]).abs() > tol * (m[i][i] * m[j][j]).sqrt() {
+                    return Err(err(format!(
+                        "the matrix is not symmetric: the entry of {} and {} is {} one way and \
+                         {} the other",
+                        crate::error::echo(&c.names[i]),
+                        crate::error::echo(&c.names[j]),
+                        m[i][j],
+                        m[j][i]
+                    )));
+                }
+            }
+        }
         Ok(())
     }
 
@@ -549,17 +728,25 @@ pub fn read_ident_result(path: &Path) -> Result<IdentResult, FormatError> {
     parse_ident_result(path, &text)
 }
 
-/// [`read_ident_result`] on text; `path` is used only in messages.
+/// [`read_ident_result`] on text; `path` is used only in messages. The covariance's form is
+/// checked ([`IdentResult::check_covariance`]; an error names the line of its key).
 pub fn parse_ident_result(path: &Path, text: &str) -> Result<IdentResult, FormatError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    serde_json::from_str(text).map_err(|e| {
+    let r: IdentResult = serde_json::from_str(text).map_err(|e| {
         FormatError::invalid(
             Location::file(path)
                 .at_line(e.line())
                 .at_column(e.column().to_string()),
             format!("not an identification result: {e}"),
         )
-    })
+    })?;
+    // the key is the document's last (a warning's text may hold the word too)
+    let mut loc = Location::file(path);
+    if let Some(at) = text.rfind("\"covariance\"") {
+        loc = loc.at_line(text[..at].matches('\n').count() + 1);
+    }
+    r.check_covariance_at(&loc)?;
+    Ok(r)
 }
 
 #[cfg(test)]
@@ -609,6 +796,21 @@ mod tests {
                     change: 0.0,
                     std: None,
                     held: true,
+                    monte_carlo: None,
+                    nominal_deg: None,
+                    value_deg: None,
+                    change_deg: None,
+                    std_deg: None,
+                },
+                ParamJson {
+                    name: "nest_h_x_mm".into(),
+                    group: "target".into(),
+                    unit: "mm".into(),
+                    nominal: 1.0,
+                    value: 1.0,
+                    change: 0.0,
+                    std: Some(1e-3),
+                    held: false,
                     monte_carlo: None,
                     nominal_deg: None,
                     value_deg: None,
@@ -667,7 +869,99 @@ mod tests {
             monte_carlo_trials: 0,
             warnings: vec![],
             corrected_machine: "name = \"arm\"\n".into(),
+            covariance: Some(CovarianceJson {
+                names: vec!["theta_offset_1_rad".into(), "nest_h_x_mm".into()],
+                matrix_mm_rad: vec![vec![1e-12, 1e-10], vec![1e-10, 1e-6]],
+            }),
         }
+    }
+
+    #[test]
+    fn covariance_round_trip_and_machine_block() {
+        let r = sample();
+        let p = Path::new("r.json");
+        let text = String::from_utf8(r.to_json(p).unwrap()).unwrap();
+        let back = parse_ident_result(p, &text).unwrap();
+        assert_eq!(back, r);
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["covariance"]["names"][1], "nest_h_x_mm");
+        assert_eq!(v["covariance"]["matrix_mm_rad"][1][1], 1e-6);
+        // the machine block: the target's row and column left out
+        let c = back.machine_covariance(p, 6).unwrap().unwrap();
+        assert_eq!(
+            c.params(),
+            &[Param::Link(0, armcal::kinematics::LinkParam::ThetaOffset)]
+        );
+        assert_eq!(c.matrix()[(0, 0)], 1e-12);
+        // a result without a covariance (written before the key existed) reads, without one
+        let mut old = v.clone();
+        old.as_object_mut().unwrap().remove("covariance");
+        let old = parse_ident_result(p, &old.to_string()).unwrap();
+        assert!(old.covariance.is_none());
+        assert!(old.machine_covariance(p, 6).unwrap().is_none());
+        // another machine's joint count
+        let e = back.machine_covariance(p, 7).unwrap_err().to_string();
+        assert!(
+            e.contains("6-joint machine") && e.contains("7 joints"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_malformed_covariance_is_refused() {
+        let p = Path::new("r.json");
+        let refused = |f: &dyn Fn(&mut CovarianceJson), want: &str| {
+            let mut r = sample();
+            f(r.covariance.as_mut().unwrap());
+            let text = serde_json::to_string_pretty(&r).unwrap();
+            let e = parse_ident_result(p, &text).unwrap_err();
+            assert!(matches!(e, FormatError::Invalid { .. }), "{e:?}");
+            let e = e.to_string();
+            assert!(e.contains(want) && e.contains("covariance"), "{want}: {e}");
+            // the line of the key
+            let line = text[..text.rfind("\"covariance\"").unwrap()]
+                .matches('\n')
+                .count()
+                + 1;
+            assert!(e.contains(&format!("r.json, line {line}")), "{e}");
+        };
+        refused(
+            &|c| {
+                c.matrix_mm_rad.pop();
+            },
+            "square",
+        );
+        refused(&|c| c.matrix_mm_rad[1].push(0.0), "square");
+        refused(&|c| c.matrix_mm_rad[0][1] = 3e-10, "not symmetric");
+        refused(&|c| c.matrix_mm_rad[1][1] = -1e-6, "negative");
+        refused(&|c| c.names[1] = "theta_offset_1_rad".into(), "named twice");
+        refused(&|c| c.names[1] = "d_1_mm".into(), "not a free unknown");
+        // JSON has no NaN: a non-finite entry is refused by the writer (exit 1) and by the
+        // form check of a document built in memory
+        let mut r = sample();
+        r.covariance.as_mut().unwrap().matrix_mm_rad[0][0] = f64::NAN;
+        assert!(matches!(r.to_json(p), Err(FormatError::NotFinite { .. })));
+        let e = r.check_covariance(p).unwrap_err().to_string();
+        assert!(e.contains("not finite"), "{e}");
+        // a name that is neither the machine's nor the result's: not this machine's result
+        let mut r = sample();
+        r.covariance.as_mut().unwrap().names[0] = "theta_offset_9_rad".into();
+        r.params[0].name = "theta_offset_9_rad".into();
+        let e = r.machine_covariance(p, 6).unwrap_err().to_string();
+        assert!(
+            e.contains("`theta_offset_9_rad` is not a parameter of a 6-joint machine"),
+            "{e}"
+        );
+        // a correlation beyond 1
+        let mut r = sample();
+        let c = r.covariance.as_mut().unwrap();
+        c.matrix_mm_rad[0][1] = 1e-8;
+        c.matrix_mm_rad[1][0] = 1e-8;
+        r.params[2].group = "machine".into();
+        r.params[2].name = "d_2_mm".into();
+        c.names[1] = "d_2_mm".into();
+        let e = r.machine_covariance(p, 6).unwrap_err().to_string();
+        assert!(e.contains("exceeds the product"), "{e}");
     }
 
     #[test]
