@@ -184,7 +184,9 @@ fn noise_free_identification_recovers_the_arm() {
     ] {
         assert!(raw.get(key).is_some(), "key {key}");
     }
-    assert!(raw["instrument"].is_null() && raw["noise"].is_null() && raw["chi2_per_dof"].is_null());
+    // no noise model given: the noise is estimated, so chi2/dof is 1 by construction
+    assert!(raw["instrument"].is_null() && raw["noise"].is_null());
+    assert!(raw["chi2_per_dof"].as_f64().is_some_and(f64::is_finite));
     let r = read_ident_result(&result).unwrap();
     assert_eq!(r.dof, 7);
     assert_eq!(r.data.rows, 150);

@@ -17,9 +17,9 @@ use armcal::identify::model::Unknown;
 use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
 use armcal::identify::{
     identify, Artefacts, Identification, IdentifyError, IdentifyOptions, Length, NoiseModel,
-    ObsKind, Observation, ParamSelection, Target, TargetKind,
+    ObsKind, Observation, ParamSelection, PriorOptions, Target, TargetKind,
 };
-use armcal::kinematics::{param_value, with_param, Chain};
+use armcal::kinematics::{param_value, with_param, Chain, Param};
 use armcal::machine::{Machine, Pose};
 use armcal_io::machine_toml::read_machine;
 use nalgebra::Vector3;
@@ -357,6 +357,189 @@ fn nests_without_a_length_leave_the_scale_unseen() {
         "{:#?}",
         id.unidentifiable
     );
+    // only the scale is held beyond the rigid placement: one length, and the data (exact to
+    // the simulator's 1e-9 mm) are fitted to round-off
+    let gauge: Vec<&str> = id
+        .params
+        .iter()
+        .filter(|p| p.held && p.unknown.is_machine())
+        .map(|p| p.name.as_str())
+        .filter(|n| !n.starts_with("base_") && *n != "theta_offset_1_rad" && *n != "d_1_mm")
+        .collect();
+    assert_eq!(gauge.len(), 1, "{gauge:?}");
+    assert!(id.residual_rms_mm < 1e-7, "{}", id.residual_rms_mm);
+    // the scale aside, the arm is found: the identified arm scaled to the truth's size
+    // predicts the truth's points to round-off
+    let held = gauge[0];
+    let p = id.params.iter().find(|p| p.name == held).expect("held");
+    let true_value = param_value(&truth, machine_param(&p.unknown));
+    let k = true_value / p.value;
+    let scaled = scale_lengths(&id.machine, k);
+    let err = prediction_error_mm(&scaled, &truth);
+    assert!(err < 1e-5, "{held}: {err} mm");
+}
+
+/// The machine parameter of an unknown.
+fn machine_param(u: &Unknown) -> Param {
+    match u {
+        Unknown::Machine(p) => *p,
+        _ => panic!("not a machine parameter"),
+    }
+}
+
+/// Every length of a machine multiplied by `k` (the overall scale).
+fn scale_lengths(m: &Machine, k: f64) -> Machine {
+    let mut out = m.clone();
+    for p in ParamSelection::all(m.dof()).params() {
+        if !p.is_angle() {
+            out = with_param(&out, *p, param_value(m, *p) * k).expect("valid");
+        }
+    }
+    out
+}
+
+/// Issue 18, item 2: the same noise-free data from 25 starts perturbed by up to ten times the
+/// typical errors (lengths 1 to 5 mm, angles 0.1 to 1 deg) give the same held set, the same
+/// words (their numbers aside) and the same predictions to 1e-6 mm, and no perfect fit is
+/// refused. On the ROMER and the 7-axis arm.
+#[test]
+fn the_gauge_and_the_predictions_do_not_depend_on_the_start() {
+    // the words without their numbers (coefficients differ in their last digits)
+    let strip = |w: &String| -> String {
+        let s: String = w
+            .chars()
+            .filter(|c| !c.is_ascii_digit() && *c != '.' && *c != '-' && *c != '+')
+            .collect();
+        s.split_whitespace().collect::<Vec<_>>().join(" ")
+    };
+    for nominal in [romer(), arm7()] {
+        let truth = with_errors(&nominal);
+        let data = simulate(&truth, Kind::Nests, 24, None, 17);
+        let (_, unknown) = artefacts(Kind::Nests);
+        let mut first: Option<(Vec<String>, Vec<String>, Machine)> = None;
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        for start in 0..25 {
+            let mut m = nominal.clone();
+            for p in ParamSelection::all(nominal.dof()).params() {
+                let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+                let d = if p.is_angle() {
+                    rng.random_range(0.1..1.0_f64).to_radians()
+                } else {
+                    rng.random_range(1.0..5.0)
+                };
+                m = with_param(&m, *p, param_value(&m, *p) + sign * d).expect("valid");
+            }
+            let id = identify(&m, &unknown, &data, &IdentifyOptions::all(nominal.dof()))
+                .unwrap_or_else(|e| panic!("{} start {start}: {e}", nominal.name()));
+            let err = prediction_error_mm(&id.machine, &truth);
+            assert!(err < 1e-6, "{} start {start}: {err} mm", nominal.name());
+            let held = held_names(&id);
+            let words: Vec<String> = id.unidentifiable.iter().map(strip).collect();
+            match &first {
+                None => first = Some((held, words, id.machine.clone())),
+                Some((h0, w0, m0)) => {
+                    assert_eq!(&held, h0, "{} start {start}", nominal.name());
+                    assert_eq!(&words, w0, "{} start {start}", nominal.name());
+                    // the two identified arms predict the same points
+                    let e = prediction_error_mm(&id.machine, m0);
+                    assert!(e < 1e-6, "{} start {start}: {e} mm apart", nominal.name());
+                }
+            }
+        }
+    }
+}
+
+/// Issue 18, item 1: a parameter the data do not see stays at nominal with its prior's
+/// uncertainty, and one they see well does not move measurably with its prior (a tolerance
+/// ten times tighter or looser changes it by far less than its uncertainty).
+#[test]
+fn the_prior_decides_only_what_the_data_do_not_see() {
+    let nominal = arm7();
+    let truth = with_errors(&nominal);
+    let noise = NoiseModel {
+        instrument_mm: 0.005,
+        encoder_arcsec: 0.0,
+    };
+    let data = simulate(&truth, Kind::Nests, 24, Some(noise), 23);
+    let (_, unknown) = artefacts(Kind::Nests);
+    let with_scale = |s: f64| IdentifyOptions {
+        prior: PriorOptions {
+            scale: s,
+            estimate_scale: false,
+            ..PriorOptions::default()
+        },
+        ..IdentifyOptions::all(7)
+    };
+    let id = identify(&nominal, &unknown, &data, &with_scale(1.0)).expect("identify");
+    // unseen: a pair of parameters the data see only as a combination `x_p + k x_h` (two
+    // offsets along one line). The posterior mode splits the combination's change by the
+    // prior variances, `dh = k tol_h^2 / tol_p^2 dp`, and the std of `h` is that of the split,
+    // `tol_h tol_p / sqrt(tol_p^2 + k^2 tol_h^2)` (the data fix the sum to micrometres)
+    let report = |u: &Unknown| id.params.iter().find(|p| p.unknown == *u).expect("param");
+    let mut pairs = 0;
+    // how often an unknown enters a combination (as held or partner): a pair whose members
+    // enter no other is isolated
+    let count = |u: &Unknown| {
+        id.held
+            .iter()
+            .filter(|h| h.unknown == *u || h.named_partners().iter().any(|(p, _)| p == u))
+            .count()
+    };
+    for h in &id.held {
+        let named = h.named_partners();
+        let [(pu, k)] = named.as_slice() else {
+            continue;
+        };
+        if !(h.unknown.is_machine() && pu.is_machine()) || count(&h.unknown) != 1 || count(pu) != 1
+        {
+            continue;
+        }
+        let (rh, rp) = (report(&h.unknown), report(pu));
+        let (th, tp) = (rh.prior_std.expect("prior"), rp.prior_std.expect("prior"));
+        let (dh, dp) = (rh.value - rh.nominal, rp.value - rp.nominal);
+        let want = k * th * th / (tp * tp) * dp;
+        assert!(
+            (dh - want).abs() < 0.02 * want.abs() + 1e-4,
+            "{} {dh} vs {want} ({} {dp})",
+            rh.name,
+            rp.name
+        );
+        let s_want = th * tp / (tp * tp + k * k * th * th).sqrt();
+        let s = rh.std.expect("free");
+        assert!(
+            (s - s_want).abs() < 0.02 * s_want,
+            "{}: std {s} vs {s_want}",
+            rh.name
+        );
+        pairs += 1;
+    }
+    assert!(pairs >= 3, "{pairs} pairs: {:#?}", id.held);
+    // a parameter the data see well: a prior ten times tighter or looser moves it by less
+    // than a tenth of its uncertainty
+    let tight = identify(&nominal, &unknown, &data, &with_scale(0.1)).expect("tight");
+    let loose = identify(&nominal, &unknown, &data, &with_scale(10.0)).expect("loose");
+    for name in ["a_2_mm", "dalpha_3_rad", "theta_offset_4_rad"] {
+        let get = |i: &Identification| {
+            i.params
+                .iter()
+                .find(|p| p.name == name)
+                .map(|p| (p.value, p.std.unwrap_or(f64::NAN)))
+                .expect("param")
+        };
+        let (v, s) = get(&id);
+        for other in [&tight, &loose] {
+            let (w, _) = get(other);
+            assert!((w - v).abs() < 0.1 * s, "{name}: {v} vs {w} (std {s})");
+        }
+        // and it is seen: its uncertainty is far below its prior's
+        let t = id
+            .params
+            .iter()
+            .find(|p| p.name == name)
+            .and_then(|p| p.prior_std)
+            .expect("prior");
+        assert!(s < 0.1 * t, "{name}: std {s} prior {t}");
+    }
 }
 
 /// A joint that never moves leaves its zero offset unseen, and the warning says so.
@@ -563,7 +746,10 @@ fn bad_data_is_a_clear_error() {
         .collect();
     match identify(&nominal, &unknown, &one, &opts) {
         Err(IdentifyError::BadData(m)) => {
-            assert!(m.contains("nest2") && m.contains("1 row"), "{m}")
+            assert!(
+                m.contains("nest2") && m.contains("1 distinct posture"),
+                "{m}"
+            )
         }
         other => panic!("{other:?}"),
     }

@@ -29,8 +29,9 @@ use nalgebra::{DMatrix, DVector};
 pub const IDENT_TOL: Real = 1e-6;
 
 /// Coefficients below this (in scaled units) are not named in a combination: a partner that
-/// takes up less than 1 % of the held unknown's effect is a second-order coupling.
-pub const NAME_TOL: Real = 1e-2;
+/// takes up less than 10 % of the held unknown's effect is a second-order coupling (and
+/// naming it would make the words flip with a start's round-off near the threshold).
+pub const NAME_TOL: Real = 0.1;
 
 /// Coefficients below this (scaled) are round-off and not kept at all.
 const KEEP_TOL: Real = 1e-9;
@@ -244,7 +245,8 @@ fn short(u: &Unknown, a: &Artefacts) -> String {
 }
 
 fn coef_text(k: Real) -> String {
-    if (k.abs() - 1.0).abs() < 1e-6 {
+    // what would print as 1.0000 is said as 1 (the words do not change with round-off)
+    if (k.abs() - 1.0).abs() < 5e-5 {
         String::new()
     } else {
         format!("{:.4} ", k.abs())

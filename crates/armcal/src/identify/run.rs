@@ -90,17 +90,22 @@ fn bad(msg: impl Into<String>) -> IdentifyError {
     IdentifyError::BadData(msg.into())
 }
 
-/// Rows per target, and checks that every row fits the artefacts.
+/// Distinct postures per target (a repeated row counts once), and checks that every row fits
+/// the artefacts.
 fn check(
     nominal: &Machine,
     artefacts: &Artefacts,
     data: &[Observation],
-) -> Result<Vec<usize>, IdentifyError> {
+) -> Result<(Vec<usize>, usize), IdentifyError> {
     if data.is_empty() {
         return Err(bad("no identification data"));
     }
     let dof = nominal.dof();
+    // distinct postures per target: a row repeated (the same encoder readings) is one posture
+    let mut seen: Vec<std::collections::HashSet<Vec<u64>>> =
+        vec![std::collections::HashSet::new(); artefacts.targets.len()];
     let mut rows = vec![0usize; artefacts.targets.len()];
+    let mut repeated = 0usize;
     for (i, o) in data.iter().enumerate() {
         if o.joints_rad.len() != dof {
             return Err(bad(format!(
@@ -135,7 +140,11 @@ fn check(
                 if want_nest { "nest" } else { "sphere" }
             )));
         }
-        rows[t] += 1;
+        if seen[t].insert(o.joints_rad.iter().map(|v| v.to_bits()).collect()) {
+            rows[t] += 1;
+        } else {
+            repeated += 1;
+        }
     }
     for (t, tg) in artefacts.targets.iter().enumerate() {
         if tg.position_mm.is_some() {
@@ -148,8 +157,8 @@ fn check(
         let used = rows[t] > 0 || artefacts.lengths.iter().any(|l| l.between.contains(&t));
         if used && rows[t] < needed {
             return Err(bad(format!(
-                "target `{}` has {} row(s): a {} of unknown position needs at least {needed} to \
-                 say anything about the arm",
+                "target `{}` has {} distinct posture(s) (a repeated row counts once): a {} of \
+                 unknown position needs at least {needed} to say anything about the arm",
                 tg.name,
                 rows[t],
                 match tg.kind {
@@ -172,7 +181,7 @@ fn check(
             )));
         }
     }
-    Ok(rows)
+    Ok((rows, repeated))
 }
 
 /// The start: the state, the instrument's start rotation, and the probe points of the rows at
@@ -366,6 +375,8 @@ struct Setup<'a> {
     artefacts: &'a Artefacts,
     data: &'a [Observation],
     rows_per_target: Vec<usize>,
+    /// Nest and sphere rows that repeat an earlier posture of their target exactly.
+    repeated_rows: usize,
     n_points: usize,
     has_instrument: bool,
     /// The nominal machine with the artefacts' and the instrument's start values: the prior's
@@ -392,7 +403,7 @@ fn setup<'a>(
     data: &'a [Observation],
     opts: &IdentifyOptions<'_>,
 ) -> Result<Setup<'a>, IdentifyError> {
-    let rows_per_target = check(nominal, artefacts, data)?;
+    let (rows_per_target, repeated_rows) = check(nominal, artefacts, data)?;
     let n_points = data
         .iter()
         .filter(|o| matches!(o.kind, ObsKind::Point { .. }))
@@ -450,6 +461,7 @@ fn setup<'a>(
         artefacts,
         data,
         rows_per_target,
+        repeated_rows,
         n_points,
         has_instrument,
         start,
@@ -780,10 +792,12 @@ fn kept_singular_values(r: &DMatrix<Real>, kept: &[usize]) -> Vec<Real> {
 const NOISE_ROUNDS: usize = 12;
 /// The noise estimate stands when no data kind's changes by more than this fraction.
 const NOISE_REL_TOL: Real = 0.01;
-/// The least noise a data kind is estimated at, mm (noise-free data: the residuals are
-/// round-off, and the rows then weigh 1e9 per mm, far above any prior).
-const NOISE_FLOOR_MM: Real = 1e-9;
-/// The prior's estimated scale stays within this factor of the stated one.
+/// The least noise a data kind is estimated at, mm: 1e-8 mm, far below any probing.
+/// Noise-free data (round-off residuals) then weigh 1e16 per mm^2 against a prior of about
+/// 1 per mm^2: what the data see, even at a millionth of a column, is theirs, and the prior
+/// decides only what they do not see at all.
+const NOISE_FLOOR_MM: Real = 1e-8;
+/// The prior's estimated scale is at most this many times the stated one.
 const PRIOR_SCALE_RANGE: Real = 10.0;
 /// The noise the estimate starts from, mm.
 const NOISE_START_MM: Real = 0.01;
@@ -936,6 +950,12 @@ fn weighted_solution<'a>(
             prior.scale
         };
         let prior_stands = (next_scale - prior.scale).abs() <= NOISE_REL_TOL * prior.scale;
+        if std::env::var("ARMCAL_DEBUG_NOISE").is_ok() {
+            eprintln!(
+                "round {round} sigma {sigma:?} next {next:?} scale {} next {next_scale}",
+                prior.scale
+            );
+        }
         if (noise_stands && prior_stands) || round >= NOISE_ROUNDS {
             let mut report = noise_report(
                 opts.noise.is_some(),
@@ -982,9 +1002,10 @@ fn next_noise(fits: &[GroupFit; 4], sigma: [Real; 3]) -> [Real; 3] {
 /// common scale `s` such that `s^2 = sum ((x_p - nominal_p) / tol_p)^2 / gamma`, where
 /// `gamma = n_p - tr(H^-1 P)` counts the parameters the data determine (each counts by how
 /// far the data narrow it). The parameters the data see well say how far a built arm departs
-/// from its drawing; the prior of those they barely see is scaled to match. Kept within
-/// [`PRIOR_SCALE_RANGE`] of the stated scale, and unchanged when the data determine fewer
-/// than two parameters.
+/// from its drawing; the prior of those they barely see is widened to match. Never narrowed
+/// below the stated tolerances (a set of well-made seen parameters says little of the unseen
+/// ones, and a narrowed prior would freeze them), at most [`PRIOR_SCALE_RANGE`] times wider,
+/// and unchanged when the data determine fewer than two parameters.
 fn next_prior_scale(solved: &Solved<'_>, fits: &[GroupFit; 4], scale: Real, stated: Real) -> Real {
     let n_free = solved.problem.free.len() as Real;
     let n_prior = solved.prior.inv_tol.iter().filter(|w| **w > 0.0).count() as Real;
@@ -1001,7 +1022,7 @@ fn next_prior_scale(solved: &Solved<'_>, fits: &[GroupFit; 4], scale: Real, stat
         return scale;
     }
     let next = scale * (ss / gamma).sqrt();
-    next.clamp(stated / PRIOR_SCALE_RANGE, stated * PRIOR_SCALE_RANGE)
+    next.clamp(stated, stated * PRIOR_SCALE_RANGE)
 }
 
 /// The noise report of a solution weighted by `sigma` (per kind, mm).
@@ -1172,10 +1193,7 @@ fn words_and_warnings(
     let data = setup.data;
     let mut words = describe(selection, artefacts, data);
     for w in words.iter_mut() {
-        *w = w.replace(
-            "held at nominal",
-            "left to the prior: it stays near nominal",
-        );
+        *w = w.replace("held at nominal", "kept near nominal by its prior");
     }
     if !setup.rigid.is_empty() {
         let names: Vec<String> = setup.rigid.iter().map(|u| u.name(artefacts)).collect();
@@ -1247,6 +1265,14 @@ fn words_and_warnings(
                 "less"
             },
             noise.chi2_per_dof.sqrt()
+        ));
+    }
+    if setup.repeated_rows > 0 {
+        warnings.push(format!(
+            "{} nest or sphere row(s) repeat an earlier posture of their target exactly (the \
+             same encoder readings): a repeated row adds no information and counts once in \
+             every check of how many postures there are",
+            setup.repeated_rows
         ));
     }
     for (t, tg) in artefacts.targets.iter().enumerate() {
