@@ -881,7 +881,21 @@ impl<'a> Problem<'a> {
         let m = self.layout.n_residuals;
         let chunks = self.chunks();
         let mut res = DVector::zeros(m);
-        let parts: Vec<Option<NormalAccumulator>> = {
+        // each residual's group (a data kind, or the lengths): the sums are kept per group,
+        // so that the noise of each can be estimated from the same pass
+        let group_of = |i: usize| {
+            if i < self.data.len() {
+                kind_index(&self.data[i].kind)
+            } else {
+                3
+            }
+        };
+        let mut present = [false; 4];
+        for i in 0..self.layout.sizes.len() {
+            present[group_of(i)] = true;
+        }
+        let split = present.iter().filter(|p| **p).count() > 1;
+        let parts: Vec<Option<[Option<NormalAccumulator>; 4]>> = {
             // the residual vector cut at the chunks' first residuals
             let mut slices = Vec::with_capacity(chunks.len());
             let mut rest = res.as_mut_slice();
@@ -895,42 +909,106 @@ impl<'a> Problem<'a> {
                 .par_iter()
                 .zip(slices.into_par_iter())
                 .map(|((rows, _), out)| {
-                    let mut acc = NormalAccumulator::new(n, n_sparse);
-                    self.stream_rows(&ctx, rows.clone(), out, |jac, r, k| acc.add_rows(jac, r, k))?;
-                    Some(acc)
+                    let mut accs: [Option<NormalAccumulator>; 4] = [None, None, None, None];
+                    // the group of each residual of the chunk, in order
+                    let groups: Vec<u8> = rows
+                        .clone()
+                        .flat_map(|i| {
+                            std::iter::repeat(group_of(i) as u8).take(self.layout.sizes[i])
+                        })
+                        .collect();
+                    let mut at = 0;
+                    self.stream_rows(&ctx, rows.clone(), out, |jac, r, k| {
+                        let mut s = 0;
+                        while s < k {
+                            let g = if split { groups[at + s] } else { 0 };
+                            let mut e = s + 1;
+                            while e < k && (!split || groups[at + e] == g) {
+                                e += 1;
+                            }
+                            accs[g as usize]
+                                .get_or_insert_with(|| NormalAccumulator::new(n, n_sparse))
+                                .add_rows(&jac[s * n..e * n], &r[s..e], e - s);
+                            s = e;
+                        }
+                        at += k;
+                    })?;
+                    Some(accs)
                 })
                 .collect()
         };
-        let mut total = NormalAccumulator::new(n, n_sparse);
+        let mut by_group: [Option<NormalAccumulator>; 4] = [None, None, None, None];
         for p in parts {
-            total.merge(&p?);
+            for (g, acc) in p?.into_iter().enumerate() {
+                if let Some(acc) = acc {
+                    match &mut by_group[g] {
+                        Some(t) => t.merge(&acc),
+                        slot => *slot = Some(acc),
+                    }
+                }
+            }
         }
-        Some((res, total.finish()))
+        let mut total = NormalAccumulator::new(n, n_sparse);
+        for acc in by_group.iter().flatten() {
+            total.merge(acc);
+        }
+        let mut ne = total.finish();
+        if split {
+            ne.groups = by_group
+                .into_iter()
+                .enumerate()
+                .filter_map(|(g, acc)| {
+                    acc.map(|a| {
+                        let f = a.finish();
+                        (g, f.a, f.g)
+                    })
+                })
+                .collect();
+        }
+        Some((res, ne))
     }
 
-    /// Every residual component's leverage at `x`: `j_k^T H^-1 j_k` for the (whitened)
-    /// Jacobian row `j_k`, with `H^-1` given (the posterior's: data and prior). Summed over a
-    /// group of rows it is the unknowns' worth the group determines; `1 - h` is a component's
-    /// share of the residual variance. `None` if the model cannot be evaluated at `x`.
-    pub(crate) fn leverages(&self, x: &DVector<Real>, h_inv: &DMatrix<Real>) -> Option<Vec<Real>> {
+    /// The leverage of each row of `rows` (ascending indices into the observations, then the
+    /// lengths) at `x`: the sum over its residual components of `j^T H^-1 j` for the
+    /// (whitened) Jacobian row `j`, with `H^-1` given (the posterior's: data and prior).
+    /// Summed over a group of rows it is the unknowns' worth the group determines. The rows
+    /// are streamed in runs of consecutive indices. `None` if the model cannot be evaluated.
+    pub(crate) fn leverages_of(
+        &self,
+        x: &DVector<Real>,
+        h_inv: &DMatrix<Real>,
+        rows: &[usize],
+    ) -> Option<Vec<Real>> {
         let ctx = self.context(x)?;
         let n = self.free.len();
-        let mut out = Vec::with_capacity(self.layout.n_residuals);
+        let mut out = Vec::with_capacity(rows.len());
         let mut res = vec![0.0; self.layout.n_residuals];
         let mut v = vec![0.0; n];
-        self.stream_rows(
-            &ctx,
-            0..self.layout.sizes.len(),
-            &mut res,
-            |jac, _, rows| {
-                for row in jac.chunks_exact(n).take(rows) {
+        let mut k = 0;
+        while k < rows.len() {
+            let start = rows[k];
+            let mut end = start + 1;
+            while k + (end - start) < rows.len() && rows[k + (end - start)] == end {
+                end += 1;
+            }
+            let first = self.layout.offsets[start];
+            let comps: Vec<usize> = (start..end).map(|i| self.layout.sizes[i]).collect();
+            let mut lev = Vec::with_capacity(comps.iter().sum());
+            self.stream_rows(&ctx, start..end, &mut res[first..], |jac, _, nrows| {
+                for row in jac.chunks_exact(n).take(nrows) {
                     for (i, vi) in v.iter_mut().enumerate() {
-                        *vi = (0..n).map(|k| h_inv[(i, k)] * row[k]).sum();
+                        *vi = h_inv.row(i).iter().zip(row).map(|(a, b)| a * b).sum();
                     }
-                    out.push(row.iter().zip(&v).map(|(a, b)| a * b).sum());
+                    lev.push(row.iter().zip(&v).map(|(a, b)| a * b).sum::<Real>());
                 }
-            },
-        )?;
+            })?;
+            let mut at = 0;
+            for c in comps {
+                out.push(lev[at..at + c].iter().sum());
+                at += c;
+            }
+            k += end - start;
+        }
         Some(out)
     }
 
@@ -1024,33 +1102,6 @@ impl<'a> Problem<'a> {
         }
         self.weights = Some(w);
         Ok(())
-    }
-
-    /// The weights with every row outside `group` set to zero (`group`: a data kind index of
-    /// [`kind_index`], or 3 for the lengths): the normal equations of one group of rows.
-    pub(crate) fn group_weights(&self, group: usize) -> Option<Vec<Whiten>> {
-        let w = self.weights.as_ref()?;
-        let n_obs = self.data.len();
-        Some(
-            w.iter()
-                .enumerate()
-                .map(|(i, wi)| {
-                    let g = if i < n_obs {
-                        kind_index(&self.data[i].kind)
-                    } else {
-                        3
-                    };
-                    if g == group {
-                        *wi
-                    } else {
-                        match wi {
-                            Whiten::M(_) => Whiten::M(Matrix3::zeros()),
-                            Whiten::S(_) => Whiten::S(0.0),
-                        }
-                    }
-                })
-                .collect(),
-        )
     }
 }
 

@@ -146,11 +146,6 @@ impl Prior {
         Prior { mean, inv_tol }
     }
 
-    /// How many unknowns have a prior.
-    pub fn len(&self) -> usize {
-        self.inv_tol.iter().filter(|w| **w > 0.0).count()
-    }
-
     /// The prior's own residuals `(x_p - nominal_p) / tol_p` of the unknowns with a prior.
     pub fn residuals(&self, x: &DVector<Real>) -> impl Iterator<Item = Real> + '_ {
         let x: Vec<Real> = x.iter().copied().collect();
@@ -189,11 +184,6 @@ impl Prior {
             }
         }
         ne
-    }
-
-    /// The prior's precision (1 / tol^2) of each unknown.
-    pub fn precision(&self) -> Vec<Real> {
-        self.inv_tol.iter().map(|w| w * w).collect()
     }
 }
 

@@ -830,22 +830,25 @@ impl GroupFit {
     }
 }
 
-/// The groups' fits at a solution, and every row's leverage (the sum of its components'
-/// `j^T H^-1 j`: what the row determines of the unknowns, so that its residual's expected
-/// whitened square is its dimension less this).
+/// The groups' fits at a solution, and every row's leverage, taken as its group's average
+/// (`tr(H^-1 N_g)` over the group's rows: what a row determines of the unknowns, so that its
+/// residual's expected whitened square is its dimension less this).
+///
+/// The traces: the prior's is `tr(H^-1 P)`, the groups' add up to the number of free unknowns
+/// less it; the largest group's is found so, by difference, and each other's as the sum of
+/// its rows' `j^T H^-1 j` (a pass over the smaller groups' rows alone: the lengths, as a
+/// rule, which cost nothing).
 fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), IdentifyError> {
     let p = &solved.problem;
     let x = &solved.sol.x;
     let cannot = || bad("the model cannot be evaluated at the solution");
-    let h = match &solved.sol.normal_at_x {
-        Some(ne) => ne.a.clone(),
-        None => {
-            solved
-                .prior
-                .add_to(p.normal_equations(x).ok_or_else(cannot)?.1, x)
-                .a
-        }
+    let ne = match &solved.sol.normal_at_x {
+        Some(ne) => ne.clone(),
+        None => solved
+            .prior
+            .add_to(p.normal_equations(x).ok_or_else(cannot)?.1, x),
     };
+    let h = ne.a;
     let n = h.nrows();
     let h_inv = match h.clone().cholesky() {
         Some(c) => c.inverse(),
@@ -856,29 +859,65 @@ fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), Identif
             for (k, s) in sv.iter().enumerate() {
                 if *s > 1e-12 * smax {
                     let c = v.column(k);
-                    out += &c * c.transpose() / *s;
+                    out += c * c.transpose() / *s;
                 }
             }
             out
         }
     };
-    let lev = p.leverages(x, &h_inv).ok_or_else(cannot)?;
-    let mut out = [GroupFit::default(); 4];
-    let mut rows = Vec::with_capacity(p.layout.sizes.len());
-    for (i, (off, size)) in p.layout.offsets.iter().zip(&p.layout.sizes).enumerate() {
-        let g = if i < p.data.len() {
+    let group_of = |i: usize| {
+        if i < p.data.len() {
             kind_index(&p.data[i].kind)
         } else {
             3
-        };
-        let hi: Real = (0..*size).map(|k| lev[off + k]).sum();
+        }
+    };
+    let mut out = [GroupFit::default(); 4];
+    let mut rows_in = [0usize; 4];
+    for (i, (off, size)) in p.layout.offsets.iter().zip(&p.layout.sizes).enumerate() {
+        let g = group_of(i);
         out[g].n += size;
-        out[g].trace += hi;
+        rows_in[g] += 1;
         out[g].ss += (0..*size)
             .map(|k| solved.sol.residuals[off + k].powi(2))
             .sum::<Real>();
-        rows.push(hi);
     }
+    let tr_prior: Real = solved
+        .prior
+        .inv_tol
+        .iter()
+        .enumerate()
+        .map(|(k, w)| w * w * h_inv[(k, k)])
+        .sum();
+    let largest = (0..4).max_by_key(|g| out[*g].n).unwrap_or(1);
+    let mut tr_others = 0.0;
+    if !ne.groups.is_empty() {
+        // each group's normal matrix came with the solution's: tr(H^-1 N_g) = sum of the
+        // entrywise products (both symmetric)
+        for (g, m, _) in &ne.groups {
+            if *g != largest {
+                let t = h_inv.component_mul(m).sum();
+                out[*g].trace = t;
+                tr_others += t;
+            }
+        }
+    } else if (0..4).filter(|g| out[*g].n > 0).count() > 1 {
+        let others: Vec<usize> = (0..p.layout.sizes.len())
+            .filter(|i| group_of(*i) != largest)
+            .collect();
+        let lev = p.leverages_of(x, &h_inv, &others).ok_or_else(cannot)?;
+        for (i, l) in others.iter().zip(&lev) {
+            out[group_of(*i)].trace += l;
+            tr_others += l;
+        }
+    }
+    out[largest].trace = (n as Real - tr_prior - tr_others).max(0.0);
+    let rows = (0..p.layout.sizes.len())
+        .map(|i| {
+            let g = group_of(i);
+            out[g].trace / rows_in[g].max(1) as Real
+        })
+        .collect();
     Ok((out, rows))
 }
 
@@ -924,7 +963,10 @@ fn weighted_solution<'a>(
         None => [NOISE_START_MM; 3],
     };
     let mut prior = opts.prior.clone();
-    let mut init = setup.init.clone();
+    let init = setup.init.clone();
+    let mut previous: Option<Solved<'a>> = None;
+    // the noise the previous round was weighted by
+    let mut used = sigma;
     let mut round = 0;
     loop {
         round += 1;
@@ -932,7 +974,22 @@ fn weighted_solution<'a>(
             Some(n) => base.set_noise(n)?,
             None => base.set_kind_noise(sigma, 0.0)?,
         }
-        let solved = solve_stage(setup, &init, &base.weights, &prior)?;
+        // the first round chooses the unknowns and solves from the start; the next ones
+        // solve again from the last solution with the new weights (the choice of what the data
+        // see does not depend on the rows' weights)
+        let solved = match previous.take() {
+            None => solve_stage(setup, &init, &base.weights, &prior)?,
+            Some(prev) => {
+                let c = (opts.noise.is_none()).then(|| {
+                    let mut c = [1.0; 4];
+                    for k in 0..3 {
+                        c[k] = used[k] / sigma[k];
+                    }
+                    c
+                });
+                resolve(setup, prev, &base.weights, &prior, c)?
+            }
+        };
         let (fits, _) = group_fits(&solved)?;
         let next = if opts.noise.is_some() {
             sigma
@@ -965,12 +1022,156 @@ fn weighted_solution<'a>(
                 round,
             );
             report.prior_scale = prior.scale;
+            let solved = with_final_selection(solved);
             return Ok((solved, report));
         }
+        used = sigma;
         sigma = next;
         prior.scale = next_scale;
-        init = solved.problem.state(&solved.sol.x)?;
+        previous = Some(solved);
     }
+}
+
+/// The words' choice and the data's singular values at the final solution, from the data's
+/// part of its normal equations (the free unknowns in the candidates' order: the candidates
+/// that are not free were left out because the data do not see them).
+fn with_final_selection(mut s: Solved<'_>) -> Solved<'_> {
+    let Some(ne) = &s.sol.normal_at_x else {
+        return s;
+    };
+    let mut a = ne.a.clone();
+    for (k, w) in s.prior.inv_tol.iter().enumerate() {
+        a[(k, k)] -= w * w;
+    }
+    let r = r_from_normal(&a);
+    let kept = observe::free_columns(&r);
+    let free = s.problem.free.clone();
+    s.data_sv = kept_singular_values(&r, &kept);
+    s.selection = observe::select_given(&r, &free, s.sol.x.as_slice(), kept);
+    s
+}
+
+/// A solution solved again from where it ended, with new row weights and prior (the same
+/// free unknowns; the words' choice and the data's singular values are kept).
+///
+/// Where the new weights only scale each group of rows (a data kind's noise re-estimated:
+/// `reweight` gives each group's factor on its whitened residuals), the normal equations at
+/// the old solution are those of the groups scaled, with no pass over the rows: the solver
+/// starts from them, and ends there at once when the step they promise is negligible.
+fn resolve<'a>(
+    setup: &'a Setup<'a>,
+    prev: Solved<'a>,
+    weights: &Option<Vec<Whiten>>,
+    prior_opts: &PriorOptions,
+    reweight: Option<[Real; 4]>,
+) -> Result<Solved<'a>, IdentifyError> {
+    let state = prev.problem.state(&prev.sol.x)?;
+    let free = prev.problem.free.clone();
+    let mut problem = Problem::new(
+        setup.artefacts,
+        setup.data,
+        free.clone(),
+        state,
+        setup.r0,
+        setup.has_instrument,
+    );
+    problem.weights = weights.clone();
+    let prior = Prior::new(&free, |u| setup.start.get(u), prior_opts);
+    let x0 = problem.x0();
+    let at_x0 = match (reweight, &prev.sol.normal_at_x) {
+        (Some(c), Some(ne)) => reweighted(&prev, ne, c, &prior, &x0),
+        _ => None,
+    };
+    let sol = levenberg_marquardt_normal_from(
+        |x, _| {
+            let (res, ne) = problem.normal_equations(x)?;
+            Some((prior.extend(res, x), prior.add_to(ne, x)))
+        },
+        |x| Some(prior.extend(problem.residuals(x)?, x)),
+        x0,
+        at_x0,
+        &LmOptions::default(),
+    )
+    .ok_or_else(|| bad("the model cannot be evaluated at the solution"))?;
+    Ok(Solved {
+        problem,
+        sol,
+        selection: prev.selection,
+        prior,
+        data_sv: prev.data_sv,
+    })
+}
+
+/// The residuals and the normal equations (prior included) at a solution's point with each
+/// group's whitened rows scaled by `c[g]`, from its groups' normal equations (`None` where
+/// they are not at hand).
+fn reweighted(
+    prev: &Solved<'_>,
+    ne: &NormalEquations,
+    c: [Real; 4],
+    prior: &Prior,
+    x: &DVector<Real>,
+) -> Option<(DVector<Real>, NormalEquations)> {
+    let p = &prev.problem;
+    let n = x.len();
+    let group_of = |i: usize| {
+        if i < p.data.len() {
+            kind_index(&p.data[i].kind)
+        } else {
+            3
+        }
+    };
+    let m = p.layout.n_residuals;
+    let mut res = DVector::zeros(m);
+    for (i, (off, size)) in p.layout.offsets.iter().zip(&p.layout.sizes).enumerate() {
+        let k = c[group_of(i)];
+        for j in 0..*size {
+            res[off + j] = prev.sol.residuals[off + j] * k;
+        }
+    }
+    let (a, g) = if ne.groups.is_empty() {
+        // one group: every row scaled alike (the prior's part taken off first)
+        let present: Vec<usize> = (0..4)
+            .filter(|g| (0..p.layout.sizes.len()).any(|i| group_of(i) == *g))
+            .collect();
+        let [only] = present.as_slice() else {
+            return None;
+        };
+        let k2 = c[*only] * c[*only];
+        let mut a = ne.a.clone();
+        let mut g = ne.g.clone();
+        for (j, w) in prev.prior.inv_tol.iter().enumerate() {
+            let pw = w * w;
+            a[(j, j)] -= pw;
+            g[j] -= pw * (x[j] - prev.prior.mean[j]);
+        }
+        (a * k2, g * k2)
+    } else {
+        let mut a = DMatrix::zeros(n, n);
+        let mut g = DVector::zeros(n);
+        for (grp, ag, gg) in &ne.groups {
+            let k2 = c[*grp] * c[*grp];
+            a += ag * k2;
+            g += gg * k2;
+        }
+        (a, g)
+    };
+    let col_norms = (0..n).map(|k| a[(k, k)].max(0.0).sqrt()).collect();
+    let groups = ne
+        .groups
+        .iter()
+        .map(|(grp, ag, gg)| {
+            let k2 = c[*grp] * c[*grp];
+            (*grp, ag * k2, gg * k2)
+        })
+        .collect();
+    let data = NormalEquations {
+        a,
+        g,
+        col_norms,
+        groups,
+    };
+    Some((prior.extend(res, x), prior.add_to(data, x)))
 }
 
 /// The next noise estimate of each data kind: its own, or the pooled one where it has too
@@ -1039,7 +1240,7 @@ fn noise_report(
         .fold((0.0, 0.0), |(a, b), f| (a + f.ss, b + f.redundancy()));
     let chi2_per_dof = if red > 0.0 { ss / red } else { Real::NAN };
     let far = chi2_per_dof.is_finite()
-        && (chi2_per_dof > limits::CHI2_WARN || chi2_per_dof < 1.0 / limits::CHI2_WARN);
+        && !(1.0 / limits::CHI2_WARN..=limits::CHI2_WARN).contains(&chi2_per_dof);
     let kinds = (0..4)
         .filter(|g| fits[*g].n > 0)
         .map(|g| KindNoise {
@@ -1300,6 +1501,9 @@ fn words_and_warnings(
     (words, warnings)
 }
 
+/// A Monte Carlo's figures of one unknown: standard uncertainty, 2.5 and 97.5 percentiles.
+type McFigures = (Real, Real, Real);
+
 /// Monte Carlo, when asked for: the data re-simulated at the solution with the stated noise
 /// (and the prior's pseudo-observations redrawn), identified again.
 fn monte_carlo_stage(
@@ -1310,7 +1514,7 @@ fn monte_carlo_stage(
     setup: &Setup<'_>,
     opts: &IdentifyOptions<'_>,
     warnings: &mut Vec<String>,
-) -> Result<Option<Vec<(Real, Real, Real)>>, IdentifyError> {
+) -> Result<Option<Vec<McFigures>>, IdentifyError> {
     let (Some(noise), n) = (&opts.noise, opts.monte_carlo) else {
         return Ok(None);
     };
@@ -1357,7 +1561,7 @@ struct Reported<'p, 'a> {
     state: State,
     stats: Stats,
     noise: NoiseReport,
-    mc: Option<Vec<(Real, Real, Real)>>,
+    mc: Option<Vec<McFigures>>,
     blocks_groups: Groups,
     residual_rms_mm: Real,
     point_std_mm: Real,
@@ -1565,7 +1769,7 @@ fn bad_rows(solved: &Solved<'_>, leverage: &[Real]) -> Result<Vec<BadRow>, Ident
                     continue;
                 }
                 let d = (point - state.centres_mm[t]).norm();
-                if d < residual_mm / 3.0 && better.is_none_or(|(_, bd)| d < bd) {
+                if d < residual_mm / 3.0 && better.map_or(true, |(_, bd)| d < bd) {
                     better = Some((t, d));
                 }
             }
@@ -1644,8 +1848,7 @@ fn screen<'a>(
                 }
             })
             .collect();
-        let init = current.problem.state(&current.sol.x)?;
-        current = solve_stage(setup, &init, &Some(weights), &opts.prior)?;
+        current = resolve(setup, current, &Some(weights), &opts.prior, None)?;
         w_prev = w;
     }
     let flagged = w_prev

@@ -79,6 +79,10 @@ pub struct NormalEquations {
     pub g: DVector<Real>,
     /// `|J_k|` for every column k.
     pub col_norms: Vec<Real>,
+    /// Where the rows fall in groups (data kinds, lengths) and more than one is present: each
+    /// group's index with its own `J_g^T J_g` and `J_g^T r_g` (they add up to `a` and `g`);
+    /// else empty.
+    pub groups: Vec<(usize, DMatrix<Real>, DVector<Real>)>,
 }
 
 impl NormalEquations {
@@ -89,6 +93,7 @@ impl NormalEquations {
             a: normal_matrix(j),
             g: j.tr_mul(r),
             col_norms: (0..j.ncols()).map(|k| j.column(k).norm()).collect(),
+            groups: Vec::new(),
         }
     }
 }
@@ -101,6 +106,17 @@ impl NormalEquations {
             a: DMatrix::from_fn(idx.len(), idx.len(), |i, k| self.a[(idx[i], idx[k])]),
             g: DVector::from_iterator(idx.len(), idx.iter().map(|i| self.g[*i])),
             col_norms: idx.iter().map(|i| self.col_norms[*i]).collect(),
+            groups: self
+                .groups
+                .iter()
+                .map(|(g, m, v)| {
+                    (
+                        *g,
+                        DMatrix::from_fn(idx.len(), idx.len(), |i, k| m[(idx[i], idx[k])]),
+                        DVector::from_iterator(idx.len(), idx.iter().map(|i| v[*i])),
+                    )
+                })
+                .collect(),
         }
     }
 }
@@ -597,6 +613,7 @@ impl NormalAccumulator {
             a,
             g: DVector::from_vec(self.g),
             col_norms,
+            groups: Vec::new(),
         }
     }
 }
