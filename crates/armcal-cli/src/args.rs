@@ -47,6 +47,10 @@ pub enum Command {
     /// Identify every geometric parameter of the arm from nest, sphere, length and
     /// reference-point data.
     Identify(IdentifyArgs),
+    /// Judge an identified machine on data it did not see: the predicted centres, spreads
+    /// and calibrated lengths of held-out nests and spheres, with their predicted standard
+    /// uncertainty and z.
+    Validate(ValidateArgs),
     /// Simulate identification data: a virtual arm seats its probe in nests, touches
     /// spheres and shows its probe to a reference instrument.
     SimulateArtefacts(SimulateArtefactsArgs),
@@ -703,6 +707,36 @@ pub struct IdentifyArgs {
     /// Also write the identified machine file (TOML).
     #[arg(long)]
     pub write_machine: Option<PathBuf>,
+    /// Output options.
+    #[command(flatten)]
+    pub out: OutputFlags,
+}
+
+/// `armcal validate`.
+#[derive(Debug, Args)]
+pub struct ValidateArgs {
+    /// The machine judged (TOML): an identified machine (`armcal identify --write-machine`).
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// The identification's result (JSON from `armcal identify --output`): its covariance and
+    /// residuals give the predicted uncertainty. Without it only the figures and the data's
+    /// own scatter are given.
+    #[arg(long)]
+    pub result: Option<PathBuf>,
+    /// The held-out data: --data files and --joint-log recordings (nest and sphere rows).
+    #[command(flatten)]
+    pub input: IdentDataArgs,
+    /// Artefacts file (TOML) naming the data's nests and spheres and the calibrated lengths
+    /// between them.
+    #[arg(long)]
+    pub artefacts: PathBuf,
+    /// Another machine (e.g. the nominal) judged on the same rows, side by side (without
+    /// covariance).
+    #[arg(long)]
+    pub against: Option<PathBuf>,
+    /// Also write every figure as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
     /// Output options.
     #[command(flatten)]
     pub out: OutputFlags,

@@ -1178,3 +1178,397 @@ fn simulate_artefacts_errors() {
     let text = std::fs::read_to_string(&out).unwrap();
     assert_eq!(text.lines().filter(|l| l.starts_with("point,")).count(), 10);
 }
+
+// ---------------------------------------------------------------------------------------
+// `armcal validate` (issue 18, items 6 and 7): an identified machine judged at nests it
+// never saw, with the predicted uncertainty of its result's covariance and misfit.
+// ---------------------------------------------------------------------------------------
+
+/// Four held-out nests of the 7-axis arm on two bars (600 and 500 mm), away from the
+/// training's: `(truth, unknown)` artefacts files in `dir`.
+fn held_out_artefacts(dir: &Path) -> (PathBuf, PathBuf) {
+    let nests = [
+        ("v0", [-200.0, 900.0, 300.0]),
+        ("v1", [400.0, 900.0, 300.0]),
+        ("v2", [700.0, -500.0, 600.0]),
+        ("v3", [700.0, -500.0, 100.0]),
+    ];
+    let lengths = "[[length]]\nbetween = [\"v0\", \"v1\"]\nlength_mm = 600.0\nstd_mm = 1e-9\n\n\
+                   [[length]]\nbetween = [\"v2\", \"v3\"]\nlength_mm = 500.0\nstd_mm = 1e-9\n";
+    let mut truth = String::new();
+    let mut unknown = String::new();
+    for (n, p) in nests {
+        truth.push_str(&format!(
+            "[[nest]]\nname = \"{n}\"\nposition_mm = [{}, {}, {}]\n\n",
+            p[0], p[1], p[2]
+        ));
+        unknown.push_str(&format!("[[nest]]\nname = \"{n}\"\n\n"));
+    }
+    truth.push_str(lengths);
+    unknown.push_str(lengths);
+    let (t, u) = (dir.join("held-truth.toml"), dir.join("held.toml"));
+    std::fs::write(&t, truth).unwrap();
+    std::fs::write(&u, unknown).unwrap();
+    (t, u)
+}
+
+/// `simulate-artefacts` of the 7-axis arm's truth at `artefacts` with 5 um and 2 arcsec.
+fn simulate_noisy(dir: &Path, artefacts: &Path, file: &str, postures: &str, seed: u64) -> PathBuf {
+    let out = dir.join(file);
+    let seed = seed.to_string();
+    let mut args = vec![
+        "simulate-artefacts",
+        "--truth",
+        ARM7_TRUTH,
+        "--artefacts",
+        s(artefacts),
+        "--postures",
+        postures,
+        "--seed",
+        &seed,
+        "--output",
+        s(&out),
+        "--overwrite",
+    ];
+    if !file.contains("noise-free") {
+        args.extend(["--probing-noise-mm", "0.005", "--encoder-noise-arcsec", "2"]);
+    }
+    ok(&armcal(&args), "simulate-artefacts");
+    out
+}
+
+/// Identify the 7-axis arm from its four example nests (noise stated), writing `r.json` and
+/// `m.toml` in `dir`.
+fn identify_arm7(dir: &Path, data: &Path) -> (PathBuf, PathBuf) {
+    let (result, machine) = (dir.join("r.json"), dir.join("m.toml"));
+    ok(
+        &armcal(&[
+            "identify",
+            "--machine",
+            ARM7,
+            "--data",
+            s(data),
+            "--artefacts",
+            ARM7_ART,
+            "--instrument-noise-mm",
+            "0.005",
+            "--encoder-noise-arcsec",
+            "2",
+            "--output",
+            s(&result),
+            "--write-machine",
+            s(&machine),
+            "--overwrite",
+        ]),
+        "identify",
+    );
+    (result, machine)
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn validate_judges_held_out_nests_beside_the_nominal() {
+    let dir = tmp();
+    let d = dir.path();
+    let train = simulate_noisy(d, Path::new(ARM7_ART_TRUTH), "train.csv", "20", 21);
+    let (result, machine) = identify_arm7(d, &train);
+    // the result carries the covariance of its free unknowns, and it reads back
+    let r = read_ident_result(&result).unwrap();
+    let c = r.covariance.as_ref().expect("a covariance");
+    let free: Vec<&str> = r
+        .params
+        .iter()
+        .filter(|p| !p.held)
+        .map(|p| p.name.as_str())
+        .collect();
+    assert_eq!(c.names.iter().map(String::as_str).collect::<Vec<_>>(), free);
+    assert!(c.names.iter().any(|n| n == "b_2_mm"), "{:?}", c.names);
+    let block = r.machine_covariance(&result, 7).unwrap().expect("a block");
+    assert!(block.params().len() > 10 && block.params().len() < c.names.len());
+
+    let (held_truth, held) = held_out_artefacts(d);
+    let data = simulate_noisy(d, &held_truth, "held.csv", "30", 22);
+    let out = d.join("v.json");
+    let stdout = ok(
+        &armcal(&[
+            "validate",
+            "--machine",
+            s(&machine),
+            "--result",
+            s(&result),
+            "--data",
+            s(&data),
+            "--artefacts",
+            s(&held),
+            "--against",
+            ARM7,
+            "--json",
+            s(&out),
+        ]),
+        "validate",
+    );
+    println!("{stdout}");
+    for want in [
+        "armcal validate: machine `",
+        "judged on 120 rows",
+        "uncertainty: from ",
+        "the covariance of ",
+        "spread_rms_mm",
+        "centre_std_mm",
+        "spread_max_mm",
+        "against_rms_mm",
+        "length_mm  measured_mm  error_mm  std_mm",
+        "against_error_mm",
+        "v0 - v1",
+        "v2 - v3",
+        "summary: 2 lengths judged",
+        "figures -> ",
+    ] {
+        assert!(stdout.contains(want), "`{want}` in\n{stdout}");
+    }
+    let v = json(&out);
+    for key in ["targets", "lengths", "summary", "uncertainty", "against"] {
+        assert!(v.get(key).is_some(), "{key}");
+    }
+    assert_eq!(v["uncertainty"]["basis"], "result");
+    assert!(v["uncertainty"]["covariance_params"].as_u64().unwrap() > 10);
+    assert_eq!(v["targets"].as_array().unwrap().len(), 4);
+    for t in v["targets"].as_array().unwrap() {
+        assert_eq!(t["rows"], 30);
+        assert_eq!(t["row_scatter_from"], "noise_model");
+        let (rms, pred) = (
+            t["spread_rms_mm"].as_f64().unwrap(),
+            t["spread_rms_std_mm"].as_f64().unwrap(),
+        );
+        // 30 rows of 5 um and 2 arcsec: about 0.02 to 0.03 mm, as predicted within 30 %
+        assert!(
+            rms > 0.005 && rms < 0.1 && (rms / pred - 1.0).abs() < 0.3,
+            "{t}"
+        );
+        assert!(t["spread_max_mm"].as_f64().unwrap() >= rms);
+    }
+    for (i, l) in v["lengths"].as_array().unwrap().iter().enumerate() {
+        let (err, std, z) = (
+            l["error_mm"].as_f64().unwrap(),
+            l["std_mm"].as_f64().unwrap(),
+            l["z"].as_f64().unwrap(),
+        );
+        assert!((z - err / std).abs() < 1e-12);
+        // one seed: within 4 standard uncertainties (a 1-in-16000 chance of failing if right)
+        assert!(z.abs() < 4.0, "{l}");
+        assert!(std > 1e-4 && std < 0.05, "{l}");
+        assert!(l["std_params_mm"].as_f64().unwrap() > 0.0);
+        assert_eq!(l["length_mm"], [600.0, 500.0][i]);
+        // the nominal is far worse on the same rows
+        let a = &v["against"]["lengths"][i];
+        assert_eq!(a["between"], l["between"]);
+        assert!(
+            a["error_mm"].as_f64().unwrap().abs() > 10.0 * err.abs().max(0.01),
+            "{a}"
+        );
+    }
+    for (t, a) in v["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(v["against"]["targets"].as_array().unwrap())
+    {
+        assert_eq!(t["name"], a["name"]);
+        assert!(
+            a["spread_rms_mm"].as_f64().unwrap() > 10.0 * t["spread_rms_mm"].as_f64().unwrap(),
+            "{a}"
+        );
+        // the other machine has no result: no prediction of its spread
+        assert!(a["spread_rms_std_mm"].is_null());
+    }
+    assert!(
+        v["against"]["summary"]["median_abs_error_mm"]
+            .as_f64()
+            .unwrap()
+            > 0.1
+    );
+    let rep = armcal_io::validate_report::parse_validate_report(
+        &out,
+        &std::fs::read_to_string(&out).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(rep.lengths.len(), 2);
+
+    // the truth on its own noise-free rows, without a result: no spread, no error
+    let clean = simulate_noisy(d, &held_truth, "held-noise-free.csv", "12", 23);
+    let out2 = d.join("truth.json");
+    let stdout = ok(
+        &armcal(&[
+            "validate",
+            "--machine",
+            ARM7_TRUTH,
+            "--data",
+            s(&clean),
+            "--artefacts",
+            s(&held_truth),
+            "--json",
+            s(&out2),
+        ]),
+        "validate the truth",
+    );
+    assert!(stdout.contains("no --result"), "{stdout}");
+    let v = json(&out2);
+    assert_eq!(v["uncertainty"]["basis"], "own_scatter");
+    for t in v["targets"].as_array().unwrap() {
+        assert!(t["spread_rms_mm"].as_f64().unwrap() < 1e-6, "{t}");
+        assert!(t["spread_max_mm"].as_f64().unwrap() < 1e-6, "{t}");
+        // the given positions are the true centres: the data's frame is the truth's
+        for e in t["centre_error_mm"].as_array().unwrap() {
+            assert!(e.as_f64().unwrap().abs() < 1e-6, "{t}");
+        }
+    }
+    for l in v["lengths"].as_array().unwrap() {
+        assert!(l["error_mm"].as_f64().unwrap().abs() < 1e-6, "{l}");
+    }
+}
+
+#[test]
+fn validate_refuses_a_malformed_covariance_and_bad_input() {
+    let dir = tmp();
+    let d = dir.path();
+    let train = simulate_noisy(d, Path::new(ARM7_ART_TRUTH), "train.csv", "12", 31);
+    let (result, machine) = identify_arm7(d, &train);
+    let (held_truth, held) = held_out_artefacts(d);
+    let data = simulate_noisy(d, &held_truth, "held.csv", "8", 32);
+    let text = std::fs::read_to_string(&result).unwrap();
+    let out = d.join("v.json");
+    let validate = |r: &Path| {
+        vec![
+            "validate".to_string(),
+            "--machine".into(),
+            s(&machine).into(),
+            "--result".into(),
+            s(r).into(),
+            "--data".into(),
+            s(&data).into(),
+            "--artefacts".into(),
+            s(&held).into(),
+            "--json".into(),
+            s(&out).into(),
+        ]
+    };
+    let run = |code: i32, args: &[String]| {
+        fails(code, &args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let bad = d.join("bad.json");
+    let refused = |v: &serde_json::Value, want: &str| {
+        std::fs::write(&bad, serde_json::to_string_pretty(v).unwrap()).unwrap();
+        let e = run(2, &validate(&bad));
+        assert!(
+            e.contains(&bad.display().to_string()) && e.contains("covariance") && e.contains(want),
+            "{want}: {e}"
+        );
+        assert!(!out.exists(), "nothing written");
+    };
+    // not square: a row short, a row too many
+    let row = v["covariance"]["matrix_mm_rad"][0].clone();
+    v["covariance"]["matrix_mm_rad"][1]
+        .as_array_mut()
+        .unwrap()
+        .pop();
+    refused(&v, "must be square");
+    v["covariance"]["matrix_mm_rad"]
+        .as_array_mut()
+        .unwrap()
+        .push(row);
+    refused(&v, "must be square");
+    // not symmetric
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let m = &mut v["covariance"]["matrix_mm_rad"];
+    let x = m[0][1].as_f64().unwrap();
+    m[0][1] = serde_json::json!(x + 1e-3 * (m[0][0].as_f64().unwrap() + 1e-6));
+    refused(&v, "not symmetric");
+    // not finite: JSON has no NaN, and a null is refused where it stands
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["covariance"]["matrix_mm_rad"][0][0] = serde_json::Value::Null;
+    std::fs::write(&bad, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let e = run(2, &validate(&bad));
+    assert!(
+        e.contains(&format!("{}, line ", bad.display())) && e.contains("expected f64"),
+        "{e}"
+    );
+    // a name that is not the machine's nor the result's
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let k = v["covariance"]["names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|n| n == "b_2_mm")
+        .unwrap();
+    v["covariance"]["names"][k] = serde_json::json!("b_9_mm");
+    refused(&v, "`b_9_mm`");
+    // a result of a machine of another joint count
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["dof"] = serde_json::json!(6);
+    std::fs::write(&bad, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let e = run(2, &validate(&bad));
+    assert!(
+        e.contains("the result is of a 6-joint machine, the machine judged has 7"),
+        "{e}"
+    );
+    // a result written before the covariance existed is judged without part (a)
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v.as_object_mut().unwrap().remove("covariance");
+    std::fs::write(&bad, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let stdout = ok(
+        &armcal(
+            &validate(&bad)
+                .iter()
+                .map(String::as_str)
+                .collect::<Vec<_>>(),
+        ),
+        "old result",
+    );
+    assert!(stdout.contains("holds no covariance"), "{stdout}");
+    std::fs::remove_file(&out).unwrap();
+
+    // the output may not replace an input
+    let mut args = validate(&result);
+    let n = args.len();
+    args[n - 1] = s(&data).into();
+    let e = run(2, &args);
+    assert!(e.contains("--json") && e.contains("--data"), "{e}");
+    // a target with one row
+    let one = d.join("one.csv");
+    let full = std::fs::read_to_string(&data).unwrap();
+    let lines: Vec<&str> = full
+        .lines()
+        .filter(|l| !l.starts_with("nest,v1,"))
+        .collect();
+    let v1 = full.lines().find(|l| l.starts_with("nest,v1,")).unwrap();
+    std::fs::write(&one, format!("{}\n{v1}\n", lines.join("\n"))).unwrap();
+    let mut args = validate(&result);
+    args[6] = s(&one).into();
+    let e = run(2, &args);
+    assert!(
+        e.contains("`v1` has 1 row(s)") && e.contains("cannot judge"),
+        "{e}"
+    );
+    // no data
+    let e = run(
+        2,
+        &[
+            "validate".to_string(),
+            "--machine".into(),
+            s(&machine).into(),
+            "--artefacts".into(),
+            s(&held).into(),
+        ],
+    );
+    assert!(e.contains("--data"), "{e}");
+    // another machine of another joint count
+    let mut args = validate(&result);
+    args.extend(["--against".to_string(), ROMER.into()]);
+    let e = run(2, &args);
+    assert!(e.contains("--against") && e.contains("6 joints"), "{e}");
+    assert!(!out.exists(), "nothing written");
+}

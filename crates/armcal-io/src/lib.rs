@@ -18,6 +18,7 @@
 //! * [`test_log`]: ISO 10360-12 / B89.4.22 test logs (CSV), specifications (TOML), figures (JSON).
 //! * [`urdf`]: a serial chain of a URDF robot description imported as a machine.
 //! * [`verify_report`]: the standard-sphere verification as JSON, and its check.
+//! * [`validate_report`]: the judgement of an identified machine on held-out data (JSON).
 #![deny(missing_docs)]
 
 pub mod artefacts;
@@ -35,6 +36,7 @@ pub mod report_html;
 pub mod table;
 pub mod test_log;
 pub mod urdf;
+pub mod validate_report;
 pub mod verify_report;
 
 pub use error::{FormatError, Location};

@@ -15,6 +15,7 @@ mod report_cmd;
 mod simulate;
 mod sphere;
 mod standards;
+mod validate;
 
 use crate::args::{Cli, Command, ImportCommand};
 use crate::term::Term;
@@ -31,6 +32,7 @@ pub fn run(cli: Cli, t: &mut Term) -> anyhow::Result<()> {
         Command::Verify(a) => sphere::verify(a, t),
         Command::Identify(a) => identify::run(a, t),
         Command::SimulateArtefacts(a) => identify::simulate(a, t),
+        Command::Validate(a) => validate::run(a, t),
         Command::Test(a) => standards::run(a, t),
         Command::SimulateTest(a) => standards::simulate(a, t),
         Command::PlanTest(a) => plan_test::run(a, t),
