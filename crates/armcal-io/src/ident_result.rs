@@ -31,10 +31,16 @@
 //!   its `[[length]]` table in the artefacts file); `row_residuals_mm`: every row's residual
 //!   length in the data's order (the files in order, rows in file order), then one per
 //!   calibrated length.
-//! * `chi2_per_dof` (`null` unweighted), `dof_residual` (residuals minus free unknowns),
+//! * `chi2_per_dof` (the data's whitened sum of squares over their redundancy: 1 by
+//!   construction when the noise is estimated), `dof_residual` (residuals minus free unknowns),
 //!   `point_std_mm`, `length_500_std_mm`.
-//! * `noise`: `{instrument_mm, encoder_arcsec}` or `null` (unweighted);
-//!   `monte_carlo_trials` (0: none).
+//! * `noise`: the given noise model `{instrument_mm, encoder_arcsec}`, or `null` (the noise
+//!   was estimated); `monte_carlo_trials` (0: none).
+//! * `noise_estimate`: what the rows were weighted by: `{given, kinds: [{kind, components,
+//!   sigma_mm, redundancy, chi2_per_dof}], encoder_arcsec, chi2_per_dof, covariance_scale,
+//!   rounds, prior_scale}` (each data kind's probing noise per axis, mm, estimated from its
+//!   residuals unless given; the lengths by their `std_mm`); `params[].prior_std` (and
+//!   `prior_std_deg`): each free machine parameter's prior tolerance.
 //! * `warnings`; `corrected_machine`: the identified machine as a machine file (TOML text).
 //! * `covariance`: `{names, matrix_mm_rad}`, the covariance of the free unknowns (mm and
 //!   rad), `names` in the matrix's order (the `params` names of the unknowns not held:
@@ -123,6 +129,12 @@ pub struct ParamJson {
     pub change_deg: Option<f64>,
     /// Angles: std, deg.
     pub std_deg: Option<f64>,
+    /// The prior's tolerance (one standard deviation) of a free machine parameter, mm or rad.
+    #[serde(default)]
+    pub prior_std: Option<f64>,
+    /// Angles: the prior's tolerance, deg.
+    #[serde(default)]
+    pub prior_std_deg: Option<f64>,
 }
 
 /// One target's fitted (or given) centre.
@@ -210,6 +222,42 @@ pub struct NoiseJson {
     pub encoder_arcsec: f64,
 }
 
+/// The noise of one group of rows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KindNoiseJson {
+    /// `point`, `nest`, `sphere` or `length`.
+    pub kind: String,
+    /// Residual components of the group.
+    pub components: usize,
+    /// The per-axis probing noise its rows were weighted by, mm (`null` for the lengths,
+    /// weighted by their own `std_mm`).
+    pub sigma_mm: Option<f64>,
+    /// Components less the unknowns' worth the group determines.
+    pub redundancy: f64,
+    /// Its whitened sum of squares over its redundancy (`null` without redundancy).
+    pub chi2_per_dof: Option<f64>,
+}
+
+/// The noise the rows were weighted by, and the prior's scale.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NoiseEstimateJson {
+    /// Whether a noise model was given (`false`: estimated from the residuals).
+    pub given: bool,
+    /// Each group of rows present.
+    pub kinds: Vec<KindNoiseJson>,
+    /// The encoder noise the rows were weighted by, arcsec.
+    pub encoder_arcsec: f64,
+    /// The data's whitened sum of squares over their redundancy (`null` without redundancy).
+    pub chi2_per_dof: Option<f64>,
+    /// What the covariance was multiplied by (chi2/dof where a given noise model disagrees
+    /// with the residuals; else 1).
+    pub covariance_scale: f64,
+    /// Solutions made to estimate the noise.
+    pub rounds: usize,
+    /// The scale of the prior's tolerances used (estimated from the data unless fixed).
+    pub prior_scale: f64,
+}
+
 /// The covariance of the free unknowns.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CovarianceJson {
@@ -280,6 +328,10 @@ pub struct IdentResult {
     /// The covariance of the free unknowns (`None` in results written before it existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance: Option<CovarianceJson>,
+    /// The noise the rows were weighted by (given or estimated) and the prior's scale
+    /// (`None` in results written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_estimate: Option<NoiseEstimateJson>,
 }
 
 /// What an identification result is made from.
@@ -339,6 +391,8 @@ impl IdentResult {
                     value_deg: deg(p.value),
                     change_deg: deg(change),
                     std_deg: p.std.and_then(deg),
+                    prior_std: p.prior_std,
+                    prior_std_deg: p.prior_std.and_then(deg),
                 }
             })
             .collect();
@@ -466,7 +520,7 @@ impl IdentResult {
             residuals_by_target: id.residuals_by_target.iter().map(group_json).collect(),
             worst_rows,
             row_residuals_mm: id.row_residuals_mm.clone(),
-            chi2_per_dof: id.chi2_per_dof,
+            chi2_per_dof: id.chi2_per_dof.filter(|c| c.is_finite()),
             dof_residual: id.dof,
             point_std_mm: id.point_std_mm,
             length_500_std_mm: id.length_500_std_mm,
@@ -482,6 +536,30 @@ impl IdentResult {
                 matrix_mm_rad: (0..id.covariance.nrows())
                     .map(|r| id.covariance.row(r).iter().copied().collect())
                     .collect(),
+            }),
+            noise_estimate: Some(NoiseEstimateJson {
+                given: id.noise.given,
+                kinds: id
+                    .noise
+                    .kinds
+                    .iter()
+                    .map(|k| KindNoiseJson {
+                        kind: k.kind.code().to_string(),
+                        components: k.components,
+                        sigma_mm: k.sigma_mm,
+                        redundancy: k.redundancy,
+                        chi2_per_dof: k.chi2_per_dof.is_finite().then_some(k.chi2_per_dof),
+                    })
+                    .collect(),
+                encoder_arcsec: id.noise.encoder_arcsec,
+                chi2_per_dof: id
+                    .noise
+                    .chi2_per_dof
+                    .is_finite()
+                    .then_some(id.noise.chi2_per_dof),
+                covariance_scale: id.noise.covariance_scale,
+                rounds: id.noise.rounds,
+                prior_scale: id.noise.prior_scale,
             }),
         }
     }
@@ -545,6 +623,18 @@ impl IdentResult {
         check("length_500_std_mm", &[self.length_500_std_mm])?;
         if let Some(n) = &self.noise {
             check("noise", &[n.instrument_mm, n.encoder_arcsec])?;
+        }
+        if let Some(n) = &self.noise_estimate {
+            check(
+                "noise_estimate",
+                &[n.encoder_arcsec, n.covariance_scale, n.prior_scale],
+            )?;
+            for k in &n.kinds {
+                check(
+                    &format!("noise_estimate of {}", k.kind),
+                    &[k.sigma_mm.unwrap_or(0.0), k.redundancy],
+                )?;
+            }
         }
         if let Some(c) = &self.covariance {
             for (r, row) in c.matrix_mm_rad.iter().enumerate() {
@@ -786,6 +876,8 @@ mod tests {
                     value_deg: Some(rad_to_deg(1.0 / 3.0)),
                     change_deg: Some(rad_to_deg(1.0 / 3.0)),
                     std_deg: Some(rad_to_deg(1e-6)),
+                    prior_std: None,
+                    prior_std_deg: None,
                 },
                 ParamJson {
                     name: "d_1_mm".into(),
@@ -801,6 +893,8 @@ mod tests {
                     value_deg: None,
                     change_deg: None,
                     std_deg: None,
+                    prior_std: None,
+                    prior_std_deg: None,
                 },
                 ParamJson {
                     name: "nest_h_x_mm".into(),
@@ -816,6 +910,8 @@ mod tests {
                     value_deg: None,
                     change_deg: None,
                     std_deg: None,
+                    prior_std: None,
+                    prior_std_deg: None,
                 },
             ],
             targets: vec![TargetJson {
@@ -873,6 +969,7 @@ mod tests {
                 names: vec!["theta_offset_1_rad".into(), "nest_h_x_mm".into()],
                 matrix_mm_rad: vec![vec![1e-12, 1e-10], vec![1e-10, 1e-6]],
             }),
+            noise_estimate: None,
         }
     }
 

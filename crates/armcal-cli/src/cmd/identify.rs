@@ -449,6 +449,55 @@ fn report(a: &IdentifyArgs, nominal: &armcal::machine::Machine, r: &IdentResult,
             r.dof_residual
         ));
     }
+    if let Some(ne) = &r.noise_estimate {
+        let kinds: Vec<String> = ne
+            .kinds
+            .iter()
+            .map(|k| match k.sigma_mm {
+                Some(s) => format!(
+                    "{} {} mm per axis ({} residuals, redundancy {})",
+                    k.kind,
+                    e(s, 3),
+                    k.components,
+                    f(k.redundancy, 1)
+                ),
+                None => format!("{} by their std_mm", k.kind),
+            })
+            .collect();
+        if !ne.given {
+            t.line(format!(
+                "noise estimated from the residuals (variance components, {} solutions): {}",
+                ne.rounds,
+                kinds.join("; ")
+            ));
+        }
+        let d = PriorOptions::default();
+        let s = ne.prior_scale;
+        t.line(format!(
+            "prior: each parameter within its tolerance of nominal (one standard deviation: \
+             link lengths {} mm, zero offsets {} deg, twists {} deg, probe {} mm, base {} mm \
+             and {} deg{}){}",
+            f(d.link_length_mm * s, 3),
+            f(d.zero_offset_deg * s, 3),
+            f(d.twist_deg * s, 3),
+            f(d.tip_mm * s, 3),
+            f(d.base_mm * s, 1),
+            f(d.base_deg * s, 2),
+            if a.prior.is_empty() {
+                String::new()
+            } else {
+                format!("; set by --prior: {}", a.prior.join(", "))
+            },
+            if a.prior_scale.is_some() {
+                format!(" , scaled by --prior-scale {}", f(ne.prior_scale, 3))
+            } else {
+                format!(
+                    ", scale {} estimated from the data (evidence maximisation; --prior-scale fixes it)",
+                    f(ne.prior_scale, 3)
+                )
+            }
+        ));
+    }
     if mc {
         t.line(format!(
             "Monte Carlo: {} trials (mc_std and the 95 % interval mc_lo95..mc_hi95 above)",
