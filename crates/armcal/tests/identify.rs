@@ -934,3 +934,216 @@ fn a_poor_start_still_converges() {
     );
     assert!(err < 1e-5, "{err}");
 }
+
+/// Issue 18, item 3: without any noise option the noise is estimated from the residuals and
+/// the reported uncertainties hold: over 100 seeds (probing noise 10 um, nests and two
+/// calibrated lengths), the observed spread of each parameter the data see over its mean
+/// reported standard uncertainty lies in [0.8, 1.25] (the sample std of 100 draws is good to
+/// about 7 %: the band is three of those), and the estimated noise is the simulated one to
+/// 5 %.
+#[test]
+fn uncertainties_are_honest_without_any_noise_option() {
+    let probing_mm = 0.01;
+    let noise = NoiseModel {
+        instrument_mm: probing_mm,
+        encoder_arcsec: 0.0,
+    };
+    for nominal in [romer(), arm7()] {
+        let truth = with_errors(&nominal);
+        let (_, unknown) = artefacts(Kind::Nests);
+        let opts = IdentifyOptions::all(nominal.dof());
+        let n_seeds = 100;
+        let mut values: Vec<Vec<f64>> = Vec::new();
+        let mut stds: Vec<Vec<f64>> = Vec::new();
+        let mut sigma = 0.0;
+        let mut reference: Option<Identification> = None;
+        for seed in 0..n_seeds {
+            let data = simulate(&truth, Kind::Nests, 24, Some(noise), 5000 + seed);
+            let id = identify(&nominal, &unknown, &data, &opts).expect("noisy");
+            let nest = id
+                .noise
+                .kinds
+                .iter()
+                .find(|k| k.kind == armcal::identify::DataKind::Nest)
+                .and_then(|k| k.sigma_mm)
+                .expect("estimated");
+            sigma += nest / n_seeds as f64;
+            values.push(id.params.iter().map(|p| p.value).collect());
+            stds.push(
+                id.params
+                    .iter()
+                    .map(|p| p.std.unwrap_or(f64::NAN))
+                    .collect(),
+            );
+            reference.get_or_insert(id);
+        }
+        let reference = reference.expect("one run");
+        assert!(
+            (sigma / probing_mm - 1.0).abs() < 0.05,
+            "{}: estimated noise {sigma} mm for {probing_mm} mm",
+            nominal.name()
+        );
+        let mut checked = 0;
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+        for (k, p) in reference.params.iter().enumerate() {
+            let in_combination = reference.held.iter().any(|h| {
+                h.unknown == p.unknown || h.named_partners().iter().any(|(u, _)| *u == p.unknown)
+            });
+            let seen = match (p.std, p.prior_std) {
+                (Some(s), Some(t)) => s < 0.5 * t,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            if p.held || !p.unknown.is_machine() || in_combination || !seen {
+                continue;
+            }
+            let v: Vec<f64> = values.iter().map(|x| x[k]).collect();
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let spread =
+                (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+            let reported = stds.iter().map(|s| s[k]).sum::<f64>() / stds.len() as f64;
+            let ratio = spread / reported;
+            lo = lo.min(ratio);
+            hi = hi.max(ratio);
+            assert!(
+                (0.8..=1.25).contains(&ratio),
+                "{}: {} observed spread / reported std = {ratio}",
+                nominal.name(),
+                p.name
+            );
+            checked += 1;
+        }
+        println!(
+            "{}: no noise option, {n_seeds} seeds: estimated noise {sigma:.5} mm (simulated \
+             {probing_mm}); observed spread / reported std of {checked} parameters {lo:.2} .. \
+             {hi:.2}",
+            nominal.name()
+        );
+        assert!(checked >= 10, "{checked}");
+    }
+}
+
+/// Issue 18, item 4: a mislabelled row (the ball in one nest, labelled another) and a 5 mm
+/// outlier are refused with the row named (and the better nest said); `robust` down-weights
+/// them and the result matches the clean data's; ten copies of the rows count as the
+/// distinct postures they are.
+#[test]
+fn bad_rows_are_found_and_named() {
+    let nominal = arm7();
+    let truth = with_errors(&nominal);
+    let noise = NoiseModel {
+        instrument_mm: 0.01,
+        encoder_arcsec: 0.0,
+    };
+    let data = simulate(&truth, Kind::Nests, 24, Some(noise), 31);
+    let (_, unknown) = artefacts(Kind::Nests);
+    let opts = IdentifyOptions::all(7);
+    let clean = identify(&nominal, &unknown, &data, &opts).expect("clean data pass");
+    // the first row of nest 1, labelled nest 0
+    let i1 = data
+        .iter()
+        .position(|o| o.kind == ObsKind::Nest { target: 1 })
+        .expect("nest 1");
+    let mut mislabelled = data.clone();
+    mislabelled[i1].kind = ObsKind::Nest { target: 0 };
+    match identify(&nominal, &unknown, &mislabelled, &opts) {
+        Err(IdentifyError::BadRows(rows)) => {
+            assert_eq!(rows.len(), 1, "{rows:?}");
+            assert_eq!(rows[0].index, i1);
+            assert_eq!(rows[0].better_target, Some(1), "{rows:?}");
+            assert!(
+                rows[0]
+                    .better_mm
+                    .is_some_and(|d| d < rows[0].residual_mm / 10.0),
+                "{rows:?}"
+            );
+        }
+        other => panic!("a mislabelled row passed: {other:?}"),
+    }
+    // a 5 mm outlier: one posture's joint 2 off by as much as moves the ball 5 mm
+    let mut outlier = data.clone();
+    let i5 = 10;
+    outlier[i5].joints_rad[1] += 5.0 / 1000.0;
+    match identify(&nominal, &unknown, &outlier, &opts) {
+        Err(IdentifyError::BadRows(rows)) => {
+            assert_eq!(rows.iter().map(|r| r.index).collect::<Vec<_>>(), vec![i5]);
+            assert!(rows[0].standardized > 7.0, "{rows:?}");
+        }
+        other => panic!("an outlier passed: {other:?}"),
+    }
+    // robust: down-weighted, and the rest decides
+    let robust = IdentifyOptions {
+        robust: true,
+        ..IdentifyOptions::all(7)
+    };
+    let id = identify(&nominal, &unknown, &outlier, &robust).expect("robust");
+    assert!(
+        id.warnings
+            .iter()
+            .any(|w| w.contains(&format!("row {}", i5 + 1))),
+        "{:#?}",
+        id.warnings
+    );
+    let err = prediction_error_mm(&id.machine, &clean.machine);
+    // the clean identification's point uncertainty is about 0.01 mm: the outlier, with its
+    // weight bounded at Huber's constant, moves the arm by far less than a millimetre
+    assert!(err < 0.1, "robust result {err} mm from the clean one");
+    // the same rows ten times: the distinct postures are counted once each
+    let mut repeated = Vec::new();
+    let few: Vec<Observation> = data
+        .iter()
+        .filter(|o| matches!(o.kind, ObsKind::Nest { target } if target < 3))
+        .take(3)
+        .cloned()
+        .chain(data.iter().skip(24).take(30).cloned())
+        .collect();
+    for _ in 0..10 {
+        repeated.extend(few.iter().cloned());
+    }
+    let id = identify(&nominal, &unknown, &repeated, &opts);
+    match id {
+        Ok(id) => {
+            assert!(
+                id.warnings
+                    .iter()
+                    .any(|w| w.contains("repeat an earlier posture")
+                        || w.contains("distinct postures")),
+                "{:#?}",
+                id.warnings
+            )
+        }
+        Err(IdentifyError::BadData(m)) => assert!(m.contains("distinct posture"), "{m}"),
+        Err(other) => panic!("{other:?}"),
+    }
+}
+
+/// Issue 18, item 4: a length of `std_mm = 1e-12` converges, or is refused as not converged
+/// with a reason that is not empty.
+#[test]
+fn a_length_of_tiny_uncertainty_converges_or_says_why() {
+    let nominal = romer();
+    let truth = with_errors(&nominal);
+    let data = simulate(&truth, Kind::Nests, 20, None, 41);
+    let (_, mut unknown) = artefacts(Kind::Nests);
+    for l in unknown.lengths.iter_mut() {
+        l.std_mm = 1e-12;
+    }
+    match identify(&nominal, &unknown, &data, &IdentifyOptions::all(6)) {
+        Ok(id) => {
+            assert!(id.solver.converged);
+            let err = prediction_error_mm(&id.machine, &truth);
+            assert!(
+                err < 1e-5,
+                "{err} mm, residual {} mm, {} ({} iterations)",
+                id.residual_rms_mm,
+                id.solver.reason,
+                id.solver.iterations
+            );
+        }
+        Err(e @ IdentifyError::NotConverged { .. }) => {
+            let m = e.to_string();
+            assert!(!m.trim_end().ends_with("()"), "{m}");
+        }
+        Err(other) => panic!("{other}"),
+    }
+}

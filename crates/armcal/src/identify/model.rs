@@ -28,6 +28,11 @@ use rayon::prelude::*;
 /// block of 40 to 60 columns then takes 40 to 60 kB, which stays in the core's L2 cache.
 const BLOCK_ROWS: usize = 128;
 
+/// The least standard uncertainty a calibrated length is weighted by, mm: a nanometre, below
+/// any calibration (a smaller `std_mm` would weigh the length 1e24 per mm^2 and leave the
+/// solver's steps below round-off).
+pub const LENGTH_STD_FLOOR_MM: Real = 1e-6;
+
 /// The least observation rows per chunk of [`Problem::normal_equations`], the unit of its
 /// work on rayon's threads: 256 poses are 256 to 768 residuals, enough to pay for a chunk's
 /// own sums. Larger data are cut into [`MAX_CHUNKS`] chunks (a multiple of 4 rows each, as
@@ -1098,7 +1103,7 @@ impl<'a> Problem<'a> {
                     l.std_mm
                 )));
             }
-            w.push(Whiten::S(1.0 / l.std_mm));
+            w.push(Whiten::S(1.0 / l.std_mm.max(LENGTH_STD_FLOOR_MM)));
         }
         self.weights = Some(w);
         Ok(())

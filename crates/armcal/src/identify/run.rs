@@ -1468,6 +1468,19 @@ fn words_and_warnings(
             noise.chi2_per_dof.sqrt()
         ));
     }
+    let tiny = artefacts
+        .lengths
+        .iter()
+        .filter(|l| l.std_mm < super::model::LENGTH_STD_FLOOR_MM)
+        .count();
+    if tiny > 0 {
+        warnings.push(format!(
+            "{tiny} calibrated length(s) state a std_mm below {} mm: they are weighted as if \
+             known to {} mm (no calibration is better)",
+            super::model::LENGTH_STD_FLOOR_MM,
+            super::model::LENGTH_STD_FLOOR_MM
+        ));
+    }
     if setup.repeated_rows > 0 {
         warnings.push(format!(
             "{} nest or sphere row(s) repeat an earlier posture of their target exactly (the \
@@ -1685,7 +1698,7 @@ fn chi2_upper_quantile(nu: usize, p: Real) -> Real {
 /// dimension, over what the bulk of its group's rows shows where that exceeds the weights'
 /// noise (the median over the median of chi2: an outlier cannot hide by inflating it):
 /// chi2-distributed with that many degrees of freedom for a clean row.
-fn standardized_rows(solved: &Solved<'_>, leverage: &[Real]) -> Vec<(Real, usize)> {
+fn standardized_rows(solved: &Solved<'_>, leverage: &[Real], given: bool) -> Vec<(Real, usize)> {
     let p = &solved.problem;
     let r = &solved.sol.residuals;
     let rows: Vec<(Real, usize, usize)> = p
@@ -1713,11 +1726,16 @@ fn standardized_rows(solved: &Solved<'_>, leverage: &[Real]) -> Vec<(Real, usize
         let dim = rows.iter().find(|(_, _, k)| *k == g).map_or(3, |r| r.1);
         ts.sort_by(|a, b| a.total_cmp(b));
         let med = ts[ts.len() / 2];
-        // judged against the noise the rows were weighted by, or against the bulk where that
-        // is larger (a noise model that understates the scatter): never against a bulk that
-        // is tighter than the weights say (a noise model that overstates some rows' noise
-        // would make the others look like outliers)
-        *s = (med / chi2_median(dim)).max(1.0);
+        // judged against the bulk of the rows. With a given noise model, never against a
+        // bulk tighter than the weights say (a model that overstates some rows' noise would
+        // make the others look like outliers); an estimated noise came from these residuals,
+        // outliers included, so the bulk is the measure
+        let robust = med / chi2_median(dim);
+        *s = if given {
+            robust.max(1.0)
+        } else {
+            robust.max(Real::MIN_POSITIVE)
+        };
     }
     if std::env::var("ARMCAL_DEBUG_SCREEN").is_ok() {
         for (i, (t, _, g)) in rows.iter().enumerate() {
@@ -1735,9 +1753,13 @@ fn standardized_rows(solved: &Solved<'_>, leverage: &[Real]) -> Vec<(Real, usize
 }
 
 /// The rows beyond the screening threshold, with what they fit better.
-fn bad_rows(solved: &Solved<'_>, leverage: &[Real]) -> Result<Vec<BadRow>, IdentifyError> {
+fn bad_rows(
+    solved: &Solved<'_>,
+    leverage: &[Real],
+    given: bool,
+) -> Result<Vec<BadRow>, IdentifyError> {
     let p = &solved.problem;
-    let u = standardized_rows(solved, leverage);
+    let u = standardized_rows(solved, leverage, given);
     let n_rows = u.len().max(1) as Real;
     let state = p.state(&solved.sol.x)?;
     let blocks = p
@@ -1797,7 +1819,7 @@ fn screen<'a>(
     opts: &IdentifyOptions<'_>,
 ) -> Result<Screened<'a>, IdentifyError> {
     let (_, leverage) = group_fits(&solved)?;
-    let bad = bad_rows(&solved, &leverage)?;
+    let bad = bad_rows(&solved, &leverage, noise.given)?;
     if !opts.robust {
         if !bad.is_empty() {
             return Err(IdentifyError::BadRows(bad));
@@ -1817,7 +1839,7 @@ fn screen<'a>(
     let mut w_prev: Vec<Real> = vec![1.0; setup.data.len()];
     for _ in 0..ROBUST_ROUNDS {
         let (_, leverage) = group_fits(&current)?;
-        let u = standardized_rows(&current, &leverage);
+        let u = standardized_rows(&current, &leverage, noise.given);
         let w: Vec<Real> = u
             .iter()
             .map(|(ui, dim)| {
