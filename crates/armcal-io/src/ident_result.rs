@@ -840,7 +840,7 @@ pub fn parse_ident_result(path: &Path, text: &str) -> Result<IdentResult, Format
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     pub(crate) fn sample() -> IdentResult {

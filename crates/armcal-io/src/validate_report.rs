@@ -56,16 +56,19 @@ use std::path::Path;
 /// block of the machine parameters ([`IdentResult::machine_covariance`]), the noise model
 /// and chi2/dof, the residual statistics per kind. `path` is used only in messages.
 ///
-/// A given noise model whose chi2/dof is beyond [`limits::CHI2_WARN`] (or below its
-/// inverse) had its covariance scaled by chi2/dof in the identification; an unweighted or
-/// estimated-noise result's covariance carries the residuals' scale too.
+/// The noise model is the stated one (`noise_estimate.given`, each kind's `sigma_mm`); a
+/// noise estimated from the residuals is not taken as one (it is the misfit itself). The
+/// covariance carries the residuals' scale where the noise was estimated or where the
+/// identification scaled it (`noise_estimate.covariance_scale`; in results written before
+/// that key, a stated noise model whose chi2/dof is beyond [`limits::CHI2_WARN`] or below its
+/// inverse).
 ///
 /// # Errors
 /// [`FormatError::Invalid`] (exit code 2) from [`IdentResult::machine_covariance`].
 pub fn training_of(r: &IdentResult, path: &Path, dof: usize) -> Result<Training, FormatError> {
     let covariance = r.machine_covariance(path, dof)?;
     let chi2 = r.chi2_per_dof.filter(|c| c.is_finite());
-    let noise = r.noise.map(|n| {
+    let stated = r.noise.map(|n| {
         TrainingNoise::of_model(
             &NoiseModel {
                 instrument_mm: n.instrument_mm,
@@ -74,10 +77,39 @@ pub fn training_of(r: &IdentResult, path: &Path, dof: usize) -> Result<Training,
             chi2.unwrap_or(1.0),
         )
     });
-    let covariance_scaled = match (&noise, chi2) {
-        (Some(_), Some(c)) => !(1.0 / limits::CHI2_WARN..=limits::CHI2_WARN).contains(&c),
-        (Some(_), None) => false,
-        (None, _) => true,
+    let (noise, covariance_scaled) = match &r.noise_estimate {
+        // what the rows were weighted by, and whether the covariance was scaled: said
+        Some(ne) => {
+            let noise = ne.given.then(|| {
+                let sigma = |k: DataKind| {
+                    ne.kinds
+                        .iter()
+                        .find(|g| g.kind == k.code())
+                        .and_then(|g| g.sigma_mm)
+                };
+                let probe = sigma(DataKind::Nest)
+                    .or(sigma(DataKind::Sphere))
+                    .or(sigma(DataKind::Point))
+                    .or(stated.map(|n| n.nest_mm))
+                    .unwrap_or(0.0);
+                TrainingNoise {
+                    nest_mm: sigma(DataKind::Nest).unwrap_or(probe),
+                    sphere_mm: sigma(DataKind::Sphere).unwrap_or(probe),
+                    encoder_arcsec: ne.encoder_arcsec,
+                    chi2_per_dof: ne.chi2_per_dof.or(chi2).unwrap_or(1.0),
+                }
+            });
+            (noise, !ne.given || ne.covariance_scale != 1.0)
+        }
+        // a result written before `noise_estimate`: inferred from the identification's rule
+        None => {
+            let scaled = match (&stated, chi2) {
+                (Some(_), Some(c)) => !(1.0 / limits::CHI2_WARN..=limits::CHI2_WARN).contains(&c),
+                (Some(_), None) => false,
+                (None, _) => true,
+            };
+            (stated, scaled)
+        }
     };
     let kind = |k: DataKind| {
         r.residuals_by_kind
@@ -759,5 +791,54 @@ mod tests {
         let e = bad.to_json(p).unwrap_err();
         assert!(matches!(e, FormatError::NotFinite { .. }));
         assert!(e.to_string().contains("the length h0 - h1"), "{e}");
+    }
+
+    /// What a result gives validate: the machine block, the stated noise or none, whether
+    /// the covariance carries the residuals' scale.
+    #[test]
+    fn training_of_a_result() {
+        use crate::ident_result::{KindNoiseJson, NoiseEstimateJson};
+        let p = Path::new("r.json");
+        let mut r = crate::ident_result::tests::sample();
+        // estimated noise (or a result before noise_estimate, unweighted): no noise model, the
+        // covariance as it is, the nest rows' RMS
+        r.residuals_by_kind[0].rms_mm = 0.3;
+        let t = training_of(&r, p, 6).expect("training");
+        assert!(t.noise.is_none() && t.covariance_scaled);
+        assert_eq!(t.covariance.as_ref().map(|c| c.params().len()), Some(1));
+        assert_eq!(t.nest_rms_mm, Some(0.3));
+        assert_eq!((t.dof, t.free), (7, 2));
+        // a stated noise model the identification did not scale: scaled here by chi2/dof
+        let estimate = |given: bool, scale: f64| NoiseEstimateJson {
+            given,
+            kinds: vec![KindNoiseJson {
+                kind: "nest".into(),
+                components: 9,
+                sigma_mm: Some(0.02),
+                redundancy: 7.0,
+                chi2_per_dof: Some(1.5),
+            }],
+            encoder_arcsec: 2.0,
+            chi2_per_dof: Some(1.5),
+            covariance_scale: scale,
+            rounds: 1,
+            prior_scale: 1.0,
+        };
+        r.noise_estimate = Some(estimate(true, 1.0));
+        let t = training_of(&r, p, 6).expect("training");
+        let n = t.noise.expect("stated");
+        assert_eq!(
+            (n.nest_mm, n.sphere_mm, n.encoder_arcsec),
+            (0.02, 0.02, 2.0)
+        );
+        assert_eq!(n.chi2_per_dof, 1.5);
+        assert!(!t.covariance_scaled);
+        r.noise_estimate = Some(estimate(true, 3.0));
+        assert!(training_of(&r, p, 6).expect("training").covariance_scaled);
+        r.noise_estimate = Some(estimate(false, 1.0));
+        let t = training_of(&r, p, 6).expect("training");
+        assert!(t.noise.is_none() && t.covariance_scaled);
+        // another machine's joint count
+        assert!(training_of(&r, p, 7).is_err());
     }
 }
