@@ -198,7 +198,9 @@ fn noise_free_identification_recovers_the_arm() {
     assert!(r.worst_rows[0].line >= 5);
     assert_eq!(r.targets.len(), 5);
     assert!(r.targets.iter().all(|t| !t.given));
-    // held parameters: listed, without a std, and explained in words
+    // held parameters (the exact gauge: the placement) listed, without a std; what the data
+    // see only as a sum (b_1 + d_2) is free under its prior, with its prior's tolerance, and
+    // explained in words
     let held: Vec<&str> = r
         .params
         .iter()
@@ -206,8 +208,15 @@ fn noise_free_identification_recovers_the_arm() {
         .map(|p| p.name.as_str())
         .collect();
     assert!(
-        held.contains(&"d_2_mm") && held.contains(&"base_tx_mm"),
+        held.contains(&"base_tx_mm") && !held.contains(&"d_2_mm"),
         "{held:?}"
+    );
+    let d2 = r.param("d_2_mm").unwrap();
+    assert_eq!(d2.prior_std, Some(1.0));
+    assert!(
+        r.held_combinations.iter().any(|h| h.name == "d_2_mm"),
+        "{:?}",
+        r.held_combinations
     );
     assert!(r.params.iter().filter(|p| p.held).all(|p| p.std.is_none()));
     assert!(r.params.iter().filter(|p| !p.held).all(|p| p.std.is_some()));

@@ -222,7 +222,11 @@ proptest! {
             let dt = (Vector3::from(ct.fk(&q1)) - Vector3::from(ct.fk(&q2))).norm();
             worst = worst.max((di - dt).abs());
         }
-        // the simulator's inverse kinematics is exact to 1e-9 mm
-        prop_assert!(worst < 1e-6, "seed {}: a length is off by {} mm", seed, worst);
+        // the simulator's inverse kinematics is exact to 1e-9 mm; a direction the nests see at
+        // a millionth of a column's length (a near-dependency of the random geometry) carries
+        // that to about 1e-6 mm at postures far from the data, and its prior (noise-free data
+        // weigh 1e16 per mm^2 against the prior's 1) adds less: 1e-5 mm, 1e-8 of a metre-sized
+        // arm, as in tests/identify.rs
+        prop_assert!(worst < 1e-5, "seed {}: a length is off by {} mm", seed, worst);
     }
 }

@@ -1656,10 +1656,12 @@ fn report(setup: &Setup<'_>, r: Reported<'_, '_>) -> Identification {
 /// set has a row flagged with about this probability (Bonferroni over the rows): one run in
 /// ten thousand, so that a user is never sent hunting for a bad row that is only noise.
 const SCREEN_ALPHA: Real = 1e-4;
-/// A row is never flagged below this many standard deviations per axis: real seatings have
-/// heavier tails than Gaussian noise (hand-guided robots show rows of up to 5.5 sigma that are no
-/// mistake), while a mislabelled row or a dropped ball is tens of sigma off.
-const SCREEN_MIN_SIGMA: Real = 7.0;
+/// A row is never flagged below this many standard deviations per axis (of the bulk of its
+/// kind): real seatings have heavier tails than Gaussian noise (hand-guided robots show
+/// isolated rows of up to 9 that are no mistake: a ball pressed into a socket at a stretched
+/// posture), while a mislabelled row or a dropped ball is hundreds off (a 5 mm outlier in data
+/// that scatter by 0.1 mm is 29).
+const SCREEN_MIN_SIGMA: Real = 15.0;
 /// A row whose residual is below this is round-off, whatever its standardized size, mm.
 const SCREEN_FLOOR_MM: Real = 1e-6;
 /// Huber's constant (per-axis standardized residual): 2 keeps 95 % efficiency and bounds
