@@ -1581,3 +1581,95 @@ fn validate_refuses_a_malformed_covariance_and_bad_input() {
     assert!(e.contains("--against") && e.contains("6 joints"), "{e}");
     assert!(!out.exists(), "nothing written");
 }
+
+/// Issue 18, item 1: the prior's tolerances from the machine file's `[prior]` table and from
+/// the command line (which wins); a bad table is refused at its line (exit 2); the result
+/// carries each parameter's prior_std and the noise estimate.
+#[test]
+fn the_prior_from_the_machine_file_and_the_command_line() {
+    let dir = tmp();
+    let data = simulate_arm7(dir.path(), "d.csv", &["--probing-noise-mm", "0.005"]);
+    let text = std::fs::read_to_string(root().join(ARM7)).unwrap();
+    let machine = dir.path().join("m.toml");
+    std::fs::write(
+        &machine,
+        format!("{text}\n[prior]\nlink_length_mm = 0.5\n[prior.params]\nb_4 = 5\n"),
+    )
+    .unwrap();
+    let out = dir.path().join("r.json");
+    let stdout = ok(
+        &armcal(&[
+            "identify",
+            "--machine",
+            s(&machine),
+            "--data",
+            s(&data),
+            "--artefacts",
+            ARM7_ART,
+            "--prior",
+            "a_3=0.25",
+            "--prior-scale",
+            "1",
+            "--output",
+            s(&out),
+        ]),
+        "identify with a [prior]",
+    );
+    assert!(
+        stdout.contains("noise estimated from the residuals"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("link lengths 0.500 mm"), "{stdout}");
+    let r = read_ident_result(&out).unwrap();
+    let prior = |n: &str| r.param(n).and_then(|p| p.prior_std);
+    assert_eq!(prior("d_3_mm"), Some(0.5));
+    assert_eq!(prior("b_4_mm"), Some(5.0));
+    assert_eq!(prior("a_3_mm"), Some(0.25));
+    let ne = r.noise_estimate.as_ref().expect("noise_estimate");
+    assert!(!ne.given && ne.prior_scale == 1.0);
+    let nest = ne.kinds.iter().find(|k| k.kind == "nest").expect("nest");
+    // simulated with 5 um: the estimate within 20 % (about 120 rows)
+    let sigma = nest.sigma_mm.expect("sigma");
+    assert!((sigma / 0.005 - 1.0).abs() < 0.2, "{sigma}");
+    // a bad [prior] is refused at its line, nothing written
+    std::fs::write(&machine, format!("{text}\n[prior]\ntwist_deg = -1\n")).unwrap();
+    let out2 = dir.path().join("r2.json");
+    let lines = text.lines().count();
+    let err = fails(
+        2,
+        &[
+            "identify",
+            "--machine",
+            s(&machine),
+            "--data",
+            s(&data),
+            "--artefacts",
+            ARM7_ART,
+            "--output",
+            s(&out2),
+        ],
+    );
+    assert!(
+        err.contains("twist_deg") && err.contains(&format!("line {}", lines + 3)),
+        "{err}"
+    );
+    assert!(!out2.exists());
+    // a bad --prior
+    let err = fails(
+        2,
+        &[
+            "identify",
+            "--machine",
+            ARM7,
+            "--data",
+            s(&data),
+            "--artefacts",
+            ARM7_ART,
+            "--prior",
+            "b_9=1",
+            "--output",
+            s(&out2),
+        ],
+    );
+    assert!(err.contains("no parameter `b_9`"), "{err}");
+}

@@ -43,6 +43,8 @@
 use crate::error::{echo, write_atomic, FormatError, Location};
 use crate::limits::{MAX_LENGTH_MM, MAX_MACHINE_ANGLE_DEG};
 use armcal::conventions::{rad_to_deg, Real};
+use armcal::identify::PriorOptions;
+use armcal::kinematics::Param;
 use armcal::machine::{Link, Machine, MachineError, Pose, Probe, MAX_JOINTS, MIN_JOINTS};
 use serde::de::IgnoredAny;
 use serde::Deserialize;
@@ -69,12 +71,31 @@ type Field = Option<Spanned<Value>>;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-#[serde(expecting = "a machine file (keys `name`, [base], [[link]], [probe])")]
+#[serde(expecting = "a machine file (keys `name`, [base], [[link]], [probe], [prior])")]
 struct RawFile {
     name: Field,
     base: Option<Spanned<RawBase>>,
     link: Option<Spanned<Vec<Spanned<RawLink>>>>,
     probe: Option<Spanned<RawProbe>>,
+    /// The identification's prior: read by [`parse_prior`].
+    #[allow(dead_code)]
+    prior: Option<Spanned<IgnoredAny>>,
+}
+
+/// The keys of a `[prior]` table, with the unit of each.
+const PRIOR_KEYS: [(&str, &str); 6] = [
+    ("link_length_mm", "mm"),
+    ("zero_offset_deg", "deg"),
+    ("twist_deg", "deg"),
+    ("tip_mm", "mm"),
+    ("base_mm", "mm"),
+    ("base_deg", "deg"),
+];
+
+/// Only the `[prior]` table of a machine file.
+#[derive(Deserialize)]
+struct PriorOnly {
+    prior: Option<Spanned<toml::Table>>,
 }
 
 #[derive(Deserialize)]
@@ -605,6 +626,139 @@ pub fn parse_machine(path: &Path, text: &str) -> Result<Machine, FormatError> {
     m.with_sweeps_deg(&sweeps).map_err(|e| r.machine_error(e))
 }
 
+/// The identification's prior of a machine file: its optional `[prior]` table,
+///
+/// ```toml
+/// [prior]                  # tolerances (one standard deviation) about the nominal values
+/// link_length_mm = 1.0     # d, b, a
+/// zero_offset_deg = 0.5
+/// twist_deg = 0.2          # dalpha
+/// tip_mm = 2.0             # the probe vector
+/// base_mm = 100.0
+/// base_deg = 10.0
+/// [prior.params]           # single parameters, mm or deg, by their result names
+/// b_4 = 5.0
+/// dalpha_2 = 0.05
+/// ```
+///
+/// every key optional (the defaults of [`PriorOptions::default`] for the rest), every value a
+/// positive number (at most 1000 mm or 180 deg); `None` without the table. Errors name the
+/// file, line and column, and the key.
+pub fn parse_prior(
+    path: &Path,
+    text: &str,
+    dof: usize,
+) -> Result<Option<PriorOptions>, FormatError> {
+    let src = Src { path, text };
+    let raw: PriorOnly = toml::from_str(text).map_err(|e| toml_error(&src, &e))?;
+    let Some(table) = raw.prior else {
+        return Ok(None);
+    };
+    let span = table.span();
+    let mut p = PriorOptions::default();
+    // the table's own keys have no spans of their own here: errors point at the first line
+    // from the table on that sets the key (`key =`, `key=`)
+    let key_at = |key: &str| -> Range<usize> {
+        let mut at = span.start;
+        for line in text[span.start..].split_inclusive('\n') {
+            let t = line.trim_start();
+            let rest = t.strip_prefix(key).map(str::trim_start);
+            if rest.is_some_and(|r| r.starts_with('=')) {
+                let k = at + (line.len() - t.len());
+                return k..k + key.len();
+            }
+            at += line.len();
+        }
+        span.clone()
+    };
+    let positive = |key: &str, v: &Value, limit: f64, unit: &str| -> Result<f64, FormatError> {
+        let x = match v {
+            Value::Float(f) => *f,
+            Value::Integer(i) => *i as f64,
+            other => {
+                return Err(src.err(
+                    &key_at(key),
+                    format!(
+                        "[prior] `{key}` must be a number of {unit}, found a {}",
+                        other.type_str()
+                    ),
+                ))
+            }
+        };
+        if !(x.is_finite() && x > 0.0 && x <= limit) {
+            return Err(src.err(
+                &key_at(key),
+                format!(
+                    "[prior] `{key}` must be a positive number of {unit}, at most {limit} (got {})",
+                    echo(&x.to_string())
+                ),
+            ));
+        }
+        Ok(x)
+    };
+    for (key, v) in table.get_ref() {
+        if key == "params" {
+            let Value::Table(params) = v else {
+                return Err(src.err(
+                    &key_at("params"),
+                    "[prior] `params` must be a table: [prior.params] with NAME = TOL lines",
+                ));
+            };
+            for (name, tol) in params {
+                let param = Param::from_name(name, dof).ok_or_else(|| {
+                    src.err(
+                        &key_at(name),
+                        format!(
+                            "[prior.params] `{}`: no such parameter on a {dof}-joint machine \
+                             (names as in the result: b_4, dalpha_2, theta_offset_3, tip_x, base_tz)",
+                            echo(name)
+                        ),
+                    )
+                })?;
+                let (limit, unit) = if param.is_angle() {
+                    (180.0, "deg")
+                } else {
+                    (1000.0, "mm")
+                };
+                let t = positive(name, tol, limit, unit)?;
+                p.overrides.push((param, t));
+            }
+            continue;
+        }
+        let Some((_, unit)) = PRIOR_KEYS.iter().find(|(k, _)| k == key) else {
+            return Err(src.err(
+                &key_at(key),
+                format!(
+                    "[prior] has no key `{}` (the keys: {}, and a [prior.params] table)",
+                    echo(key),
+                    PRIOR_KEYS
+                        .iter()
+                        .map(|(k, _)| *k)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        };
+        let limit = if *unit == "deg" { 180.0 } else { 1000.0 };
+        let x = positive(key, v, limit, unit)?;
+        match key.as_str() {
+            "link_length_mm" => p.link_length_mm = x,
+            "zero_offset_deg" => p.zero_offset_deg = x,
+            "twist_deg" => p.twist_deg = x,
+            "tip_mm" => p.tip_mm = x,
+            "base_mm" => p.base_mm = x,
+            _ => p.base_deg = x,
+        }
+    }
+    Ok(Some(p))
+}
+
+/// Read a machine file's `[prior]` table ([`parse_prior`]).
+pub fn read_prior(path: &Path, dof: usize) -> Result<Option<PriorOptions>, FormatError> {
+    let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
+    parse_prior(path, &text, dof)
+}
+
 /// Read and parse a machine file.
 pub fn read_machine(path: &Path) -> Result<Machine, FormatError> {
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
@@ -816,6 +970,39 @@ mod tests {
     fn link_line(k: usize, key: &str) -> usize {
         let pos = LINK_KEYS.iter().position(|x| *x == key).unwrap();
         8 + 10 * (k - 1) + 1 + pos
+    }
+
+    /// The `[prior]` table: kinds, single parameters by name, and located refusals.
+    #[test]
+    fn prior_table_is_read_with_its_places() {
+        let base = "name = \"a\"\n";
+        let p = parse_prior(Path::new("m.toml"), base, 6).unwrap();
+        assert!(p.is_none());
+        let text = format!(
+            "{base}[prior]\nlink_length_mm = 0.5\ntwist_deg = 0.05\n[prior.params]\nb_4 = 5\ndalpha_2_rad = 0.01\n"
+        );
+        let p = parse_prior(Path::new("m.toml"), &text, 6).unwrap().unwrap();
+        assert_eq!(p.link_length_mm, 0.5);
+        assert_eq!(p.twist_deg, 0.05);
+        assert_eq!(p.zero_offset_deg, PriorOptions::default().zero_offset_deg);
+        assert_eq!(
+            p.tolerance(Param::Link(3, armcal::kinematics::LinkParam::B)),
+            5.0
+        );
+        assert_eq!(p.overrides.len(), 2);
+        for (bad, line, what) in [
+            ("[prior]\nlink_length_mm = -1\n", 3, "positive"),
+            ("[prior]\nlength_mm = 1\n", 3, "no key"),
+            ("[prior]\n[prior.params]\nb_9 = 1\n", 4, "no such parameter"),
+            ("[prior]\ntwist_deg = \"x\"\n", 3, "number"),
+        ] {
+            let e = parse_prior(Path::new("m.toml"), &format!("{base}{bad}"), 6).unwrap_err();
+            let m = e.to_string();
+            assert!(
+                m.contains(what) && m.contains(&format!("line {line}")),
+                "{m}"
+            );
+        }
     }
 
     fn err(text: &str) -> (String, Location) {

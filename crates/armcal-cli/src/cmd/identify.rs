@@ -14,7 +14,7 @@ use armcal::kinematics::Param;
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::ident_data::ident_data_to_csv;
 use armcal_io::ident_result::{IdentInputs, IdentResult, ParamJson};
-use armcal_io::machine_toml::{machine_to_toml, read_machine};
+use armcal_io::machine_toml::{machine_to_toml, read_machine, read_prior};
 use armcal_io::output::{ensure_finite, Outputs};
 use armcal_io::poses::check_joint_ranges;
 use std::io::IsTerminal;
@@ -35,12 +35,17 @@ fn file_list(paths: &[PathBuf]) -> String {
         .join(", ")
 }
 
-/// The prior of `--prior-scale` and `--prior NAME=TOL`.
-fn prior_options(a: &IdentifyArgs, dof: usize) -> Result<PriorOptions, UsageError> {
+/// The prior: the machine file's `[prior]` table (or the defaults), then `--prior-scale` and
+/// `--prior NAME=TOL` (which win over the file's).
+fn prior_options(
+    a: &IdentifyArgs,
+    dof: usize,
+    file: Option<PriorOptions>,
+) -> Result<PriorOptions, UsageError> {
     let mut p = PriorOptions {
         scale: a.prior_scale.unwrap_or(1.0),
         estimate_scale: a.prior_scale.is_none(),
-        ..PriorOptions::default()
+        ..file.unwrap_or_default()
     };
     for spec in &a.prior {
         let shown_spec: String = spec.chars().take(60).collect();
@@ -50,22 +55,12 @@ fn prior_options(a: &IdentifyArgs, dof: usize) -> Result<PriorOptions, UsageErro
             ))
         })?;
         let name = name.trim();
-        let param = Param::all(dof)
-            .into_iter()
-            .find(|q| {
-                let n = q.name();
-                let bare = n
-                    .strip_suffix("_mm")
-                    .or_else(|| n.strip_suffix("_rad"))
-                    .unwrap_or(&n);
-                bare == name || n == name
-            })
-            .ok_or_else(|| {
-                UsageError(format!(
-                    "--prior `{shown_spec}`: no parameter `{name}` on a {dof}-joint machine \
+        let param = Param::from_name(name, dof).ok_or_else(|| {
+            UsageError(format!(
+                "--prior `{shown_spec}`: no parameter `{name}` on a {dof}-joint machine \
                      (names as in the result: b_4, dalpha_2, theta_offset_3, tip_x, base_tz)"
-                ))
-            })?;
+            ))
+        })?;
         let tol: f64 = tol.trim().parse().map_err(|_| {
             UsageError(format!(
                 "--prior `{shown_spec}`: the tolerance is not a number"
@@ -174,7 +169,7 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
     let opts = IdentifyOptions {
         params,
         noise,
-        prior: prior_options(&a, nominal.dof())?,
+        prior: prior_options(&a, nominal.dof(), read_prior(&a.machine, nominal.dof())?)?,
         robust: a.robust,
         monte_carlo: a.monte_carlo,
         seed: a.seed,
@@ -471,7 +466,10 @@ fn report(a: &IdentifyArgs, nominal: &armcal::machine::Machine, r: &IdentResult,
                 kinds.join("; ")
             ));
         }
-        let d = PriorOptions::default();
+        let d = read_prior(&a.machine, nominal.dof())
+            .ok()
+            .flatten()
+            .unwrap_or_default();
         let s = ne.prior_scale;
         t.line(format!(
             "prior: each parameter within its tolerance of nominal (one standard deviation: \

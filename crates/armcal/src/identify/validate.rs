@@ -78,10 +78,11 @@
 //!   well: the double count is `1/n` of it). This is the cautious side, and on real arms the
 //!   right one: a robot's misfit after identification is mostly posture-dependent geometry
 //!   the model lacks, not noise. On the Franka Pandas of `shared/realdata/mukca` (85 splits,
-//!   identified from some tool positions and judged at another) it puts 93 to 100 % of the
+//!   identified from some tool positions and judged at another) it puts 90 to 100 % of the
 //!   held-out length errors within two standard uncertainties with an RMS z of 1.1, where
 //!   taking the misfit as noise alone leaves half of them outside (RMS z 2.8); on pure noise
-//!   it overstates the uncertainty, which a stated noise model avoids.
+//!   it overstates the uncertainty (a z's standard deviation of 0.3), which a stated noise
+//!   model avoids.
 //!
 //! A length adds its certificate's `std_mm`. So, per length,
 //! `std^2 = var_a + e^T (Cov_b(c_a) + Cov_b(c_b)) e + s_sys,a^2 + s_sys,b^2 + std_mm^2`.

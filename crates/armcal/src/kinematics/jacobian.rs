@@ -85,6 +85,19 @@ impl Param {
         v
     }
 
+    /// The parameter of an arm with `dof` joints named `name` as [`Param::name`] writes it,
+    /// with or without its unit (`b_4`, `b_4_mm`, `dalpha_2`, `tip_x`, `base_tz`).
+    pub fn from_name(name: &str, dof: usize) -> Option<Param> {
+        Param::all(dof).into_iter().find(|q| {
+            let n = q.name();
+            let bare = n
+                .strip_suffix("_mm")
+                .or_else(|| n.strip_suffix("_rad"))
+                .unwrap_or(&n);
+            bare == name || n == name
+        })
+    }
+
     /// A readable name with its unit, e.g. `dalpha_3_rad`, `b_2_mm`, `base_rz_rad`.
     pub fn name(&self) -> String {
         match *self {
