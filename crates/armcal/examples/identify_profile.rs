@@ -22,7 +22,17 @@ fn main() {
     let truth = common::with_errors(&nominal);
     let data = common::data(&truth, rows);
     let art = common::artefacts(false);
-    let opts = IdentifyOptions::all(7);
+    // `ARMCAL_NOISE_MM`: weight the rows by a stated noise model (that probing noise, 2 arcsec)
+    let opts = match std::env::var("ARMCAL_NOISE_MM").ok().and_then(|v| v.parse().ok()) {
+        Some(mm) => IdentifyOptions {
+            noise: Some(armcal::identify::NoiseModel {
+                instrument_mm: mm,
+                encoder_arcsec: 2.0,
+            }),
+            ..IdentifyOptions::all(7)
+        },
+        None => IdentifyOptions::all(7),
+    };
     // one thread unless `ARMCAL_THREADS` says otherwise
     let threads: usize = std::env::var("ARMCAL_THREADS")
         .ok()
