@@ -23,7 +23,10 @@ fn main() {
     let data = common::data(&truth, rows);
     let art = common::artefacts(false);
     // `ARMCAL_NOISE_MM`: weight the rows by a stated noise model (that probing noise, 2 arcsec)
-    let opts = match std::env::var("ARMCAL_NOISE_MM").ok().and_then(|v| v.parse().ok()) {
+    let opts = match std::env::var("ARMCAL_NOISE_MM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
         Some(mm) => IdentifyOptions {
             noise: Some(armcal::identify::NoiseModel {
                 instrument_mm: mm,

@@ -396,6 +396,52 @@ pub enum IdentifyError {
     Ik(#[from] crate::kinematics::IkError),
 }
 
+/// The checks every row of data passes (identification and validation alike): the machine's
+/// joint count, finite angles and points, a known target of the row's kind. `i` is the
+/// row's index (said 1-based). Returns the row's target, `None` for a point row.
+pub(crate) fn check_row(
+    i: usize,
+    o: &Observation,
+    dof: usize,
+    artefacts: &Artefacts,
+) -> Result<Option<usize>, IdentifyError> {
+    let bad = |m: String| IdentifyError::BadData(m);
+    if o.joints_rad.len() != dof {
+        return Err(bad(format!(
+            "row {}: {} joint angles for a {dof}-joint machine",
+            i + 1,
+            o.joints_rad.len()
+        )));
+    }
+    if o.joints_rad.iter().any(|v| !v.is_finite()) {
+        return Err(bad(format!("row {}: a joint angle is not finite", i + 1)));
+    }
+    let (t, want_nest) = match o.kind {
+        ObsKind::Point { point_mm } => {
+            if point_mm.iter().any(|v| !v.is_finite()) {
+                return Err(bad(format!("row {}: the point is not finite", i + 1)));
+            }
+            return Ok(None);
+        }
+        ObsKind::Nest { target } => (target, true),
+        ObsKind::Sphere { target } => (target, false),
+    };
+    let Some(tg) = artefacts.targets.get(t) else {
+        return Err(bad(format!("row {}: unknown target {t}", i + 1)));
+    };
+    let is_nest = matches!(tg.kind, TargetKind::Nest);
+    if is_nest != want_nest {
+        return Err(bad(format!(
+            "row {}: target `{}` is a {} but the row says {}",
+            i + 1,
+            tg.name,
+            if is_nest { "nest" } else { "sphere" },
+            if want_nest { "nest" } else { "sphere" }
+        )));
+    }
+    Ok(Some(t))
+}
+
 /// The text of [`IdentifyError::BadRows`] with row numbers (a reader of files names the file
 /// and line instead).
 fn bad_rows_text(rows: &[BadRow]) -> String {

@@ -107,39 +107,9 @@ fn check(
     let mut rows = vec![0usize; artefacts.targets.len()];
     let mut repeated = 0usize;
     for (i, o) in data.iter().enumerate() {
-        if o.joints_rad.len() != dof {
-            return Err(bad(format!(
-                "row {}: {} joint angles for a {dof}-joint machine",
-                i + 1,
-                o.joints_rad.len()
-            )));
-        }
-        if o.joints_rad.iter().any(|v| !v.is_finite()) {
-            return Err(bad(format!("row {}: a joint angle is not finite", i + 1)));
-        }
-        let (t, want_nest) = match o.kind {
-            ObsKind::Point { point_mm } => {
-                if point_mm.iter().any(|v| !v.is_finite()) {
-                    return Err(bad(format!("row {}: the point is not finite", i + 1)));
-                }
-                continue;
-            }
-            ObsKind::Nest { target } => (target, true),
-            ObsKind::Sphere { target } => (target, false),
+        let Some(t) = super::check_row(i, o, dof, artefacts)? else {
+            continue;
         };
-        let Some(tg) = artefacts.targets.get(t) else {
-            return Err(bad(format!("row {}: unknown target {t}", i + 1)));
-        };
-        let is_nest = matches!(tg.kind, TargetKind::Nest);
-        if is_nest != want_nest {
-            return Err(bad(format!(
-                "row {}: target `{}` is a {} but the row says {}",
-                i + 1,
-                tg.name,
-                if is_nest { "nest" } else { "sphere" },
-                if want_nest { "nest" } else { "sphere" }
-            )));
-        }
         if seen[t].insert(o.joints_rad.iter().map(|v| v.to_bits()).collect()) {
             rows[t] += 1;
         } else {

@@ -102,8 +102,8 @@
 //! Files are the business of `armcal-io`; everything here takes and returns values.
 
 use super::{
-    Artefacts, DataKind, Identification, IdentifyError, NoiseModel, ObsKind, Observation,
-    TargetKind, Unknown,
+    Artefacts, DataKind, Identification, IdentifyError, NoiseModel, Observation, TargetKind,
+    Unknown,
 };
 use crate::conventions::{arcsec_to_rad, Real};
 use crate::kinematics::{Chain, Param, ParamColumns};
@@ -507,36 +507,10 @@ pub fn validate(
     let mut by_target: Vec<Vec<usize>> = vec![Vec::new(); artefacts.targets.len()];
     let mut point_rows = 0;
     for (i, o) in data.iter().enumerate() {
-        if o.joints_rad.len() != dof {
-            return Err(bad(format!(
-                "row {}: {} joint angles for a {dof}-joint machine",
-                i + 1,
-                o.joints_rad.len()
-            )));
-        }
-        if o.joints_rad.iter().any(|v| !v.is_finite()) {
-            return Err(bad(format!("row {}: a joint angle is not finite", i + 1)));
-        }
-        let (t, nest) = match o.kind {
-            ObsKind::Point { .. } => {
-                point_rows += 1;
-                continue;
-            }
-            ObsKind::Nest { target } => (target, true),
-            ObsKind::Sphere { target } => (target, false),
+        let Some(t) = super::check_row(i, o, dof, artefacts)? else {
+            point_rows += 1;
+            continue;
         };
-        let Some(tg) = artefacts.targets.get(t) else {
-            return Err(bad(format!("row {}: unknown target {t}", i + 1)));
-        };
-        if matches!(tg.kind, TargetKind::Nest) != nest {
-            return Err(bad(format!(
-                "row {}: target `{}` is a {} but the row says {}",
-                i + 1,
-                tg.name,
-                if nest { "sphere" } else { "nest" },
-                if nest { "nest" } else { "sphere" }
-            )));
-        }
         by_target[t].push(i);
     }
     if by_target.iter().all(Vec::is_empty) {
@@ -990,6 +964,7 @@ fn expected_max(sigma: &[Real], dims: usize) -> (Real, Real) {
 mod tests {
     use super::*;
     use crate::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
+    use crate::identify::ObsKind;
     use crate::identify::{identify, IdentifyOptions, Length, ParamSelection, Target};
     use crate::kinematics::{param_value, with_param};
     use crate::test_machines::arm7_like;
