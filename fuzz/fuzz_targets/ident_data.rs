@@ -1,7 +1,7 @@
 //! Identification data (CSV `kind,target,theta1_deg..,x_mm,y_mm,z_mm`, or a measurement
 //! file read as point rows): `Table::parse` + `ident_data::add_table`, against the ROMER
 //! (6 joints) with its nests and the 7-axis arm with its. Rows that are added have one
-//! finite angle per joint inside the ranges, finite coordinates within the limit, targets
+//! finite angle per joint within one turn, finite coordinates within the limit, targets
 //! that exist, one source per row.
 #![no_main]
 #[path = "common.rs"]
@@ -35,10 +35,16 @@ fuzz_target!(|data: &[u8]| {
                 assert_eq!(d.formats.len(), 1);
                 for o in &d.observations {
                     assert_eq!(o.joints_rad.len(), m.dof());
-                    for (q, l) in o.joints_rad.iter().zip(m.links()) {
+                    // the joint-angle rule: finite and within one turn (beyond the declared
+                    // range is accepted with a note, `d.range_notes`)
+                    for (k, (q, l)) in o.joints_rad.iter().zip(m.links()).enumerate() {
                         assert!(q.is_finite());
+                        let turn = armcal::conventions::deg_to_rad(360.0000001);
+                        assert!(q.abs() <= turn, "{q}");
                         let tol = armcal::conventions::deg_to_rad(0.0100001);
-                        assert!(*q >= l.min_rad - tol && *q <= l.max_rad + tol, "{q}");
+                        if *q < l.min_rad - tol || *q > l.max_rad + tol {
+                            assert!(d.range_notes.iter().any(|n| n.joint == k + 1), "{q}");
+                        }
                     }
                     match &o.kind {
                         ObsKind::Point { point_mm } => {

@@ -1,12 +1,13 @@
 //! Pose files (CSV `theta1_deg..thetaN_deg` and pass-through columns): `parse_poses` for a
 //! 6- and a 7-joint machine, then the joint-range rule (`check_ranges`). Poses that parse
 //! have one finite angle per joint, one line per row (increasing), the pass-through values
-//! one per extra column; poses that pass the range rule lie within the ranges; poses written
+//! one per extra column; poses that pass the joint-angle rule lie within one turn, and every joint beyond its declared
+//! range is named once with its recorded span; poses written
 //! back (`poses_to_csv`) read as the same.
 #![no_main]
 #[path = "common.rs"]
 mod common;
-use armcal_io::limits::JOINT_RANGE_TOLERANCE_DEG;
+use armcal_io::limits::{JOINT_RANGE_TOLERANCE_DEG, MAX_JOINT_ANGLE_DEG};
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 
@@ -32,14 +33,26 @@ fuzz_target!(|data: &[u8]| {
                     assert!(q.iter().all(|v| v.is_finite()), "{q:?}");
                     assert_eq!(extra.len(), p.extra_headers.len());
                 }
-                if p.check_ranges(path, m).is_ok() {
+                // the joint-angle rule: within one turn, and every joint recorded beyond its
+                // declared range is named once with the recorded span
+                if let Ok(notes) = p.check_ranges(path, m) {
                     for q in &p.joints_deg {
-                        for (v, l) in q.iter().zip(m.links()) {
+                        for (k, (v, l)) in q.iter().zip(m.links()).enumerate() {
+                            assert!(v.abs() <= MAX_JOINT_ANGLE_DEG, "{v} beyond one turn");
                             let (lo, hi) = l.range_deg();
                             let tol = JOINT_RANGE_TOLERANCE_DEG;
-                            assert!(*v >= lo - tol && *v <= hi + tol, "{v} outside [{lo}, {hi}]");
+                            if *v < lo - tol || *v > hi + tol {
+                                let note = notes.iter().find(|n| n.joint == k + 1);
+                                assert!(
+                                    note.is_some_and(|n| n.min_deg <= *v && *v <= n.max_deg),
+                                    "{v} outside [{lo}, {hi}] without a note: {notes:?}"
+                                );
+                            }
                         }
                     }
+                    let mut joints: Vec<usize> = notes.iter().map(|n| n.joint).collect();
+                    joints.dedup();
+                    assert_eq!(joints.len(), notes.len(), "one note per joint: {notes:?}");
                 }
                 if let Some(b) = common::with_bom(text) {
                     let back = armcal_io::poses::parse_poses(path, &b, m.dof())

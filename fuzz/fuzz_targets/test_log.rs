@@ -1,7 +1,7 @@
 //! Standards test logs (CSV `test,position,articulation,target,theta1_deg..`):
 //! `Table::parse` + `test_log::parse_test_log` against the ROMER and the 7-axis arm with
 //! their artefacts; and, on the same input, test specifications (TOML): `parse_spec`.
-//! Rows that parse have one finite angle per joint inside the ranges and targets that
+//! Rows that parse have one finite angle per joint within one turn and targets that
 //! exist, and the log written back (`test_log_to_csv`) reads as the same; limits that parse
 //! are finite and > 0.
 #![no_main]
@@ -66,9 +66,14 @@ fuzz_target!(|data: &[u8]| {
                 for r in &log.rows {
                     assert!(r.target < a.artefacts.targets.len());
                     assert_eq!(r.joints_rad.len(), m.dof());
-                    for (q, l) in r.joints_rad.iter().zip(m.links()) {
+                    // finite and within one turn (beyond the declared range: a range note)
+                    for (k, (q, l)) in r.joints_rad.iter().zip(m.links()).enumerate() {
+                        let turn = armcal::conventions::deg_to_rad(360.0000001);
+                        assert!(q.is_finite() && q.abs() <= turn);
                         let tol = armcal::conventions::deg_to_rad(0.0100001);
-                        assert!(q.is_finite() && *q >= l.min_rad - tol && *q <= l.max_rad + tol);
+                        if *q < l.min_rad - tol || *q > l.max_rad + tol {
+                            assert!(log.range_notes.iter().any(|n| n.joint == k + 1), "{q}");
+                        }
                     }
                 }
             }
