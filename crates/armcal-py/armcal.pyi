@@ -189,6 +189,8 @@ def identify(
     encoder_noise_arcsec: Optional[float] = None,
     monte_carlo: int = 0,
     seed: int = 1,
+    robust: bool = False,
+    prior_scale: Optional[float] = None,
 ) -> Identification:
     """Identify every geometric parameter (``armcal identify``).
 
@@ -197,7 +199,10 @@ def identify(
     cell); its errors name ``<data>`` and the line the row would have in a file (header =
     line 1). ``artefacts``: the artefacts TOML or a dict of its tables (bit-identical
     results). ``params``: ``all`` or a selection such as
-    ``dalpha,link3.a,probe``. ``monte_carlo`` trials need the noise model."""
+    ``dalpha,link3.a,probe``. ``monte_carlo`` trials need the noise model; without one each
+    data kind's noise is estimated from its residuals. ``robust``: down-weight rows beyond
+    the screening threshold (Huber) instead of refusing them; ``prior_scale``: fix the
+    scale of the prior's tolerances (else estimated from the data)."""
 
 class Calibration:
     """The result of :func:`calibrate`: the six perpendicularity errors da1..da6."""

@@ -841,10 +841,12 @@ fn is_path(x: &Bound<'_, PyAny>) -> PyResult<bool> {
 /// `data`: a path to an identification CSV, or a pandas DataFrame / dict of columns with
 /// its column names (kind, target, theta1_deg..thetaN_deg, x_mm, y_mm, z_mm). `artefacts`:
 /// a path to the artefacts TOML. `params`: the selection (`all`, `dalpha,link3.a,probe`,
-/// ...). The noise model weights the rows and is needed by `monte_carlo` trials.
+/// ...). The noise model weights the rows and is needed by `monte_carlo` trials; without
+/// it each data kind's noise is estimated. `robust`: down-weight rows beyond the screening
+/// threshold instead of refusing; `prior_scale`: fix the prior's scale (else estimated).
 #[pyfunction]
 #[pyo3(signature = (machine, data, artefacts, params = "all", instrument_noise_mm = None,
-    encoder_noise_arcsec = None, monte_carlo = 0, seed = 1))]
+    encoder_noise_arcsec = None, monte_carlo = 0, seed = 1, robust = false, prior_scale = None))]
 #[allow(clippy::too_many_arguments)]
 fn identify(
     py: Python<'_>,
@@ -856,8 +858,17 @@ fn identify(
     encoder_noise_arcsec: Option<f64>,
     monte_carlo: usize,
     seed: u64,
+    robust: bool,
+    prior_scale: Option<f64>,
 ) -> PyResult<PyIdentification> {
     let nominal = &machine.m;
+    if let Some(s) = prior_scale {
+        if !(s.is_finite() && (1e-3..=1e3).contains(&s)) {
+            return Err(bad(
+                "prior_scale: the prior scale must lie between 0.001 and 1000",
+            ));
+        }
+    }
     let noise = match (instrument_noise_mm, encoder_noise_arcsec) {
         (None, None) => None,
         (i, e) => Some(NoiseModel {
@@ -878,8 +889,12 @@ fn identify(
     let opts = IdentifyOptions {
         params: selection,
         noise,
-        prior: armcal::identify::PriorOptions::default(),
-        robust: false,
+        prior: armcal::identify::PriorOptions {
+            scale: prior_scale.unwrap_or(1.0),
+            estimate_scale: prior_scale.is_none(),
+            ..armcal::identify::PriorOptions::default()
+        },
+        robust,
         monte_carlo,
         seed,
         progress: None,

@@ -282,6 +282,24 @@ def test_identify_agrees_with_the_cli_from_a_path_and_from_a_dict(cli, arm7_data
     assert [p["value"] for p in r3.params] == [p["value"] for p in r.params]
 
 
+def test_identify_prior_scale_and_robust_as_the_cli(cli, arm7_data, tmp_path):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    out = tmp_path / "id.json"
+    run(cli, "identify", "--machine", mpath, "--data", arm7_data, "--artefacts", art,
+        "--prior-scale", 2, "--robust", "--output", out)
+    doc = json.loads(out.read_text())
+    want = {p["name"]: p for p in doc["params"]}
+    m = armcal.Machine.from_toml(mpath)
+    r = armcal.identify(m, arm7_data, art, prior_scale=2.0, robust=True)
+    for p in r.params:
+        assert p["value"] == want[p["name"]]["value"], p["name"]
+    assert doc["noise_estimate"]["prior_scale"] == 2.0
+    # the CLI's rule for the scale: refused the same way
+    with pytest.raises(armcal.ArmcalError, match="prior scale"):
+        armcal.identify(m, arm7_data, art, prior_scale=-1.0)
+
+
 def test_realdata_mukca_panda_identified_from_front_predicts_right(tmp_path):
     if not (MUKCA / "urdf" / "panda.urdf").is_file():
         pytest.skip(f"{MUKCA} is absent")
