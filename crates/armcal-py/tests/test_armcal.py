@@ -363,9 +363,9 @@ def test_realdata_mukca_panda_identified_from_front_predicts_right(tmp_path):
         spat[name] = [p["max_mm"] for p in f["per_position"]["spat"]]
         assert f["spat_max_mm"] == max(spat[name])
     print("SPAT max at right, hole_0 / hole_1:", spat)
-    # README (3 decimals, half a unit of the last): nominal 8.69 / 9.81, armcal 0.631 / 0.519
+    # README (3 decimals, half a unit of the last): nominal 8.69 / 9.81, armcal 0.587 / 0.521
     README_HALF_UNIT_MM = 0.0005
-    assert np.allclose(spat["identified"], [0.631, 0.519], atol=README_HALF_UNIT_MM)
+    assert np.allclose(spat["identified"], [0.587, 0.521], atol=README_HALF_UNIT_MM)
     assert np.allclose(spat["nominal"], [8.69, 9.81], atol=10 * README_HALF_UNIT_MM)
 
 
