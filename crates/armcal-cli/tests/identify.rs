@@ -1673,3 +1673,62 @@ fn the_prior_from_the_machine_file_and_the_command_line() {
     );
     assert!(err.contains("no parameter `b_9`"), "{err}");
 }
+
+/// Issue 18, item 4, end to end: a row labelled with the wrong nest is refused (exit 1)
+/// naming its file and line and the nest it fits, nothing written; `--robust` down-weights
+/// it and the result names it by file and line.
+#[test]
+fn a_mislabelled_row_is_named_by_file_and_line() {
+    let dir = tmp();
+    let data = simulate_arm7(dir.path(), "d.csv", &["--probing-noise-mm", "0.005"]);
+    let text = std::fs::read_to_string(&data).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // the first row of the second nest, relabelled as the first nest
+    let header = lines.iter().position(|l| l.starts_with("kind,")).unwrap();
+    let first = lines[header + 1].split(',').nth(1).unwrap().to_string();
+    let k = lines
+        .iter()
+        .position(|l| l.starts_with("nest,") && l.split(',').nth(1) != Some(&first))
+        .unwrap();
+    let other = lines[k].split(',').nth(1).unwrap().to_string();
+    let mut out_lines: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    out_lines[k] = lines[k].replacen(&format!("nest,{other},"), &format!("nest,{first},"), 1);
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, out_lines.join("\n") + "\n").unwrap();
+    let out = dir.path().join("r.json");
+    let args = [
+        "identify",
+        "--machine",
+        ARM7,
+        "--data",
+        s(&bad),
+        "--artefacts",
+        ARM7_ART,
+        "--output",
+        s(&out),
+    ];
+    let err = fails(1, &args);
+    assert!(
+        err.contains(&format!("line {} of {}", k + 1, s(&bad)))
+            && err.contains(&format!("it fits {other}"))
+            && err.contains("mislabelled?"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let mut robust = args.to_vec();
+    robust.push("--robust");
+    let stdout = ok(&armcal(&robust), "identify --robust");
+    assert!(
+        stdout.contains(&format!(
+            "{}, line {}: `{first}` down-weighted",
+            s(&bad),
+            k + 1
+        )),
+        "{stdout}"
+    );
+    let r = read_ident_result(&out).unwrap();
+    assert!(r
+        .down_weighted
+        .iter()
+        .any(|w| w.line == k + 1 && w.sigma > 15.0));
+}

@@ -36,6 +36,8 @@
 //!   `point_std_mm`, `length_500_std_mm`.
 //! * `noise`: the given noise model `{instrument_mm, encoder_arcsec}`, or `null` (the noise
 //!   was estimated); `monte_carlo_trials` (0: none).
+//! * `down_weighted` (only with `--robust`, when any): `[{file, line, target, weight, sigma}]`,
+//!   the rows Huber's weights took down, and how far out each was.
 //! * `noise_estimate`: what the rows were weighted by: `{given, kinds: [{kind, components,
 //!   sigma_mm, redundancy, chi2_per_dof}], encoder_arcsec, chi2_per_dof, covariance_scale,
 //!   rounds, prior_scale}` (each data kind's probing noise per axis, mm, estimated from its
@@ -222,6 +224,21 @@ pub struct NoiseJson {
     pub encoder_arcsec: f64,
 }
 
+/// A row the robust weights down-weighted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DownWeightedJson {
+    /// Its file.
+    pub file: String,
+    /// Its 1-based line there.
+    pub line: usize,
+    /// Its target (a point row's label).
+    pub target: String,
+    /// Its weight on the squared residual (1: full).
+    pub weight: f64,
+    /// How far out it was, standard deviations per axis of its kind's bulk.
+    pub sigma: f64,
+}
+
 /// The noise of one group of rows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KindNoiseJson {
@@ -328,6 +345,9 @@ pub struct IdentResult {
     /// The covariance of the free unknowns (`None` in results written before it existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covariance: Option<CovarianceJson>,
+    /// The rows `--robust` down-weighted, by file and line.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub down_weighted: Vec<DownWeightedJson>,
     /// The noise the rows were weighted by (given or estimated) and the prior's scale
     /// (`None` in results written before it existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -537,6 +557,31 @@ impl IdentResult {
                     .map(|r| id.covariance.row(r).iter().copied().collect())
                     .collect(),
             }),
+            down_weighted: id
+                .down_weighted
+                .iter()
+                .filter_map(|w| {
+                    let src = d.sources.get(w.index)?;
+                    let target = match d.observations.get(w.index)?.kind {
+                        armcal::identify::ObsKind::Nest { target }
+                        | armcal::identify::ObsKind::Sphere { target } => a
+                            .targets
+                            .get(target)
+                            .map_or(String::new(), |t| t.name.clone()),
+                        armcal::identify::ObsKind::Point { .. } => src.label.clone(),
+                    };
+                    Some(DownWeightedJson {
+                        file: d
+                            .files
+                            .get(src.file)
+                            .map_or(String::new(), |p| p.to_string_lossy().into_owned()),
+                        line: src.line,
+                        target,
+                        weight: w.weight,
+                        sigma: w.sigma,
+                    })
+                })
+                .collect(),
             noise_estimate: Some(NoiseEstimateJson {
                 given: id.noise.given,
                 kinds: id
@@ -970,6 +1015,7 @@ pub(crate) mod tests {
                 matrix_mm_rad: vec![vec![1e-12, 1e-10], vec![1e-10, 1e-6]],
             }),
             noise_estimate: None,
+            down_weighted: Vec::new(),
         }
     }
 

@@ -1078,12 +1078,13 @@ fn bad_rows_are_found_and_named() {
     };
     let id = identify(&nominal, &unknown, &outlier, &robust).expect("robust");
     assert!(
-        id.warnings
+        id.down_weighted
             .iter()
-            .any(|w| w.contains(&format!("row {}", i5 + 1))),
+            .any(|w| w.index == i5 && w.sigma > 7.0),
         "{:#?}",
-        id.warnings
+        id.down_weighted
     );
+    assert!(id.warnings.iter().any(|w| w.contains("down-weighted")));
     let err = prediction_error_mm(&id.machine, &clean.machine);
     // the clean identification's point uncertainty is about 0.01 mm: the outlier, with its
     // weight bounded at Huber's constant, moves the arm by far less than a millimetre

@@ -102,7 +102,7 @@ fn bad_rows_message(
         );
         if let (Some(own), Some(t), Some(d)) = (b.target, b.better_target, b.better_mm) {
             s.push_str(&format!(
-                "; it fits {} to {d:.3} mm and {} to {:.3} mm: mislabelled?",
+                "; it fits {} to {d:.3} mm and {} to {:.3} mm (mislabelled?)",
                 name(target_name(t)),
                 name(target_name(own)),
                 b.residual_mm
@@ -504,6 +504,16 @@ fn report(a: &IdentifyArgs, nominal: &armcal::machine::Machine, r: &IdentResult,
     }
     for w in &r.warnings {
         t.line(format!("warning: {w}"));
+    }
+    for w in &r.down_weighted {
+        t.line(format!(
+            "warning: {}, line {}: `{}` down-weighted to {} by --robust ({} sigma out)",
+            w.file,
+            w.line,
+            name(&w.target),
+            f(w.weight, 3),
+            f(w.sigma, 1)
+        ));
     }
     t.line(format!("result -> {}", shown(&a.output)));
     if let Some(p) = &a.write_machine {

@@ -202,6 +202,17 @@ pub struct NoiseReport {
     pub prior_scale: Real,
 }
 
+/// A row the robust weights down-weighted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DownWeighted {
+    /// Index into the data.
+    pub index: usize,
+    /// Its weight (1: full), on its squared residual.
+    pub weight: Real,
+    /// How far out it was, in standard deviations per axis of its kind's bulk.
+    pub sigma: Real,
+}
+
 /// A row the screening found beyond its threshold.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BadRow {
@@ -330,6 +341,8 @@ pub struct Identification {
     pub length_500_std_mm: Real,
     /// Things a person should know.
     pub warnings: Vec<String>,
+    /// The rows the robust weights down-weighted (`robust`), in data order.
+    pub down_weighted: Vec<DownWeighted>,
     /// The noise the rows were weighted by: given, or estimated per data kind.
     pub noise: NoiseReport,
     /// The free unknowns, in the order of [`Identification::covariance`].

@@ -10,8 +10,9 @@ use super::solve::{
 };
 use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
 use super::{
-    Artefacts, BadRow, DataKind, Identification, IdentifyError, KindNoise, NoiseModel, NoiseReport,
-    ObsKind, Observation, ParamReport, ResidualGroup, RowResidual, SolverReport, TargetKind,
+    Artefacts, BadRow, DataKind, DownWeighted, Identification, IdentifyError, KindNoise,
+    NoiseModel, NoiseReport, ObsKind, Observation, ParamReport, ResidualGroup, RowResidual,
+    SolverReport, TargetKind,
 };
 use crate::calib::model::rigid_alignment;
 use crate::conventions::{rad_to_deg, Real};
@@ -287,7 +288,21 @@ pub fn identify(
             reason: sol.reason,
         });
     }
-    plausible(nominal, &state.machine, &free, residual_rms_mm)?;
+    // judged without the rows the robust weights took down (they are the outliers)
+    let judged_rms_mm = if flagged.is_empty() {
+        residual_rms_mm
+    } else {
+        let kept: Vec<(Vector3<Real>, usize)> = blocks
+            .iter()
+            .zip(&problem.layout.sizes)
+            .enumerate()
+            .filter(|(i, _)| !flagged.iter().any(|(k, w)| k == i && *w < 0.5))
+            .map(|(_, (b, s))| (*b, *s))
+            .collect();
+        let (b, s): (Vec<Vector3<Real>>, Vec<usize>) = kept.into_iter().unzip();
+        rms_of_blocks(&b, &s)
+    };
+    plausible(nominal, &state.machine, &free, judged_rms_mm)?;
     // the words, the warnings and the residual groups while the point and length uncertainty
     // is sampled (independent: each is the same whatever the order)
     let ((point_std_mm, length_500_std_mm), (words, warnings, groups)) = rayon::join(
@@ -299,7 +314,13 @@ pub fn identify(
         },
     );
     let mut warnings = warnings;
-    warnings.extend(flagged);
+    if !flagged.is_empty() {
+        warnings.push(format!(
+            "{} row(s) down-weighted by the robust weights (Huber, {HUBER_K} sigma): see \
+             down_weighted",
+            flagged.len()
+        ));
+    }
     let mc = monte_carlo_stage(&problem, &sol, &prior, &stats, &setup, opts, &mut warnings)?;
     Ok(report(
         &setup,
@@ -318,6 +339,7 @@ pub fn identify(
             length_500_std_mm,
             words,
             warnings,
+            down_weighted: flagged,
         },
     ))
 }
@@ -1240,8 +1262,8 @@ fn noise_report(
 struct Screened<'a> {
     solved: Solved<'a>,
     noise: NoiseReport,
-    /// Warnings of rows that were down-weighted (`--robust`).
-    flagged: Vec<String>,
+    /// The rows the robust weights down-weighted (`robust`): index and weight.
+    flagged: Vec<(usize, Real)>,
 }
 
 /// The statistics at a solution: the posterior covariance of the free unknowns `H^-1` (the
@@ -1551,6 +1573,7 @@ struct Reported<'p, 'a> {
     length_500_std_mm: Real,
     words: Vec<String>,
     warnings: Vec<String>,
+    down_weighted: Vec<(usize, Real)>,
 }
 
 /// The last stage: the identification's report.
@@ -1616,6 +1639,15 @@ fn report(setup: &Setup<'_>, r: Reported<'_, '_>) -> Identification {
         point_std_mm: r.point_std_mm,
         length_500_std_mm: r.length_500_std_mm,
         warnings: r.warnings,
+        down_weighted: r
+            .down_weighted
+            .iter()
+            .map(|(i, w)| DownWeighted {
+                index: *i,
+                weight: *w,
+                sigma: HUBER_K / w,
+            })
+            .collect(),
         noise: r.noise,
         free,
         covariance: cov,
@@ -1849,14 +1881,7 @@ fn screen<'a>(
         .iter()
         .enumerate()
         .filter(|(_, w)| **w < 1.0)
-        .map(|(i, w)| {
-            format!(
-                "row {} is down-weighted to {w:.3} by the robust weights (an outlier by {:.1} \
-                 sigma)",
-                i + 1,
-                HUBER_K / w
-            )
-        })
+        .map(|(i, w)| (i, *w))
         .collect();
     Ok(Screened {
         solved: current,
