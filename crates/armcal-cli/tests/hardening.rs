@@ -1380,3 +1380,34 @@ fn a_probe_ball_larger_than_the_sphere_is_an_error_not_a_negative_diameter() {
     assert_eq!(r.code, 1);
     assert!(r.stdout.is_empty(), "no numbers reported: {}", r.stdout);
 }
+
+/// Issue 19, defect class 6: the paper's six-axis commands given a 7-axis machine are bad
+/// input (exit 2, nothing written), and the message points to what handles any arm.
+#[test]
+fn the_paper_commands_refuse_a_seven_axis_machine_as_bad_input() {
+    let d = dir();
+    let arm7 = "machines/arm7-2.5m.toml";
+    let out = d.path().join("out.csv");
+    for args in [
+        vec!["plan", "--machine", arm7, "--output", s(&out)],
+        vec![
+            "simulate",
+            "--machine",
+            arm7,
+            "--truth",
+            arm7,
+            "--output",
+            s(&out),
+        ],
+        vec!["paper-check", "--sensitivities", "--machine", arm7],
+    ] {
+        let err = fails(2, &args);
+        assert!(
+            err.contains("defined for 6-axis arms")
+                && err.contains("7 joints")
+                && err.contains("armcal identify"),
+            "{args:?}: {err}"
+        );
+        assert!(!out.exists(), "{args:?}");
+    }
+}

@@ -261,6 +261,7 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
             | CalibError::OutOfRange { .. }
             | CalibError::OutsideVolume { .. }
             | CalibError::InvalidOption(_)
+            | CalibError::NotSixAxis { .. }
             | CalibError::Machine(_) => 2,
             CalibError::Fit { source, .. } => fit_exit_code(source),
             _ => 1,

@@ -224,7 +224,8 @@ pub enum CalibError {
     /// The paper's procedure is defined for 6-axis arms only.
     #[error(
         "the paper's two-point procedure is defined for 6-axis arms; this machine has {dof} \
-         joints (use `armcal identify` for full identification of any arm)"
+         joints (for any arm: `armcal simulate-artefacts` for a virtual arm's data, `armcal \
+         identify` for full identification, `armcal plan-test` for the standards' tests)"
     )]
     NotSixAxis {
         /// The machine's joint count.
