@@ -84,6 +84,18 @@ pub fn escape_path(p: &std::path::Path) -> String {
     escape(&p.to_string_lossy())
 }
 
+/// A number as a message echoes it: its shortest round-trip form when that is short (at most
+/// 24 characters: any double of moderate size), else in scientific notation with 7
+/// significant digits (a 1e300 angle is `1.000000e300`, not 301 digits).
+pub fn echo_num(v: f64) -> String {
+    let s = format!("{v}");
+    if s.chars().count() <= 24 {
+        s
+    } else {
+        format!("{v:.6e}")
+    }
+}
+
 /// A value from a file as a message repeats it: [`escape`]d and cut to
 /// [`crate::limits::MAX_ECHO_CHARS`] characters with an ellipsis.
 ///
@@ -268,4 +280,21 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
         });
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Numbers are echoed short: a huge or tiny one in scientific notation (issue 19, class 4).
+    #[test]
+    fn numbers_are_echoed_short() {
+        assert_eq!(echo_num(400.0), "400");
+        assert_eq!(echo_num(-0.25), "-0.25");
+        assert_eq!(echo_num(6.981317007977318), "6.981317007977318");
+        assert_eq!(echo_num(1e300), "1.000000e300");
+        assert_eq!(echo_num(1.234_567_890_123_4e-20), "1.234568e-20");
+        assert!(echo_num(f64::MAX).len() < 20);
+        assert_eq!(echo_num(f64::NAN), "NaN");
+    }
 }

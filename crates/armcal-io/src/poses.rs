@@ -15,7 +15,7 @@
 //! `shared/realdata/mukca`).
 
 use crate::error::escape_path;
-use crate::error::{escape, FormatError, Location};
+use crate::error::{echo_num, escape, FormatError, Location};
 use crate::limits::{JOINT_RANGE_TOLERANCE_DEG, MAX_JOINT_ANGLE_DEG, MAX_ROWS};
 use crate::table::{fmt_f64, Columns, CsvOut, Table, TableReader};
 use armcal::conventions::{rad_to_deg, Real, MAX_JOINTS};
@@ -385,10 +385,14 @@ impl JointRangeCheck {
     fn refused(&self, k: usize, angle: Real, line: usize) -> FormatError {
         let (lo, hi) = self.declared[k];
         let (column, value) = match self.columns {
-            AngleColumns::Degrees => (angle_column(k + 1), format!("{angle} deg")),
+            AngleColumns::Degrees => (angle_column(k + 1), format!("{} deg", echo_num(angle))),
             AngleColumns::Radians => (
                 (k + 1).to_string(),
-                format!("{} rad ({angle} deg)", angle.to_radians()),
+                format!(
+                    "{} rad ({} deg)",
+                    echo_num(angle.to_radians()),
+                    echo_num(angle)
+                ),
             ),
         };
         FormatError::invalid(

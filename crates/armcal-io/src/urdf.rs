@@ -27,7 +27,7 @@
 //! machine are the URDF's joint positions, unchanged, and its forward kinematics equals the
 //! URDF chain's to round-off.
 
-use crate::error::{FormatError, Location};
+use crate::error::{echo_num, FormatError, Location};
 use crate::limits::MAX_MACHINE_ANGLE_DEG;
 use armcal::conventions::{rad_to_deg, Real};
 use armcal::kinematics::urdf_chain::{chain_geometry, AxisJoint, ChainError};
@@ -517,10 +517,11 @@ pub fn parse_urdf(
                             l,
                             attr,
                             format!(
-                                "joint `{}`: <limit {attr}> {x} rad ({} deg) is beyond the \
+                                "joint `{}`: <limit {attr}> {} rad ({} deg) is beyond the \
                                  +-{MAX_MACHINE_ANGLE_DEG} deg of a joint range in a machine file",
                                 j.name,
-                                rad_to_deg(x)
+                                echo_num(x),
+                                echo_num(rad_to_deg(x))
                             ),
                         ));
                     }
