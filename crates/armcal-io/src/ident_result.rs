@@ -380,6 +380,29 @@ fn group(u: &Unknown) -> &'static str {
     }
 }
 
+/// A data row's file, line and target name (a point row's label); `None` for an index
+/// beyond the data.
+fn row_place(
+    d: &IdentData,
+    a: &armcal::identify::Artefacts,
+    index: usize,
+) -> Option<(String, usize, String)> {
+    let src = d.sources.get(index)?;
+    let target = match d.observations.get(index)?.kind {
+        armcal::identify::ObsKind::Nest { target }
+        | armcal::identify::ObsKind::Sphere { target } => a
+            .targets
+            .get(target)
+            .map_or(String::new(), |t| t.name.clone()),
+        armcal::identify::ObsKind::Point { .. } => src.label.clone(),
+    };
+    let file = d
+        .files
+        .get(src.file)
+        .map_or(String::new(), |p| p.to_string_lossy().into_owned());
+    Some((file, src.line, target))
+}
+
 impl IdentResult {
     /// The result of an identification.
     pub fn new(i: IdentInputs<'_>) -> IdentResult {
@@ -452,21 +475,10 @@ impl IdentResult {
                         residual_mm: w.residual_mm,
                     }
                 } else {
-                    let src = &d.sources[w.index];
-                    let target = match d.observations[w.index].kind {
-                        armcal::identify::ObsKind::Nest { target }
-                        | armcal::identify::ObsKind::Sphere { target } => a
-                            .targets
-                            .get(target)
-                            .map_or(String::new(), |t| t.name.clone()),
-                        armcal::identify::ObsKind::Point { .. } => src.label.clone(),
-                    };
+                    let (file, line, target) = row_place(d, a, w.index).unwrap_or_default();
                     WorstRowJson {
-                        file: d
-                            .files
-                            .get(src.file)
-                            .map_or(String::new(), |p| p.to_string_lossy().into_owned()),
-                        line: src.line,
+                        file,
+                        line,
                         kind: w.kind.code().into(),
                         target,
                         residual_mm: w.residual_mm,
@@ -561,21 +573,10 @@ impl IdentResult {
                 .down_weighted
                 .iter()
                 .filter_map(|w| {
-                    let src = d.sources.get(w.index)?;
-                    let target = match d.observations.get(w.index)?.kind {
-                        armcal::identify::ObsKind::Nest { target }
-                        | armcal::identify::ObsKind::Sphere { target } => a
-                            .targets
-                            .get(target)
-                            .map_or(String::new(), |t| t.name.clone()),
-                        armcal::identify::ObsKind::Point { .. } => src.label.clone(),
-                    };
+                    let (file, line, target) = row_place(d, a, w.index)?;
                     Some(DownWeightedJson {
-                        file: d
-                            .files
-                            .get(src.file)
-                            .map_or(String::new(), |p| p.to_string_lossy().into_owned()),
-                        line: src.line,
+                        file,
+                        line,
                         target,
                         weight: w.weight,
                         sigma: w.sigma,
