@@ -973,50 +973,6 @@ impl<'a> Problem<'a> {
         Some((res, ne))
     }
 
-    /// The leverage of each row of `rows` (ascending indices into the observations, then the
-    /// lengths) at `x`: the sum over its residual components of `j^T H^-1 j` for the
-    /// (whitened) Jacobian row `j`, with `H^-1` given (the posterior's: data and prior).
-    /// Summed over a group of rows it is the unknowns' worth the group determines. The rows
-    /// are streamed in runs of consecutive indices. `None` if the model cannot be evaluated.
-    pub(crate) fn leverages_of(
-        &self,
-        x: &DVector<Real>,
-        h_inv: &DMatrix<Real>,
-        rows: &[usize],
-    ) -> Option<Vec<Real>> {
-        let ctx = self.context(x)?;
-        let n = self.free.len();
-        let mut out = Vec::with_capacity(rows.len());
-        let mut res = vec![0.0; self.layout.n_residuals];
-        let mut v = vec![0.0; n];
-        let mut k = 0;
-        while k < rows.len() {
-            let start = rows[k];
-            let mut end = start + 1;
-            while k + (end - start) < rows.len() && rows[k + (end - start)] == end {
-                end += 1;
-            }
-            let first = self.layout.offsets[start];
-            let comps: Vec<usize> = (start..end).map(|i| self.layout.sizes[i]).collect();
-            let mut lev = Vec::with_capacity(comps.iter().sum());
-            self.stream_rows(&ctx, start..end, &mut res[first..], |jac, _, nrows| {
-                for row in jac.chunks_exact(n).take(nrows) {
-                    for (i, vi) in v.iter_mut().enumerate() {
-                        *vi = h_inv.row(i).iter().zip(row).map(|(a, b)| a * b).sum();
-                    }
-                    lev.push(row.iter().zip(&v).map(|(a, b)| a * b).sum::<Real>());
-                }
-            })?;
-            let mut at = 0;
-            for c in comps {
-                out.push(lev[at..at + c].iter().sum());
-                at += c;
-            }
-            k += end - start;
-        }
-        Some(out)
-    }
-
     /// The triangular factor `R` of the (whitened) Jacobian at `x` (`J = Q R`), by Householder
     /// reflections block of rows by block of rows ([`RowQr`]) without holding the Jacobian;
     /// `None` if the model cannot be evaluated there.

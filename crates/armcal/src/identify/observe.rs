@@ -66,7 +66,7 @@ impl Held {
 }
 
 /// The outcome of the choice.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Selection {
     /// Indices (into the candidates) of the unknowns to solve for, in candidate order.
     pub free: Vec<usize>,

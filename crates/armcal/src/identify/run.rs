@@ -633,7 +633,6 @@ fn solve_stage<'a>(
     // tail (at the unknowns `x` of that solution), to choose again there without another
     // pass over the rows
     let mut tail: Option<(DVector<Real>, DVector<Real>, NormalEquations)> = None;
-    let mut at_solution_chosen = false;
     let cannot = || {
         bad("the model cannot be evaluated (a probe ball at a sphere's centre, or non-finite values)")
     };
@@ -659,12 +658,8 @@ fn solve_stage<'a>(
             .map(|(_, u)| *u)
             .collect();
         if chosen.as_ref() == Some(&free) {
-            // the choice stands; the words' choice is the one at this solution
-            if let Some(s) = outcome.as_mut() {
-                s.data_sv = kept_singular_values(&r_all, &kept);
-                s.selection = observe::select_given(&r_all, candidates, x_all.as_slice(), kept);
-                at_solution_chosen = true;
-            }
+            // the choice stands (the words' choice is made at the final solution:
+            // `with_final_selection`)
             break;
         }
         if !free.iter().any(Unknown::is_machine) {
@@ -673,7 +668,6 @@ fn solve_stage<'a>(
                 describe(&sel, setup.artefacts, setup.data).join(" "),
             ));
         }
-        let choice = || observe::select_given(&r_all, candidates, x_all.as_slice(), kept.clone());
         let only_drops = chosen
             .as_ref()
             .is_some_and(|c| free.iter().all(|u| c.contains(u)));
@@ -733,7 +727,7 @@ fn solve_stage<'a>(
             let sol = levenberg_marquardt_normal_from(eval, residuals, x0, first, &lm);
             (sol, last_wide.into_inner())
         };
-        let (selection, (sol, last)) = rayon::join(choice, solve);
+        let (sol, last) = solve();
         let sol = sol.ok_or_else(|| bad("the model cannot be evaluated at the start"))?;
         tail = last;
         current = problem.state(&sol.x)?;
@@ -741,7 +735,7 @@ fn solve_stage<'a>(
         outcome = Some(Solved {
             problem,
             sol,
-            selection,
+            selection: observe::Selection::default(),
             prior,
             data_sv: Vec::new(),
         });
@@ -749,22 +743,7 @@ fn solve_stage<'a>(
             break;
         }
     }
-    let mut out = outcome.ok_or_else(|| bad("no unknowns to solve for"))?;
-    if !at_solution_chosen {
-        // the words' choice at the solution (the solver's last wide pass, or one more)
-        let s = out.problem.state(&out.sol.x)?;
-        full.base = s;
-        let x_all = full.x0();
-        let ne = match tail {
-            Some((x, _, ne)) if x == out.sol.x => ne,
-            _ => full.normal_equations(&x_all).ok_or_else(cannot)?.1,
-        };
-        let r_all = r_from_normal(&ne.a);
-        let kept = observe::free_columns(&r_all);
-        out.data_sv = kept_singular_values(&r_all, &kept);
-        out.selection = observe::select_given(&r_all, candidates, x_all.as_slice(), kept);
-    }
-    Ok(out)
+    outcome.ok_or_else(|| bad("no unknowns to solve for"))
 }
 
 /// The singular values of the columns `kept` of a factor, each column scaled to unit length.
@@ -827,9 +806,8 @@ impl GroupFit {
 /// residual's expected whitened square is its dimension less this).
 ///
 /// The traces: the prior's is `tr(H^-1 P)`, the groups' add up to the number of free unknowns
-/// less it; the largest group's is found so, by difference, and each other's as the sum of
-/// its rows' `j^T H^-1 j` (a pass over the smaller groups' rows alone: the lengths, as a
-/// rule, which cost nothing).
+/// less it; the largest group's is found so, by difference, and each other's from its own
+/// normal matrix, which the solution's normal equations carry (no pass of its own).
 fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), IdentifyError> {
     let p = &solved.problem;
     let x = &solved.sol.x;
@@ -882,25 +860,20 @@ fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), Identif
         .map(|(k, w)| w * w * h_inv[(k, k)])
         .sum();
     let largest = (0..4).max_by_key(|g| out[*g].n).unwrap_or(1);
+    // each group's normal matrix comes with the solution's (`Problem::normal_equations` sums
+    // them in its pass whenever more than one group is present); tr(H^-1 N_g) is the sum of
+    // the entrywise products (both symmetric)
+    let groups = if ne.groups.is_empty() && (0..4).filter(|g| out[*g].n > 0).count() > 1 {
+        p.normal_equations(x).ok_or_else(cannot)?.1.groups
+    } else {
+        ne.groups
+    };
     let mut tr_others = 0.0;
-    if !ne.groups.is_empty() {
-        // each group's normal matrix came with the solution's: tr(H^-1 N_g) = sum of the
-        // entrywise products (both symmetric)
-        for (g, m, _) in &ne.groups {
-            if *g != largest {
-                let t = h_inv.component_mul(m).sum();
-                out[*g].trace = t;
-                tr_others += t;
-            }
-        }
-    } else if (0..4).filter(|g| out[*g].n > 0).count() > 1 {
-        let others: Vec<usize> = (0..p.layout.sizes.len())
-            .filter(|i| group_of(*i) != largest)
-            .collect();
-        let lev = p.leverages_of(x, &h_inv, &others).ok_or_else(cannot)?;
-        for (i, l) in others.iter().zip(&lev) {
-            out[group_of(*i)].trace += l;
-            tr_others += l;
+    for (g, m, _) in &groups {
+        if *g != largest {
+            let t = h_inv.component_mul(m).sum();
+            out[*g].trace = t;
+            tr_others += t;
         }
     }
     out[largest].trace = (n as Real - tr_prior - tr_others).max(0.0);
@@ -999,12 +972,6 @@ fn weighted_solution<'a>(
             prior.scale
         };
         let prior_stands = (next_scale - prior.scale).abs() <= NOISE_REL_TOL * prior.scale;
-        if std::env::var("ARMCAL_DEBUG_NOISE").is_ok() {
-            eprintln!(
-                "round {round} sigma {sigma:?} next {next:?} scale {} next {next_scale}",
-                prior.scale
-            );
-        }
         if (noise_stands && prior_stands) || round >= NOISE_ROUNDS {
             let mut report = noise_report(
                 opts.noise.is_some(),
@@ -1014,7 +981,7 @@ fn weighted_solution<'a>(
                 round,
             );
             report.prior_scale = prior.scale;
-            let solved = with_final_selection(solved);
+            let solved = with_final_selection(solved)?;
             return Ok((solved, report));
         }
         used = sigma;
@@ -1027,11 +994,19 @@ fn weighted_solution<'a>(
 /// The words' choice and the data's singular values at the final solution, from the data's
 /// part of its normal equations (the free unknowns in the candidates' order: the candidates
 /// that are not free were left out because the data do not see them).
-fn with_final_selection(mut s: Solved<'_>) -> Solved<'_> {
-    let Some(ne) = &s.sol.normal_at_x else {
-        return s;
+fn with_final_selection(mut s: Solved<'_>) -> Result<Solved<'_>, IdentifyError> {
+    let a_post = match &s.sol.normal_at_x {
+        Some(ne) => ne.a.clone(),
+        None => {
+            let x = &s.sol.x;
+            let (_, ne) = s
+                .problem
+                .normal_equations(x)
+                .ok_or_else(|| bad("the model cannot be evaluated at the solution"))?;
+            s.prior.add_to(ne, x).a
+        }
     };
-    let mut a = ne.a.clone();
+    let mut a = a_post;
     for (k, w) in s.prior.inv_tol.iter().enumerate() {
         a[(k, k)] -= w * w;
     }
@@ -1040,7 +1015,7 @@ fn with_final_selection(mut s: Solved<'_>) -> Solved<'_> {
     let free = s.problem.free.clone();
     s.data_sv = kept_singular_values(&r, &kept);
     s.selection = observe::select_given(&r, &free, s.sol.x.as_slice(), kept);
-    s
+    Ok(s)
 }
 
 /// A solution solved again from where it ended, with new row weights and prior (the same
@@ -1740,16 +1715,6 @@ fn standardized_rows(solved: &Solved<'_>, leverage: &[Real], given: bool) -> Vec
         } else {
             robust.max(Real::MIN_POSITIVE)
         };
-    }
-    if std::env::var("ARMCAL_DEBUG_SCREEN").is_ok() {
-        for (i, (t, _, g)) in rows.iter().enumerate() {
-            eprintln!(
-                "row {i} g {g} t {t:.3} lev {:.3} u {:.3}",
-                leverage[i],
-                t / scale[*g]
-            );
-        }
-        eprintln!("scale {scale:?}");
     }
     rows.iter()
         .map(|(t, size, g)| (t / scale[*g], *size))
