@@ -1,0 +1,9 @@
+//! The one integration-test binary of `armcal-cli` (one binary per crate: each extra one costs
+//! minutes of a cold build). Each module is one former test file.
+
+mod cli;
+mod hardening;
+mod identify;
+mod import;
+mod report;
+mod standards;

@@ -1,0 +1,11 @@
+//! The one integration-test binary of `armcal` (one binary per crate: each extra one costs
+//! minutes of a cold build). Each module is one former test file.
+
+mod identify;
+mod nist;
+mod properties;
+mod realdata;
+mod sphere_statistics;
+mod standards;
+mod virtual_arm;
+mod volume;
