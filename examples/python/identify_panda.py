@@ -92,7 +92,9 @@ for name, m in [("nominal", nominal), ("identified", r.machine)]:
 try:
     import matplotlib.pyplot as plt
 except ImportError:
-    sys.exit("matplotlib is not installed: no plots")
+    # optional: everything above has run; only the plots are skipped (exit status 0)
+    print("matplotlib is not installed: the plots are skipped")
+    sys.exit(0)
 fig, ax = plt.subplots(1, 2, figsize=(10, 4))
 for k, (d0, d1) in enumerate(zip(spread(nominal, right), spread(r.machine, right))):
     ax[k].plot(d0, "o", label="nominal URDF")

@@ -294,8 +294,8 @@ pub fn parse_trials(s: &str) -> Result<usize, String> {
 /// Shared by the subcommands that write files.
 #[derive(Debug, Args, Clone, Copy)]
 pub struct OutputFlags {
-    /// Let an output replace an input file of the same run (refused otherwise: e.g.
-    /// `--output` equal to `--data`, or `--write-machine` equal to `--machine`).
+    /// Let an output of this run replace one of its input files (refused otherwise: an
+    /// output path that names an input, or a hard link to one, is an error).
     #[arg(long)]
     pub overwrite: bool,
 }
@@ -306,7 +306,7 @@ pub struct FkArgs {
     /// Machine file (TOML).
     #[arg(long)]
     pub machine: PathBuf,
-    /// Pose file: CSV with theta1_deg..theta6_deg (other columns are passed through).
+    /// Pose file: CSV with theta1_deg..thetaN_deg (other columns are passed through).
     #[arg(long)]
     pub angles: PathBuf,
     /// Write the poses with x_mm,y_mm,z_mm appended (full precision) to this CSV file; an
@@ -340,12 +340,16 @@ pub struct FitArgs {
     /// Points: CSV with x_mm,y_mm,z_mm, or a NIST `.ds` file.
     #[arg(long)]
     pub points: PathBuf,
-    /// Print one JSON object instead of a table.
-    #[arg(long)]
-    pub json: bool,
+    /// The fit as one JSON object: `--json` (or `--json -`) prints it instead of the table,
+    /// `--json PATH` writes it to PATH and prints the table.
+    #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "-")]
+    pub json: Option<PathBuf>,
     /// Sphere only: fit the centre of a sphere of this known diameter (e.g. a probe ball), mm.
     #[arg(long, value_parser = parse_length_mm)]
     pub fixed_diameter_mm: Option<f64>,
+    /// Output options.
+    #[command(flatten)]
+    pub out: OutputFlags,
 }
 
 /// Options that shape the plan (shared by `plan` and `simulate`).
@@ -442,7 +446,7 @@ pub struct PlanArgs {
     /// Also write the procedure (Markdown) to this file.
     #[arg(long)]
     pub output: Option<PathBuf>,
-    /// Also write the planned poses as CSV (experiment, posture, step, theta1_deg..theta6_deg).
+    /// Also write the planned poses as CSV (experiment, posture, step, theta1_deg..thetaN_deg).
     #[arg(long)]
     pub poses: Option<PathBuf>,
     /// Plan options.
@@ -569,7 +573,7 @@ pub struct SphereArgs {
     /// Random seed (postures and noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Output joint-angle log (CSV: point, theta1_deg..theta6_deg).
+    /// Output joint-angle log (CSV: point, theta1_deg..thetaN_deg).
     #[arg(long)]
     pub output: PathBuf,
     /// Output options.
@@ -590,15 +594,19 @@ pub struct VerifyArgs {
     /// Apply the calibration even though it was made for a machine of another name.
     #[arg(long)]
     pub force: bool,
-    /// Joint-angle log of the probed points (CSV with theta1_deg..theta6_deg).
+    /// Joint-angle log of the probed points (CSV with theta1_deg..thetaN_deg).
     #[arg(long)]
     pub points: PathBuf,
     /// Certified diameter of the artefact, mm.
-    #[arg(long, default_value_t = armcal::calib::verify::PAPER_SPHERE_DIAMETER_MM, value_parser = parse_length_mm)]
-    pub diameter: f64,
-    /// Print one JSON object instead of a table.
-    #[arg(long)]
-    pub json: bool,
+    #[arg(long = "diameter-mm", alias = "diameter", default_value_t = armcal::calib::verify::PAPER_SPHERE_DIAMETER_MM, value_parser = parse_length_mm)]
+    pub diameter_mm: f64,
+    /// The verification as one JSON object: `--json` (or `--json -`) prints it instead of
+    /// the table, `--json PATH` writes it to PATH and prints the table.
+    #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "-")]
+    pub json: Option<PathBuf>,
+    /// Output options.
+    #[command(flatten)]
+    pub out: OutputFlags,
 }
 
 /// The identification data options (`armcal identify`, and every command that reads the
@@ -701,9 +709,10 @@ pub struct IdentifyArgs {
     /// b_4=5 or dalpha_2=0.05; repeatable. Names as in the result (without the unit).
     #[arg(long = "prior", value_name = "NAME=TOL")]
     pub prior: Vec<String>,
-    /// The result (JSON).
+    /// The result (JSON): parameters, uncertainties, covariance, residuals; what `report`
+    /// and `validate` read.
     #[arg(long)]
-    pub output: PathBuf,
+    pub output: Option<PathBuf>,
     /// Also write the identified machine file (TOML).
     #[arg(long)]
     pub write_machine: Option<PathBuf>,
@@ -755,13 +764,13 @@ pub struct SimulateArtefactsArgs {
     #[arg(long, value_parser = parse_postures)]
     pub postures: usize,
     /// Random seed; the same seed gives the same file.
-    #[arg(long)]
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Encoder noise, one standard deviation, arcsec (at most 3600).
     #[arg(long, default_value_t = 0.0, value_parser = parse_encoder_noise_arcsec)]
     pub encoder_noise_arcsec: f64,
     /// Seating, probing and instrument noise per axis, one standard deviation, mm (at most 10).
-    #[arg(long, default_value_t = 0.0, value_parser = parse_instrument_noise_mm)]
+    #[arg(long = "instrument-noise-mm", alias = "probing-noise-mm", default_value_t = 0.0, value_parser = parse_instrument_noise_mm)]
     pub probing_noise_mm: f64,
     /// Reference-instrument points in random postures, 0 to 100000.
     #[arg(long, default_value_t = 0, value_parser = parse_reference_points)]
@@ -890,7 +899,7 @@ pub struct SimulateTestArgs {
     #[arg(long)]
     pub artefacts: PathBuf,
     /// Random seed; the same seed gives the same file.
-    #[arg(long)]
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Place the artefacts by this machine's size (the nominal machine `armcal plan-test`
     /// was given), so the log follows that procedure's positions exactly; default: the
@@ -900,8 +909,8 @@ pub struct SimulateTestArgs {
     /// Encoder noise, one standard deviation, arcsec (at most 3600).
     #[arg(long, default_value_t = 0.0, value_parser = parse_encoder_noise_arcsec)]
     pub encoder_noise_arcsec: f64,
-    /// Seating and probing noise, one standard deviation, mm (at most 10).
-    #[arg(long, default_value_t = 0.0, value_parser = parse_instrument_noise_mm)]
+    /// Seating and probing noise per axis, one standard deviation, mm (at most 10).
+    #[arg(long = "instrument-noise-mm", alias = "probing-noise-mm", default_value_t = 0.0, value_parser = parse_instrument_noise_mm)]
     pub probing_noise_mm: f64,
     /// The test log to write (CSV).
     #[arg(long)]

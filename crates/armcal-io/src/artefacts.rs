@@ -37,7 +37,7 @@
 //! [`artefacts_to_toml`] writes the same format (shortest round-trip numbers), and the text
 //! reads back to the same artefacts.
 
-use crate::error::{echo, escape, FormatError, Location};
+use crate::error::{echo, echo_num, escape, FormatError, Location};
 use crate::limits::MAX_LENGTH_MM;
 use crate::machine_toml::{article, fmt_num, toml_message, toml_string, Src};
 use armcal::conventions::Real;
@@ -240,7 +240,10 @@ impl Reader<'_> {
         if v <= 0.0 {
             return Err(self.src.err(
                 &f.span(),
-                format!("{what} must be a positive number of mm, got {v}"),
+                format!(
+                    "{what} must be a positive number of mm, got {}",
+                    echo_num(v)
+                ),
             ));
         }
         Ok(v)

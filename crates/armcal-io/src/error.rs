@@ -88,12 +88,7 @@ pub fn escape_path(p: &std::path::Path) -> String {
 /// 24 characters: any double of moderate size), else in scientific notation with 7
 /// significant digits (a 1e300 angle is `1.000000e300`, not 301 digits).
 pub fn echo_num(v: f64) -> String {
-    let s = format!("{v}");
-    if s.chars().count() <= 24 {
-        s
-    } else {
-        format!("{v:.6e}")
-    }
+    armcal::conventions::echo_num(v)
 }
 
 /// A value from a file as a message repeats it: [`escape`]d and cut to

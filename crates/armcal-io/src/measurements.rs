@@ -8,7 +8,7 @@
 //! `experiment` is `da1` .. `da6`, `posture` `A` or `B`; the angles are the encoder readings
 //! (deg) and `x_mm, y_mm, z_mm` the probe-ball centre in the reference instrument's frame.
 
-use crate::error::{echo, FormatError, Location};
+use crate::error::{echo, echo_num, FormatError, Location};
 use crate::poses::{angles_of, check_joint_ranges, RangeNote};
 use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::calib::{Experiment, Measurement, Posture};
@@ -89,7 +89,10 @@ pub fn parse_table(t: &Table) -> Result<Vec<Measurement>, FormatError> {
                 let col = t.column(crate::poses::ANGLE_COLUMNS[k])?;
                 return Err(FormatError::invalid(
                     t.location(r, col),
-                    format!("angle {v} deg is out of range (|angle| <= {MAX_ABS_ANGLE_DEG} deg)"),
+                    format!(
+                        "angle {} deg is out of range (|angle| <= {MAX_ABS_ANGLE_DEG} deg)",
+                        echo_num(*v)
+                    ),
                 ));
             }
         }

@@ -158,3 +158,22 @@ pub mod limits {
     /// between model and measurements means the model does not describe the data.
     pub const MAX_RESIDUAL_RMS_MM: Real = 1.0;
 }
+
+/// A number as a message echoes it: its shortest round-trip form when that is short (at most
+/// 24 characters: any double of moderate size), else in scientific notation with 7
+/// significant digits (a 1e300 angle is `1.000000e300`, not 301 digits). Every message of the
+/// library and the adapters that repeats a number goes through this.
+///
+/// ```
+/// use armcal::conventions::echo_num;
+/// assert_eq!(echo_num(400.0), "400");
+/// assert_eq!(echo_num(1e300), "1.000000e300");
+/// ```
+pub fn echo_num(v: Real) -> String {
+    let s = format!("{v}");
+    if s.chars().count() <= 24 {
+        s
+    } else {
+        format!("{v:.6e}")
+    }
+}

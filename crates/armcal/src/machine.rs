@@ -5,7 +5,7 @@
 //! Internally angles are radians; the constructors from degrees exist because every interface
 //! speaks degrees. See [`crate::conventions`] for the link transform.
 
-use crate::conventions::{deg_to_rad, rad_to_deg, Real};
+use crate::conventions::{deg_to_rad, echo_num, rad_to_deg, Real};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
@@ -13,7 +13,7 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum MachineError {
     /// A number is NaN or infinite.
-    #[error("{what} is not a finite number ({value})")]
+    #[error("{what} is not a finite number ({})", echo_num(*value))]
     NonFinite {
         /// Which value, e.g. `link 3 d_mm`.
         what: String,
@@ -21,7 +21,7 @@ pub enum MachineError {
         value: Real,
     },
     /// A joint range is empty or inverted.
-    #[error("link {link}: min_deg ({min_deg}) is greater than max_deg ({max_deg})")]
+    #[error("link {link}: min_deg ({}) is greater than max_deg ({})", echo_num(*min_deg), echo_num(*max_deg))]
     InvertedRange {
         /// Link (joint) number, 1-based.
         link: usize,
@@ -31,15 +31,16 @@ pub enum MachineError {
         max_deg: Real,
     },
     /// A probe ball cannot have a negative diameter.
-    #[error("probe ball_diameter_mm must be >= 0, got {0}")]
+    #[error("probe ball_diameter_mm must be >= 0, got {}", echo_num(*.0))]
     NegativeBall(Real),
     /// armcal models arms of [`MIN_JOINTS`]..=[`MAX_JOINTS`] revolute joints.
     #[error("a machine has {MIN_JOINTS} or {MAX_JOINTS} joints ([[link]] tables), got {0}")]
     JointCount(usize),
     /// A procedure sweep span is empty or leaves the joint's range.
     #[error(
-        "link {link}: sweep_deg [{lo_deg}, {hi_deg}] must be ordered (lower first) and lie \
-         inside the joint range [{min_deg}, {max_deg}]"
+        "link {link}: sweep_deg [{}, {}] must be ordered (lower first) and lie inside the \
+         joint range [{}, {}]",
+        echo_num(*lo_deg), echo_num(*hi_deg), echo_num(*min_deg), echo_num(*max_deg)
     )]
     SweepOutsideRange {
         /// Link (joint) number, 1-based.
@@ -62,7 +63,7 @@ pub enum MachineError {
         dof: usize,
     },
     /// A length or a joint limit is beyond what any arm has (see [`limits`]).
-    #[error("{what} = {value} is implausible: its magnitude must be at most {limit}")]
+    #[error("{what} = {} is implausible: its magnitude must be at most {}", echo_num(*value), echo_num(*limit))]
     Implausible {
         /// Which value, e.g. `link 3 d_mm`.
         what: String,

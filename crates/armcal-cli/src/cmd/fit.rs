@@ -4,6 +4,7 @@ use crate::args::{FitArgs, Shape};
 use crate::report::{e, f, v3, TextTable};
 use crate::term::Term;
 use armcal::fit;
+use armcal_io::output::Outputs;
 use armcal_io::points;
 use serde_json::{json, Value};
 
@@ -33,6 +34,10 @@ fn has_non_finite(obj: &Value) -> bool {
 }
 
 pub fn run(a: FitArgs, t: &mut Term) -> anyhow::Result<()> {
+    let mut outs = Outputs::new(a.out.overwrite);
+    outs.input("--points", &a.points);
+    let (to_stdout, json_file) = super::json_target(a.json.as_deref());
+    let slot = outs.optional("--json", json_file)?;
     let is_ds = a.points.extension().is_some_and(|x| x == "ds");
     let pts = if is_ds {
         points::read_nist_ds(&a.points)?
@@ -197,9 +202,16 @@ pub fn run(a: FitArgs, t: &mut Term) -> anyhow::Result<()> {
              nothing is reported"
         ));
     }
-    if a.json {
+    if to_stdout {
         t.line(serde_json::to_string(&obj)?);
     } else {
+        if let Some(slot) = slot {
+            let mut bytes = serde_json::to_vec_pretty(&obj)?;
+            bytes.push(b'\n');
+            outs.set(slot, bytes);
+        }
+        // the file is written before the terminal hears of it
+        outs.commit()?;
         t.line(format!(
             "{title} fit of {} points from {src} (orthogonal least squares)",
             pts.len()

@@ -126,7 +126,7 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
     outs.input("--machine", &a.machine);
     outs.input("--artefacts", &a.artefacts);
     ident_input::declare(&mut outs, &a.input);
-    let result_slot = outs.output("--output", &a.output)?;
+    let result_slot = outs.optional("--output", a.output.as_deref())?;
     let machine_slot = outs.optional("--write-machine", a.write_machine.as_deref())?;
     let noise = match (a.instrument_noise_mm, a.encoder_noise_arcsec) {
         (None, None) => None,
@@ -239,7 +239,9 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
         name(&a.params),
         held.len(),
         id.residual_rms_mm,
-        shown(&a.output),
+        a.output
+            .as_deref()
+            .map_or_else(|| "no result file".to_string(), shown),
     );
     if !held.is_empty() {
         header.push_str("\nHeld (the data do not see them):");
@@ -262,7 +264,9 @@ pub fn run(a: IdentifyArgs, t: &mut Term) -> anyhow::Result<()> {
     result
         .warnings
         .extend(data.range_notes.iter().map(ToString::to_string));
-    outs.set(result_slot, result.to_json(&a.output)?);
+    // (the JSON is made, and checked, whether or not it is kept)
+    let json = result.to_json(a.output.as_deref().unwrap_or(Path::new("the result")))?;
+    outs.set_optional(result_slot, || json);
     result.warnings.truncate(own_warnings);
     outs.set_optional(machine_slot, || toml.into_bytes());
     // every file is written before the terminal hears of it
@@ -515,7 +519,10 @@ fn report(a: &IdentifyArgs, nominal: &armcal::machine::Machine, r: &IdentResult,
             f(w.sigma, 1)
         ));
     }
-    t.line(format!("result -> {}", shown(&a.output)));
+    match &a.output {
+        Some(p) => t.line(format!("result -> {}", shown(p))),
+        None => t.line("result not written (--output PATH keeps it for `report` and `validate`)"),
+    }
     if let Some(p) = &a.write_machine {
         t.line(format!("identified machine -> {}", shown(p)));
     }

@@ -51,3 +51,14 @@ pub fn shown(p: &std::path::Path) -> String {
 pub fn name(s: &str) -> String {
     armcal_io::error::escape(s)
 }
+
+/// Where a `--json [PATH]` goes: `--json` alone or `--json -` prints the JSON on standard
+/// output instead of the text (the first value: true), `--json PATH` writes it to that file
+/// and the text is printed as usual (the second). The one rule of every command that has
+/// `--json` (README, "Options").
+pub fn json_target(json: Option<&std::path::Path>) -> (bool, Option<&std::path::Path>) {
+    match json {
+        Some(p) if p == std::path::Path::new("-") => (true, None),
+        other => (false, other),
+    }
+}

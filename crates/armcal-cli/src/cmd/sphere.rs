@@ -71,6 +71,14 @@ fn row(name: &str, r: &SphereResult) -> Vec<String> {
 }
 
 pub fn verify(a: VerifyArgs, t: &mut Term) -> anyhow::Result<()> {
+    let mut outs = Outputs::new(a.out.overwrite);
+    outs.input("--machine", &a.machine);
+    if let Some(c) = &a.calibration {
+        outs.input("--calibration", c);
+    }
+    outs.input("--points", &a.points);
+    let (to_stdout, json_file) = super::json_target(a.json.as_deref());
+    let slot = outs.optional("--json", json_file)?;
     let nominal = read_machine(&a.machine)?;
     let corrected = match &a.calibration {
         Some(p) => {
@@ -88,25 +96,37 @@ pub fn verify(a: VerifyArgs, t: &mut Term) -> anyhow::Result<()> {
         .iter()
         .map(|v| v.iter().map(|x| x.to_radians()).collect())
         .collect();
-    let rep =
-        verify_sphere(&nominal, corrected.as_ref().map(|c| &c.0), &q, a.diameter).map_err(|e| {
-            anyhow::Error::new(e).context(format!("fitting the sphere of {}", shown(&a.points)))
-        })?;
+    let rep = verify_sphere(
+        &nominal,
+        corrected.as_ref().map(|c| &c.0),
+        &q,
+        a.diameter_mm,
+    )
+    .map_err(|e| {
+        anyhow::Error::new(e).context(format!("fitting the sphere of {}", shown(&a.points)))
+    })?;
     check_verify_report(&rep, &a.points)?;
     ensure_finite(
         Path::new("standard output"),
         "a sphere diameter or centre",
         verify_values(&rep),
     )?;
-    if a.json {
+    if to_stdout {
         let v = verify_to_json(&rep);
         t.line(serde_json::to_string(&v)?);
         return Ok(());
     }
+    if let Some(slot) = slot {
+        let mut bytes = serde_json::to_vec_pretty(&verify_to_json(&rep))?;
+        bytes.push(b'\n');
+        outs.set(slot, bytes);
+    }
+    // the file is written before the terminal hears of it
+    outs.commit()?;
     t.line(format!(
         "armcal verify: {} points, standard sphere {} mm, machine `{}`",
         rep.n_points,
-        a.diameter,
+        a.diameter_mm,
         name(nominal.name())
     ));
     t.line(format!(

@@ -180,7 +180,7 @@ pub enum FitError {
         condition_number: f64,
     },
     /// A parameter given to the fit is invalid (e.g. a non-positive fixed diameter).
-    #[error("invalid {what}: {value}")]
+    #[error("invalid {what}: {}", crate::conventions::echo_num(*value))]
     InvalidParameter {
         /// Which parameter, with its unit, e.g. "diameter_mm".
         what: &'static str,

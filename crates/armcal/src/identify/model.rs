@@ -149,7 +149,21 @@ impl Unknown {
                     TargetKind::Nest => "nest",
                     TargetKind::Sphere { .. } => "sphere",
                 };
-                format!("{kind}_{}_{}_mm", t.name, XYZ[axis.min(2)])
+                // a target already named after its kind (`sphere_25`) is not prefixed again
+                // (`sphere_25_x_mm`, not `sphere_sphere_25_x_mm`), unless a target of that
+                // kind is named what is left (`25`): the names stay one per unknown
+                let plain = t.name.strip_prefix(kind).and_then(|r| r.strip_prefix('_'));
+                let clash = plain.is_some_and(|rest| {
+                    artefacts.targets.iter().any(|o| {
+                        o.name == rest
+                            && std::mem::discriminant(&o.kind) == std::mem::discriminant(&t.kind)
+                    })
+                });
+                if plain.is_some() && !clash {
+                    format!("{}_{}_mm", t.name, XYZ[axis.min(2)])
+                } else {
+                    format!("{kind}_{}_{}_mm", t.name, XYZ[axis.min(2)])
+                }
             }
             Unknown::InstrumentTranslation(i) => format!("instrument_t{}_mm", XYZ[i.min(2)]),
             Unknown::InstrumentRotation(i) => format!("instrument_w{}_rad", XYZ[i.min(2)]),
@@ -1205,6 +1219,34 @@ mod tests {
     /// The block finite check: every length around its 8-wide chunks, a non-finite value
     /// (NaN, +inf, -inf) at every place, in a chunk and in the tail, is seen; huge and
     /// negative-zero finite values are not taken for non-finite.
+    /// A target named after its kind is not prefixed twice, unless that would give two
+    /// unknowns one name (issue 19, stale text: `sphere_sphere_25_x_mm`).
+    #[test]
+    fn target_names_are_not_prefixed_twice() {
+        let t = |name: &str, kind| Target {
+            name: name.into(),
+            kind,
+            position_mm: None,
+        };
+        let sphere = TargetKind::Sphere { diameter_mm: 25.0 };
+        let art = |targets| Artefacts {
+            targets,
+            lengths: vec![],
+            instrument_is_base: true,
+        };
+        let name = |a: &Artefacts, target| Unknown::TargetCentre { target, axis: 1 }.name(a);
+        let a = art(vec![t("sphere_25", sphere), t("hole_0", TargetKind::Nest)]);
+        assert_eq!(name(&a, 0), "sphere_25_y_mm");
+        assert_eq!(name(&a, 1), "nest_hole_0_y_mm");
+        // `sphere_25` beside a sphere `25`: both keep the prefix, so the names stay distinct
+        let a = art(vec![t("sphere_25", sphere), t("25", sphere)]);
+        assert_eq!(name(&a, 0), "sphere_sphere_25_y_mm");
+        assert_eq!(name(&a, 1), "sphere_25_y_mm");
+        // a nest named `sphere_1` is a nest
+        let a = art(vec![t("sphere_1", TargetKind::Nest)]);
+        assert_eq!(name(&a, 0), "nest_sphere_1_y_mm");
+    }
+
     #[test]
     fn all_finite_sees_every_non_finite_value() {
         for len in [0, 1, 7, 8, 9, 17, 130] {

@@ -616,7 +616,7 @@ fn solve_stage<'a>(
 ) -> Result<Solved<'a>, IdentifyError> {
     let candidates = &setup.candidates;
     let start = &setup.start;
-    let lm = LmOptions::default();
+    let lm = lm_options();
     let mut full = Problem::new(
         setup.artefacts,
         setup.data,
@@ -761,6 +761,20 @@ fn kept_singular_values(r: &DMatrix<Real>, kept: &[usize]) -> Vec<Real> {
 
 /// The most rounds of the noise estimation (each a solution from the last one).
 const NOISE_ROUNDS: usize = 12;
+/// The solver stops when its next Gauss-Newton step would move the unknowns by less than
+/// this many standard deviations (the residuals' own): a step of 0.03 sigma changes no
+/// figure that is reported (it adds 0.1 % to a variance), and the iterations after it (the
+/// solutions converge linearly at about 1e-3 per step near a small sphere, whose radial
+/// residuals are curved) cost a pass over every row each. See `LmOptions::step_sigma`.
+const STEP_SIGMA: Real = 0.03;
+
+/// The solver's options in identification.
+fn lm_options() -> LmOptions {
+    LmOptions {
+        step_sigma: Some(STEP_SIGMA),
+        ..LmOptions::default()
+    }
+}
 /// The noise estimate stands when no data kind's changes by more than this fraction.
 const NOISE_REL_TOL: Real = 0.01;
 /// The least noise a data kind is estimated at, mm: 1e-8 mm, far below any probing.
@@ -1057,7 +1071,7 @@ fn resolve<'a>(
         |x| Some(prior.extend(problem.residuals(x)?, x)),
         x0,
         at_x0,
-        &LmOptions::default(),
+        &lm_options(),
     )
     .ok_or_else(|| bad("the model cannot be evaluated at the solution"))?;
     Ok(Solved {

@@ -37,6 +37,14 @@ pub struct LmOptions {
     /// Stop when the relative decrease of the cost in an accepted step, or the decrease the
     /// linear model predicted for it, is below this.
     pub cost_tol: Real,
+    /// A statistical tolerance: stop when the Gauss-Newton step from the current point moves
+    /// the unknowns by less than this many standard deviations (the residuals' own, `cost /
+    /// dof` per row), i.e. when it promises a decrease below `step_sigma^2 * cost / dof`.
+    /// Applied only while the residuals are at least as large as their weights say (`cost /
+    /// dof >= 1/2`); with smaller ones (noise-free data, an overstated noise) the cost is the
+    /// error still to remove, or a prior's share, and only `cost_tol` counts. `None`: only
+    /// the numerical tolerances above.
+    pub step_sigma: Option<Real>,
 }
 
 impl Default for LmOptions {
@@ -45,6 +53,7 @@ impl Default for LmOptions {
             max_iterations: 200,
             step_tol: 1e-11,
             cost_tol: 1e-13,
+            step_sigma: None,
         }
     }
 }
@@ -263,6 +272,15 @@ pub fn levenberg_marquardt_normal_from(
         });
     }
     let tiny_cost = 1e-30 * r.len().max(1) as Real;
+    // the decrease (relative to the cost) below which a step is not worth taking: the
+    // statistical tolerance where the residuals are as large as their weights say (cost / dof
+    // at least 1/2) or larger, the numerical one where they are smaller (noise-free data, or a
+    // noise overstated: the cost is then the error still to remove, or a prior's share)
+    let dof = r.len().saturating_sub(n).max(1) as Real;
+    let negligible_rel = |cost: Real| match opts.step_sigma {
+        Some(k) if cost / dof >= 0.5 => opts.cost_tol.max(k * k / dof),
+        _ => opts.cost_tol,
+    };
     while iterations < opts.max_iterations {
         iterations += 1;
         if cost <= tiny_cost {
@@ -293,7 +311,7 @@ pub fn levenberg_marquardt_normal_from(
         // round-off)
         if let Some(ch) = a.clone().cholesky() {
             let promised = g.dot(&ch.solve(&g));
-            if promised <= opts.cost_tol * cost {
+            if promised <= negligible_rel(cost) * cost {
                 converged = true;
                 reason = "the Gauss-Newton step promises less than the cost tolerance".into();
                 break;
@@ -344,7 +362,7 @@ pub fn levenberg_marquardt_normal_from(
                 // from the normal equations here, would promise less still (Gauss-Newton
                 // converges), so they are not worth a pass over the rows (MINPACK's test on
                 // the predicted reduction; the actual one is round-off at this level)
-                let flat = predicted <= opts.cost_tol * cost;
+                let flat = predicted <= negligible_rel(cost) * cost;
                 let last = small_step || rel <= opts.cost_tol || flat;
                 // the step is taken; the normal equations are needed at the new point only if
                 // the iteration goes on

@@ -49,7 +49,7 @@
 //! Everything is computed in double precision; the tests compare the result with the product
 //! above on random chains to 1e-9 mm.
 
-use crate::conventions::Real;
+use crate::conventions::{echo_num, Real};
 use crate::machine::{Link, Machine, MachineError, Pose, Probe};
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 use std::f64::consts::PI;
@@ -85,7 +85,7 @@ pub enum ChainError {
     #[error("the chain has no revolute joints")]
     Empty,
     /// An axis is zero or not finite.
-    #[error("joint {joint}: the axis [{}, {}, {}] is not a nonzero finite vector", axis[0], axis[1], axis[2])]
+    #[error("joint {joint}: the axis [{}, {}, {}] is not a nonzero finite vector", echo_num(axis[0]), echo_num(axis[1]), echo_num(axis[2]))]
     BadAxis {
         /// The joint, 1-based.
         joint: usize,
