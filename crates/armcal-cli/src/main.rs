@@ -15,7 +15,9 @@ use std::process::ExitCode;
 
 /// Exit codes: 0 success, 1 a computation failed (did not converge, cannot be determined,
 /// an implausible or non-finite result) or the report could not be written, 2 bad input (a
-/// file, a value or an option, an output that may not be written).
+/// file, a value or an option, an output that may not be written); a command that ran may
+/// end with a verdict ([`term::Term::set_verdict`]: `armcal test` 3 when a figure fails its
+/// limit, 4 when none fails but one is not decidable or has a limit and no data).
 fn exit_code(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
         if cause.downcast_ref::<args::UsageError>().is_some() {
@@ -75,7 +77,8 @@ fn main() -> ExitCode {
         &mut std::io::stdout().lock(),
         &mut std::io::stderr().lock(),
     ) {
-        Ok(_) => ExitCode::SUCCESS,
+        // a command that ran may still give a verdict (`armcal test`: 3 a figure fails)
+        Ok(_) => ExitCode::from(term.verdict()),
         Err(e) => {
             print_error(
                 &anyhow::Error::new(e).context("cannot write the report to standard output"),

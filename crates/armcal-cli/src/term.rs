@@ -15,6 +15,9 @@ use std::io::{self, Write};
 pub struct Term {
     out: String,
     notes: String,
+    /// The exit code of a command that ran but whose verdict is not a success (`armcal test`:
+    /// 3 a figure fails, 4 a figure is not decidable or not measured); 0 otherwise.
+    verdict: u8,
 }
 
 impl Term {
@@ -35,6 +38,16 @@ impl Term {
     pub fn note(&mut self, text: impl AsRef<str>) {
         push_clean(&mut self.notes, text.as_ref());
         self.notes.push('\n');
+    }
+
+    /// Set the exit code of a verdict (kept at the largest set).
+    pub fn set_verdict(&mut self, code: u8) {
+        self.verdict = self.verdict.max(code);
+    }
+
+    /// The exit code of the verdict (0: success).
+    pub fn verdict(&self) -> u8 {
+        self.verdict
     }
 
     /// The report so far.

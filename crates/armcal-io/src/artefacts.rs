@@ -9,6 +9,7 @@
 //! [[sphere]]                      # a calibrated sphere
 //! name = "s1"
 //! diameter_mm = 25.0
+//! diameter_std_mm = 0.0005        # optional: the calibration's standard uncertainty
 //! position_mm = [900, -100, 200]  # optional
 //!
 //! [[length]]                      # a calibrated distance between two target centres
@@ -74,10 +75,13 @@ struct RawNest {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-#[serde(expecting = "a [[sphere]] table with `name`, `diameter_mm` and optionally `position_mm`")]
+#[serde(
+    expecting = "a [[sphere]] table with `name`, `diameter_mm` and optionally `diameter_std_mm`, `position_mm`"
+)]
 struct RawSphere {
     name: Field,
     diameter_mm: Field,
+    diameter_std_mm: Field,
     position_mm: Field,
 }
 
@@ -118,6 +122,9 @@ pub struct ArtefactsFile {
     pub target_lines: Vec<usize>,
     /// 1-based line of each `[[length]]` table, in the order of [`Artefacts::lengths`].
     pub length_lines: Vec<usize>,
+    /// A sphere's `diameter_std_mm` (its calibration's standard uncertainty), in the order of
+    /// [`Artefacts::targets`] (`None` for nests and where not given).
+    pub diameter_std_mm: Vec<Option<Real>>,
 }
 
 impl ArtefactsFile {
@@ -404,6 +411,7 @@ pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatE
         });
         Ok(())
     };
+    let mut diameter_std_mm: Vec<Option<Real>> = vec![None; raw.nest.iter().flatten().count()];
     for (i, n) in raw.nest.iter().flatten().enumerate() {
         let table = format!("[[nest]] table {}", i + 1);
         let span = n.span();
@@ -421,6 +429,10 @@ pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatE
         let name = r.name(&table, &s.name, &span)?;
         let table = format!("sphere `{}`", echo(&name));
         let diameter_mm = r.positive(&table, "diameter_mm", &s.diameter_mm, &span)?;
+        diameter_std_mm.push(match &s.diameter_std_mm {
+            Some(_) => Some(r.positive(&table, "diameter_std_mm", &s.diameter_std_mm, &span)?),
+            None => None,
+        });
         let pos = r.position(&table, &s.position_mm)?;
         let name_span = s.name.as_ref().map_or(span.clone(), |f| f.span());
         add(
@@ -539,6 +551,7 @@ pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatE
         },
         target_lines,
         length_lines,
+        diameter_std_mm,
     })
 }
 

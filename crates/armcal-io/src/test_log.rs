@@ -14,7 +14,10 @@
 //!   turn refused).
 //!
 //! A specification is a TOML table of limits, mm: `p_form_mm = 0.02`, any of
-//! [`armcal::standards::FIGURE_NAMES`]; a figure passes when `|figure| <= limit`.
+//! [`armcal::standards::FIGURE_NAMES`], and optionally a `[certificate]` table of text fields
+//! for the report ([`CERTIFICATE_FIELDS`]). Each figure is decided by ISO 14253-1's default
+//! rule with its expanded uncertainty ([`armcal::standards::uncertainty`]): pass, fail or not
+//! decidable.
 
 use crate::artefacts::ArtefactsFile;
 use crate::error::{echo, escape_path, FormatError, Location};
@@ -23,6 +26,9 @@ use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::Artefacts;
 use armcal::machine::Machine;
+use armcal::standards::uncertainty::{
+    decide, uncertainties, Decision, FigureUncertainty, COVERAGE_K, DECISION_RULE,
+};
 use armcal::standards::{
     evaluate, Figures, StandardsError, Suite, TestKind, TestRow, FIGURE_NAMES,
 };
@@ -242,17 +248,47 @@ pub fn test_log_to_csv(
     Ok(w.into_bytes())
 }
 
-/// Limits per figure, mm.
+/// The keys a spec's `[certificate]` table may hold (text, shown on the report's
+/// certificate page); `simulated = true` marks the test data as simulated.
+pub const CERTIFICATE_FIELDS: [&str; 13] = [
+    "laboratory",
+    "certificate_number",
+    "customer",
+    "arm_model",
+    "arm_serial",
+    "probe",
+    "operator",
+    "date",
+    "place",
+    "temperature_c",
+    "artefacts",
+    "approved_by",
+    "simulated",
+];
+
+/// Longest text of a certificate field, characters.
+pub const MAX_CERTIFICATE_TEXT: usize = 200;
+
+/// Limits per figure, mm, and the certificate's fields.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Spec {
     /// Figure name (`p_form_mm`, ...) to its limit, mm.
     pub limits: BTreeMap<String, Real>,
+    /// The `[certificate]` table's fields, by key (as text).
+    pub certificate: BTreeMap<String, String>,
 }
 
 impl Spec {
-    /// Whether a figure passes (`None`: no limit given).
+    /// Whether a figure passes `|figure| <= limit`, uncertainty not counted (`None`: no
+    /// limit given).
     pub fn passes(&self, figure: &str, value: Real) -> Option<bool> {
         self.limits.get(figure).map(|l| value.abs() <= *l)
+    }
+
+    /// The ISO 14253-1 decision of a figure with standard uncertainty `u_mm` (`None`: no
+    /// limit given).
+    pub fn decision(&self, figure: &str, value: Real, u_mm: Real) -> Option<Decision> {
+        self.limits.get(figure).map(|l| decide(value, u_mm, *l))
     }
 }
 
@@ -268,6 +304,50 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
         .map_err(|e: toml::de::Error| FormatError::invalid(loc(), e.message().to_string()))?;
     let mut spec = Spec::default();
     for (k, v) in table {
+        if k == "certificate" {
+            let toml::Value::Table(c) = v else {
+                return Err(FormatError::invalid(
+                    loc(),
+                    "`certificate` must be a table ([certificate])",
+                ));
+            };
+            for (ck, cv) in c {
+                if !CERTIFICATE_FIELDS.contains(&ck.as_str()) {
+                    return Err(FormatError::invalid(
+                        loc(),
+                        format!(
+                            "unknown [certificate] field `{}` (expected any of {})",
+                            echo(&ck),
+                            CERTIFICATE_FIELDS.join(", ")
+                        ),
+                    ));
+                }
+                let text = match cv {
+                    toml::Value::String(t) => t,
+                    toml::Value::Boolean(b) => b.to_string(),
+                    toml::Value::Integer(i) => i.to_string(),
+                    toml::Value::Float(f) if f.is_finite() && f.abs() < 1e6 => f.to_string(),
+                    _ => {
+                        return Err(FormatError::invalid(
+                            loc(),
+                            format!("[certificate] `{ck}` must be text"),
+                        ))
+                    }
+                };
+                if text.chars().count() > MAX_CERTIFICATE_TEXT || text.chars().any(char::is_control)
+                {
+                    return Err(FormatError::invalid(
+                        loc(),
+                        format!(
+                            "[certificate] `{ck}` must be one line of at most \
+                             {MAX_CERTIFICATE_TEXT} characters"
+                        ),
+                    ));
+                }
+                spec.certificate.insert(ck, text);
+            }
+            continue;
+        }
         if !FIGURE_NAMES.contains(&k.as_str()) {
             return Err(FormatError::invalid(
                 loc(),
@@ -326,7 +406,11 @@ pub fn figure_values(f: &Figures) -> Vec<Real> {
     if let Some(r) = &f.spat {
         v.extend(r.positions.iter().flat_map(|p| [p.max_mm, p.two_sigma_mm]));
         v.extend(r.positions.iter().flat_map(|p| p.per_coordinate_mm));
-        v.push(r.per_coordinate_mm);
+        v.extend(
+            r.positions
+                .iter()
+                .flat_map(|p| p.two_sigma_per_coordinate_mm),
+        );
     }
     if let Some(r) = &f.effective_diameter {
         v.extend(
@@ -342,10 +426,37 @@ pub fn figure_values(f: &Figures) -> Vec<Real> {
 }
 
 /// The figures as JSON: one top-level key per figure with data (mm), `per_position` details,
-/// `spec` with limit and pass/fail per figure when a spec is given, and `machine`, `suite`.
+/// `spec` with limit and pass/fail per figure when a spec is given, and `machine`, `suite`
+/// (the spheres' calibration uncertainties not known: [`figures_to_json_u`]).
 pub fn figures_to_json(
     f: &Figures,
     a: &Artefacts,
+    machine: &str,
+    suite: &str,
+    spec: Option<&Spec>,
+) -> Value {
+    figures_to_json_u(f, a, &[], machine, suite, spec)
+}
+
+/// Each headline figure's standard uncertainty (`sphere_diameter_std_mm`: per target, the
+/// artefacts file's [`ArtefactsFile::diameter_std_mm`]).
+pub fn figure_uncertainties(
+    f: &Figures,
+    a: &Artefacts,
+    sphere_diameter_std_mm: &[Option<Real>],
+) -> BTreeMap<&'static str, FigureUncertainty> {
+    uncertainties(f, a, sphere_diameter_std_mm)
+}
+
+/// As [`figures_to_json`], with the spheres' calibration uncertainties: besides the figures,
+/// `uncertainty` (per figure `u_mm`, `expanded_mm`, `k`, `basis`), `decision_rule`, and in
+/// `spec` per figure `limit_mm`, `decision` (`pass`, `fail`, `not decidable`) and `pass`
+/// (the decision is `pass`); the spec's `[certificate]` as `certificate`; and
+/// `limits_not_measured`, the figures of `suite` the spec limits but the log has no data for.
+pub fn figures_to_json_u(
+    f: &Figures,
+    a: &Artefacts,
+    sphere_diameter_std_mm: &[Option<Real>],
     machine: &str,
     suite: &str,
     spec: Option<&Spec>,
@@ -409,11 +520,11 @@ pub fn figures_to_json(
                 .map(|p| json!({
                 "position": p.position, "target": name(p.target), "points": p.points,
                 "max_mm": p.max_mm, "two_sigma_mm": p.two_sigma_mm,
-                "per_coordinate_mm": p.per_coordinate_mm}))
+                "per_coordinate_mm": p.per_coordinate_mm,
+                "two_sigma_per_coordinate_mm": p.two_sigma_per_coordinate_mm,
+                "worst_row": p.worst_row}))
                 .collect::<Vec<_>>()),
         );
-        // FARO's reading, not a B89.4.22 figure (docs/standards.md)
-        out.insert("spat_per_coordinate_mm".into(), json!(r.per_coordinate_mm));
     }
     if let Some(r) = &f.effective_diameter {
         per.insert(
@@ -432,16 +543,52 @@ pub fn figures_to_json(
         per.insert("volumetric".into(), lengths(&r.measurements));
     }
     out.insert("per_position".into(), Value::Object(per));
+    let us = uncertainties(f, a, sphere_diameter_std_mm);
+    let mut uj = serde_json::Map::new();
+    for (k, u) in &us {
+        uj.insert(
+            (*k).into(),
+            json!({"u_mm": u.u_mm, "expanded_mm": COVERAGE_K * u.u_mm, "k": COVERAGE_K,
+                   "basis": u.basis}),
+        );
+    }
+    out.insert("uncertainty".into(), Value::Object(uj));
+    out.insert("decision_rule".into(), json!(DECISION_RULE));
     if let Some(s) = spec {
         let mut sp = serde_json::Map::new();
         for (k, v) in f.headline() {
-            if let (Some(l), Some(p)) = (s.limits.get(k), s.passes(k, v)) {
-                sp.insert(k.into(), json!({"limit_mm": l, "pass": p}));
+            let u = us.get(k).map_or(0.0, |u| u.u_mm);
+            if let (Some(l), Some(d)) = (s.limits.get(k), s.decision(k, v, u)) {
+                sp.insert(
+                    k.into(),
+                    json!({"limit_mm": l, "decision": d.word(), "pass": d == Decision::Pass}),
+                );
             }
         }
         out.insert("spec".into(), Value::Object(sp));
+        out.insert(
+            "limits_not_measured".into(),
+            json!(limits_not_measured(f, s, suite)),
+        );
+        if !s.certificate.is_empty() {
+            out.insert("certificate".into(), json!(s.certificate));
+        }
     }
     Value::Object(out)
+}
+
+/// The figures of `suite` (its code) that `spec` gives a limit for but `f` has no value of
+/// (the log has no rows of their test).
+pub fn limits_not_measured(f: &Figures, spec: &Spec, suite: &str) -> Vec<String> {
+    let have: Vec<&str> = f.headline().iter().map(|(k, _)| *k).collect();
+    spec.limits
+        .keys()
+        .filter(|k| {
+            armcal::standards::figure_test(k).is_some_and(|t| t.suite().code() == suite)
+                && !have.contains(&k.as_str())
+        })
+        .cloned()
+        .collect()
 }
 
 #[cfg(test)]

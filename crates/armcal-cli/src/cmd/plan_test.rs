@@ -10,7 +10,7 @@ use armcal::conventions::{rad_to_deg, Real};
 use armcal::identify::{Artefacts, TargetKind};
 use armcal::kinematics::Chain;
 use armcal::standards::layout::{layout, Contact, Layout, Placement, CENTRE_REACH_FRACTION};
-use armcal::standards::simulate::procedure_postures;
+use armcal::standards::simulate::{procedure_postures, END_STOP_CLEARANCE_DEG};
 use armcal::standards::{Suite, TestKind, TestRow};
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::machine_toml::read_machine;
@@ -87,7 +87,8 @@ fn target_name(a: &Artefacts, t: usize) -> String {
 }
 
 /// The procedure as Markdown; `rows` are [`procedure_postures`]' (one per point, the
-/// layout's order).
+/// layout's order); `base_z_mm` the height of the base's mounting face in the arm's frame.
+#[allow(clippy::too_many_arguments)]
 pub fn procedure(
     machine_name: &str,
     [machine_file, artefacts_file]: [&str; 2],
@@ -96,6 +97,7 @@ pub fn procedure(
     rows: &[TestRow],
     chain: &Chain,
     dof: usize,
+    base_z_mm: Real,
 ) -> String {
     let mut out = String::new();
     let std_name = match lay.suite {
@@ -133,6 +135,61 @@ pub fn procedure(
         v3(lay.centre_mm),
         lay.suite.code()
     );
+    // the lowest and the farthest placement: how to mount the arm
+    let lowest = lay
+        .placements
+        .iter()
+        .map(|p| p.centre_mm[2])
+        .fold(Real::INFINITY, Real::min);
+    let farthest = lay
+        .placements
+        .iter()
+        .map(|p| {
+            (0..3)
+                .map(|k| (p.centre_mm[k] - lay.shoulder_mm[k]).powi(2))
+                .sum::<Real>()
+                .sqrt()
+        })
+        .fold(0.0, Real::max);
+    let mounting = if lowest < base_z_mm {
+        format!(
+            ": {:.0} mm below the base's mounting face, so mount the arm on a stand or a \
+             raised plate at least that high above the surface the artefacts stand on (plus \
+             the height of the artefacts' own stands), or at a table's edge with the \
+             artefacts below it",
+            base_z_mm - lowest
+        )
+    } else {
+        ", above the base's mounting face: the arm may stand on the same table".to_string()
+    };
+    let _ = writeln!(
+        out,
+        "## Before you start\n\n\
+         1. **Warm-up.** Switch the arm on and leave it powered, in the room where it will \
+            be tested, for the time its maker states (at least 30 minutes), the artefacts \
+            beside it; record the temperature of the room and of the artefacts at the start \
+            and at the end.\n\
+         2. **Mounting check.** Mount the arm's base on a rigid stand or plate, bolted or \
+            clamped as its maker prescribes; push on the base while the probe rests in a \
+            nest: the reading must not move. The lowest placement is at Z = {lowest:.0} mm \
+            in the arm's frame{mounting}.\n\
+         3. **Probe qualification.** Fit the probe the machine file describes and qualify it \
+            with the maker's procedure (on the test sphere or a cone); record the ball's \
+            diameter it reports.\n\
+         4. **Reach and stops.** Every placement lies within {:.2} R ({farthest:.0} mm) of \
+            the shoulder, inside the arm's reach; every posture listed keeps each joint at \
+            least {END_STOP_CLEARANCE_DEG} deg from its end stops (an arm at a hard stop \
+            loses a degree of freedom and measures badly): choose your own postures the \
+            same way.\n",
+        farthest / lay.reach_mm
+    );
+    if !lay.notes.is_empty() {
+        let _ = writeln!(out, "## Notes on this layout\n");
+        for n in &lay.notes {
+            let _ = writeln!(out, "* {n}");
+        }
+        out.push('\n');
+    }
     let _ = writeln!(
         out,
         "## The log\n\n\
@@ -300,6 +357,7 @@ pub fn run(a: PlanTestArgs, t: &mut Term) -> anyhow::Result<()> {
         &rows,
         &chain,
         m.dof(),
+        m.base().translation_mm[2],
     );
     outs.set(text_slot, text.into_bytes());
     if let (Some(p), Some(slot)) = (&a.poses, poses_slot) {

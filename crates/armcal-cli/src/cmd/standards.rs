@@ -7,14 +7,22 @@ use crate::report::TextTable;
 use crate::term::Term;
 use armcal::standards::layout::layout;
 use armcal::standards::simulate::{simulate_layout, TestSimOptions};
+use armcal::standards::uncertainty::{Decision, COVERAGE_K, DECISION_RULE};
 use armcal::standards::TestKind;
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::machine_toml::read_machine;
 use armcal_io::output::{ensure_finite, Outputs};
 use armcal_io::test_log::{
-    evaluate_log, figure_values, figures_to_json, read_spec, read_test_log, suite_rows,
-    test_log_to_csv,
+    evaluate_log, figure_uncertainties, figure_values, figures_to_json_u, limits_not_measured,
+    read_spec, read_test_log, suite_rows, test_log_to_csv,
 };
+
+/// `armcal test`'s exit code when a figure fails its limit (ISO 14253-1: non-conformance
+/// proven).
+pub const EXIT_FAIL: u8 = 3;
+/// `armcal test`'s exit code when no figure fails but one is not decidable within its
+/// uncertainty, or the spec limits a figure the log has no data for.
+pub const EXIT_UNDECIDED: u8 = 4;
 
 /// What a figure is, for the table.
 fn describe(figure: &str) -> &'static str {
@@ -23,8 +31,10 @@ fn describe(figure: &str) -> &'static str {
         "p_form_mm" => "P_Form.Sph.1x25 (worst position)",
         "l_dia_mm" => "L_Dia.5x5 (largest centre distance)",
         "e_uni_mm" => "E_Uni (signed, largest magnitude)",
-        "spat_max_mm" => "SPAT max deviation (worst location)",
-        "spat_2sigma_mm" => "SPAT 2 sigma (worst location)",
+        "spat_max_mm" => "SPAT radial max deviation (ours; worst location)",
+        "spat_2sigma_mm" => "SPAT radial 2 sigma (ours; worst location)",
+        "spat_per_coordinate_mm" => "SPAT (max - min)/2 per axis (vendors'; worst)",
+        "spat_2sigma_per_coordinate_mm" => "SPAT 2 sigma per axis (vendors'; worst)",
         "effective_diameter_mm" => "effective diameter deviation",
         "volumetric_max_mm" => "volumetric max |length error|",
         "volumetric_2sigma_mm" => "volumetric 2 sigma",
@@ -51,7 +61,15 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
     let f = evaluate_log(&m, &art, &log, &a.log, suite)?;
     let what = a.json.clone().unwrap_or_else(|| a.log.clone());
     ensure_finite(&what, "a test figure", figure_values(&f))?;
-    let v = figures_to_json(&f, &art.artefacts, m.name(), suite.code(), spec.as_ref());
+    let v = figures_to_json_u(
+        &f,
+        &art.artefacts,
+        &art.diameter_std_mm,
+        m.name(),
+        suite.code(),
+        spec.as_ref(),
+    );
+    let us = figure_uncertainties(&f, &art.artefacts, &art.diameter_std_mm);
     outs.set_optional(slot, || {
         let mut b = serde_json::to_vec_pretty(&v).unwrap_or_default();
         b.push(b'\n');
@@ -67,32 +85,42 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
         used,
         log.rows.len()
     ));
-    let mut tab = TextTable::new(&["figure", "value_mm", "limit_mm", "result", "what"]);
-    let mut failed = 0;
+    let mut tab = TextTable::new(&["figure", "value_mm", "U_mm", "limit_mm", "decision", "what"]);
+    let (mut failed, mut undecided) = (0, 0);
     for (k, val) in f.headline() {
+        let u = us.get(k).map_or(0.0, |u| u.u_mm);
         let (lim, res) = match spec
             .as_ref()
-            .and_then(|s| s.limits.get(k).map(|l| (*l, s.passes(k, val))))
+            .and_then(|s| s.limits.get(k).map(|l| (*l, s.decision(k, val, u))))
         {
-            Some((l, Some(p))) => {
-                if !p {
-                    failed += 1;
+            Some((l, Some(d))) => {
+                match d {
+                    Decision::Fail => failed += 1,
+                    Decision::NotDecidable => undecided += 1,
+                    Decision::Pass => {}
                 }
-                (
-                    format!("{l:.4}"),
-                    if p { "pass" } else { "FAIL" }.to_string(),
-                )
+                let word = if d == Decision::Fail {
+                    "FAIL"
+                } else {
+                    d.word()
+                };
+                (format!("{l:.4}"), word.to_string())
             }
             _ => ("-".into(), "-".into()),
         };
         tab.row(vec![
             k.to_string(),
             format!("{val:+.4}"),
+            format!("{:.4}", COVERAGE_K * u),
             lim,
             res,
             describe(k).into(),
         ]);
     }
+    let unmeasured = spec
+        .as_ref()
+        .map(|s| limits_not_measured(&f, s, suite.code()))
+        .unwrap_or_default();
     t.text(&tab.render());
     let skipped = log.rows.len() - used;
     if skipped > 0 {
@@ -102,11 +130,39 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
         ));
     }
     if spec.is_some() {
-        t.line(if failed == 0 {
-            "every figure with a limit passes".to_string()
+        t.line(format!("decision: {DECISION_RULE}"));
+        for k in &unmeasured {
+            t.line(format!(
+                "NOT MEASURED: the spec limits `{k}` but the log has no {} rows",
+                armcal::standards::figure_test(k).map_or("", |t| t.code())
+            ));
+        }
+        let limited = f
+            .headline()
+            .iter()
+            .filter(|(k, _)| spec.as_ref().is_some_and(|s| s.limits.contains_key(*k)))
+            .count();
+        if failed > 0 {
+            t.line(format!(
+                "{failed} figure(s) FAIL their limit (exit code {EXIT_FAIL})"
+            ));
+            t.set_verdict(EXIT_FAIL);
+        } else if undecided > 0 || !unmeasured.is_empty() {
+            t.line(format!(
+                "no figure fails, but {undecided} not decidable within its uncertainty and {} \
+                 limited but not measured (exit code {EXIT_UNDECIDED})",
+                unmeasured.len()
+            ));
+            t.set_verdict(EXIT_UNDECIDED);
+        } else if limited == 0 {
+            t.line(format!(
+                "the spec limits none of the figures this log measured (exit code \
+                 {EXIT_UNDECIDED})"
+            ));
+            t.set_verdict(EXIT_UNDECIDED);
         } else {
-            format!("{failed} figure(s) FAIL their limit")
-        });
+            t.line(format!("all {limited} figure(s) with a limit pass"));
+        }
     }
     if let Some(p) = &a.json {
         t.line(format!("figures -> {}", shown(p)));

@@ -59,7 +59,8 @@ fn a_perfect_arm_passes_every_figure_and_the_json_has_them() {
     std::fs::write(
         &spec,
         "p_size_mm = 0.01\np_form_mm = 0.02\nl_dia_mm = 0.02\ne_uni_mm = 0.03\n\
-         spat_max_mm = 0.02\nspat_2sigma_mm = 0.02\neffective_diameter_mm = 0.01\n\
+         spat_max_mm = 0.02\nspat_2sigma_mm = 0.02\nspat_per_coordinate_mm = 0.02\n\
+         spat_2sigma_per_coordinate_mm = 0.02\neffective_diameter_mm = 0.01\n\
          volumetric_max_mm = 0.03\nvolumetric_2sigma_mm = 0.03\n",
     )
     .expect("spec");
@@ -73,6 +74,8 @@ fn a_perfect_arm_passes_every_figure_and_the_json_has_them() {
             &[
                 "spat_max_mm",
                 "spat_2sigma_mm",
+                "spat_per_coordinate_mm",
+                "spat_2sigma_per_coordinate_mm",
                 "effective_diameter_mm",
                 "volumetric_max_mm",
                 "volumetric_2sigma_mm",
@@ -108,14 +111,31 @@ fn a_perfect_arm_passes_every_figure_and_the_json_has_them() {
             "--json",
             s(&json),
         ]);
-        assert!(out.contains("every figure with a limit passes"), "{out}");
-        assert!(!out.contains("FAIL"), "{out}");
+        assert!(
+            out.contains(&format!("all {} figure(s) with a limit pass", keys.len())),
+            "{out}"
+        );
+        assert!(
+            !out.contains("FAIL") && !out.contains("NOT MEASURED"),
+            "{out}"
+        );
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("valid");
         for k in keys {
             let x = v[*k].as_f64().unwrap_or(f64::NAN);
             assert!(x.abs() < ROUND_OFF_MM, "{suite} {k} = {x}");
             assert_eq!(v["spec"][*k]["pass"], serde_json::Value::Bool(true), "{k}");
+            assert_eq!(v["spec"][*k]["decision"], "pass", "{k}");
+            // noise-free: the uncertainty from the log's scatter is round-off, plus a
+            // length's 1 um calibration uncertainty (the artefacts file's std_mm) for the
+            // length figures
+            let u = v["uncertainty"][*k]["u_mm"].as_f64().unwrap_or(f64::NAN);
+            let cal_mm = match *k {
+                "e_uni_mm" | "volumetric_max_mm" => 0.001,
+                "volumetric_2sigma_mm" => 0.002,
+                _ => 0.0,
+            };
+            assert!((u - cal_mm).abs() < 1e-6, "{k}: u = {u}");
             assert!(out.contains(*k), "{out}");
         }
         assert!(v["per_position"].as_object().is_some_and(|o| !o.is_empty()));
@@ -140,7 +160,7 @@ fn the_nominal_model_of_an_erroneous_arm_fails_a_tight_spec() {
         "--output",
         s(&log),
     ]);
-    let out = ok(&[
+    let o = armcal(&[
         "test",
         "b89.4.22",
         "--machine",
@@ -152,9 +172,118 @@ fn the_nominal_model_of_an_erroneous_arm_fails_a_tight_spec() {
         "--spec",
         s(&spec),
     ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    // the documented exit code of a failed figure, the table printed all the same
+    assert_eq!(o.status.code(), Some(3), "{out}");
     assert!(
-        out.contains("FAIL") && out.contains("1 figure(s) FAIL"),
+        out.contains("FAIL") && out.contains("1 figure(s) FAIL") && out.contains("exit code 3"),
         "{out}"
+    );
+}
+
+/// The degenerate logs and specs of issue 21: each said, none a silent pass.
+#[test]
+fn degenerate_logs_and_specs_are_said_not_passed() {
+    let d = tmp("degenerate");
+    let log = d.join("iso.csv");
+    ok(&[
+        "simulate-test",
+        "iso10360-12",
+        "--truth",
+        ARM7,
+        "--artefacts",
+        ART,
+        "--seed",
+        "4",
+        "--encoder-noise-arcsec",
+        "1",
+        "--probing-noise-mm",
+        "0.002",
+        "--output",
+        s(&log),
+    ]);
+    let text = std::fs::read_to_string(&log).expect("log");
+    let run = |log: &Path, spec: &str| {
+        let sp = d.join("spec.toml");
+        std::fs::write(&sp, spec).expect("spec");
+        let o = armcal(&[
+            "test",
+            "iso10360-12",
+            "--machine",
+            ARM7,
+            "--log",
+            s(log),
+            "--artefacts",
+            ART,
+            "--spec",
+            s(&sp),
+        ]);
+        (
+            o.status.code().unwrap_or(-1),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    // a limit for a figure the log never measured (no l_dia rows): said, exit 4
+    let no_l_dia: String = text
+        .lines()
+        .filter(|l| !l.starts_with("l_dia,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let part = d.join("no-l-dia.csv");
+    std::fs::write(&part, &no_l_dia).expect("log");
+    let (code, out, _) = run(&part, "p_form_mm = 1.0\nl_dia_mm = 1.0\n");
+    assert_eq!(code, 4, "{out}");
+    assert!(
+        out.contains("NOT MEASURED: the spec limits `l_dia_mm` but the log has no l_dia rows"),
+        "{out}"
+    );
+    // a limit inside the figure's uncertainty: not decidable, exit 4
+    let o = armcal(&[
+        "test",
+        "iso10360-12",
+        "--machine",
+        ARM7,
+        "--log",
+        s(&log),
+        "--artefacts",
+        ART,
+        "--json",
+        s(&d.join("f.json")),
+    ]);
+    assert!(o.status.success());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("f.json")).expect("json"))
+            .expect("valid");
+    let form = v["p_form_mm"].as_f64().expect("p_form");
+    let big_u = v["uncertainty"]["p_form_mm"]["expanded_mm"]
+        .as_f64()
+        .expect("U");
+    assert!(big_u > 0.0, "the noise gives P_Form an uncertainty");
+    let (code, out, _) = run(&log, &format!("p_form_mm = {}\n", form + 0.5 * big_u));
+    assert_eq!(code, 4, "{out}");
+    assert!(out.contains("not decidable"), "{out}");
+    // 4 points per P_Size position: refused, not P_Form 0
+    let mut kept = 0;
+    let four: String = text
+        .lines()
+        .filter(|l| {
+            if l.starts_with("p_size,") {
+                kept += 1;
+                kept <= 4
+            } else {
+                !l.starts_with("l_dia,") && !l.starts_with("e_uni,")
+            }
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let p4 = d.join("four.csv");
+    std::fs::write(&p4, four).expect("log");
+    let (code, _, err) = run(&p4, "p_form_mm = 1.0\n");
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("need 25 points per position, the rows have 4"),
+        "{err}"
     );
 }
 
@@ -203,7 +332,7 @@ fn bad_input_is_refused_with_its_place_and_exit_code_2() {
     let (code, err) = fails(&args);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("p_size position 1") && err.contains("too few points"),
+        err.contains("p_size position 1") && err.contains("need 25 points per position"),
         "{err}"
     );
     // a spec with an unknown figure

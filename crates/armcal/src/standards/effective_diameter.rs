@@ -32,7 +32,12 @@ pub struct EffectiveDiameterPosition {
     pub deviation_mm: Real,
     /// Range of the radial residuals, mm.
     pub form_mm: Real,
+    /// Standard uncertainty of the fitted diameter from the residuals' scatter, mm.
+    pub std_diameter_mm: Real,
 }
+
+/// Fewest points per position: a free sphere has 4 unknowns, and 4 points fit it exactly.
+pub const MIN_POINTS: usize = 5;
 
 /// The effective-diameter test.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,6 +63,14 @@ pub fn evaluate(
         let what = format!("effective_diameter position {position}");
         let (target, calibrated, _) = one_sphere(artefacts, machine, &centres, &what)?;
         let pts: Vec<[Real; 3]> = centres.iter().map(|c| c.p).collect();
+        if pts.len() < MIN_POINTS {
+            return Err(StandardsError::BadData(format!(
+                "{what}: the effective diameter needs at least {MIN_POINTS} points per \
+                 position (the simulator writes 25), the rows have {}: 4 points fit a sphere \
+                 exactly and say nothing of the probing",
+                pts.len()
+            )));
+        }
         let f = crate::fit::sphere(&pts).map_err(|source| StandardsError::Fit {
             what: what.clone(),
             source,
@@ -70,6 +83,7 @@ pub fn evaluate(
             effective_diameter_mm: eff,
             deviation_mm: eff - calibrated,
             form_mm: f.stats.form_mm,
+            std_diameter_mm: f.std_diameter_mm.unwrap_or(0.0),
         });
     }
     let deviation_mm = largest_magnitude(positions.iter().map(|p| p.deviation_mm))

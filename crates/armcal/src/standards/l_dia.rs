@@ -37,6 +37,9 @@ pub struct LDiaPosition {
     pub l_dia_mm: Real,
     /// The largest of the ranges of the centres' x, y and z coordinates, mm.
     pub xyz_range_mm: Real,
+    /// The largest over articulations of a fitted centre's RMS coordinate standard
+    /// uncertainty, mm (from the residuals' scatter; 0 without redundancy).
+    pub std_centre_mm: Real,
 }
 
 /// L_Dia.
@@ -75,6 +78,7 @@ pub fn evaluate(
             )));
         }
         let mut fitted = Vec::with_capacity(arts.len());
+        let mut std_centre_mm: Real = 0.0;
         for (k, pts) in &arts {
             let f = crate::fit::sphere_fixed_diameter(pts, d_centres).map_err(|source| {
                 StandardsError::Fit {
@@ -82,6 +86,10 @@ pub fn evaluate(
                     source,
                 }
             })?;
+            if let Some(s) = f.std_centre_mm {
+                std_centre_mm =
+                    std_centre_mm.max((s.iter().map(|v| v * v).sum::<Real>() / 3.0).sqrt());
+            }
             fitted.push(f.centre_mm);
         }
         let mut l = 0.0;
@@ -107,6 +115,7 @@ pub fn evaluate(
             centres_mm: fitted,
             l_dia_mm: l,
             xyz_range_mm: xyz,
+            std_centre_mm,
         });
     }
     let l_dia_mm = positions.iter().map(|p| p.l_dia_mm).fold(0.0, Real::max);

@@ -8,16 +8,20 @@
 //! standards' rules; `docs/standards.md` marks them as our reading):
 //!
 //! * `p_size`: the first sphere at 2 positions (`C + (-0.1, -0.2, 0) R`,
-//!   `C + (0.1, 0.25, 0.1) R`), 25 points over the upper hemisphere (elevation 20 to 90 deg),
-//!   a fresh posture per point;
+//!   `C + (0.1, 0.25, 0.1) R`), 25 points over the upper hemisphere down to the equator
+//!   ([`hemisphere_directions`]: the pole, 4 at 67.5, 8 at 45, 4 at 22.5 and 8 at 0 deg
+//!   elevation), a fresh posture per point;
 //! * `l_dia`: the first sphere at `C`, 5 articulations of 5 points (the pole and 4 at 30 deg
 //!   elevation); an articulation keeps one posture from point to point;
-//! * `e_uni`: every length at 7 orientations about `C` (X, Y, Z and the 4 upper body
-//!   diagonals), 3 repeats, positions numbered on over the lengths; a nest end one seating, a
+//! * `e_uni`: every length at 7 orientations (X, Y, Z with their middles moved off `C` by
+//!   [`E_UNI_OFFSETS`], and the 4 upper body diagonals through `C`), 3 repeats, positions
+//!   numbered on over the lengths; a note when the lengths are fewer than 5 or the longest
+//!   is under 66 % of the arm's range `2 R`; a nest end one seating, a
 //!   sphere end 5 points in one posture;
 //! * `spat`: the first nest at near, middle and far reach (`0.3, 0.5, 0.7 R` in front of the
 //!   shoulder), 10 postures each;
-//! * `effective_diameter`: the first sphere at `C`, 25 points, a fresh posture per point;
+//! * `effective_diameter`: the first sphere at `C`, the same 25 points, a fresh posture per
+//!   point;
 //! * `volumetric`: the first length at 20 placements: 4 centres about `C`
 //!   (`C + (0, -0.15, 0) R`, `C + (0, 0.15, 0) R`, `C + (-0.1, 0, 0.1) R`,
 //!   `C + (0.1, 0, -0.1) R`), 5 orientations each (X, Y, Z and the first two diagonals).
@@ -27,7 +31,6 @@
 //! contact, the standards do not fix it).
 
 use super::{StandardsError, Suite, TestKind};
-use crate::calib::verify::probe_directions;
 use crate::conventions::{deg_to_rad, Real};
 use crate::identify::{Artefacts, TargetKind};
 use crate::machine::Machine;
@@ -152,6 +155,55 @@ pub struct Layout {
     pub centre_mm: [Real; 3],
     /// The placements.
     pub placements: Vec<Placement>,
+    /// What the layout could not do as the standards' analogues ask (too few or too short
+    /// lengths for the arm's range), in words; the procedure prints them.
+    pub notes: Vec<String>,
+}
+
+/// E_Uni: the middle of each of the 7 orientations, offsets from `C` in units of `R`: the
+/// axis-parallel ones moved off the centre into the volume, the 4 body diagonals through it
+/// (the ISO 10360-2 analogue spreads its 7 positions through the volume) **[reading]**.
+pub const E_UNI_OFFSETS: [[Real; 3]; 7] = [
+    [0.0, -0.15, -0.1],
+    [0.1, 0.0, 0.1],
+    [-0.1, 0.15, 0.0],
+    [0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0],
+];
+
+/// The ISO 10360-2 analogue asks for 5 calibrated lengths, ...
+pub const E_UNI_LENGTHS_WANTED: usize = 5;
+/// ... the longest at least this fraction of the measuring range (for an arm: its diameter
+/// `2 R`).
+pub const E_UNI_LONGEST_FRACTION: Real = 0.66;
+
+/// The rings of [`hemisphere_directions`]: (elevation above the equator, deg; points;
+/// azimuth of the first point, deg). 1 + 4 + 8 + 4 + 8 = 25 points, each ring turned by
+/// 22.5 deg against the one above it.
+pub const HEMISPHERE_RINGS: [(Real, usize, Real); 5] = [
+    (90.0, 1, 0.0),
+    (67.5, 4, 0.0),
+    (45.0, 8, 22.5),
+    (22.5, 4, 45.0),
+    (0.0, 8, 67.5),
+];
+
+/// P_Size / P_Form's (and the effective diameter's) 25 directions over the upper hemisphere
+/// down to the equator, as the public descriptions of the sphere tests place them (the
+/// ISO 10360-5 pattern: the pole, then rings at 22.5, 45, 67.5 and 90 deg from it,
+/// [`HEMISPHERE_RINGS`]); unit vectors about the sphere's vertical.
+pub fn hemisphere_directions() -> Vec<[Real; 3]> {
+    let mut v = Vec::with_capacity(SPHERE_POINTS);
+    for (el_deg, n, az0_deg) in HEMISPHERE_RINGS {
+        let e = deg_to_rad(el_deg);
+        for k in 0..n {
+            let az = deg_to_rad(az0_deg + 360.0 * k as Real / n as Real);
+            v.push([e.cos() * az.cos(), e.cos() * az.sin(), e.sin()]);
+        }
+    }
+    v
 }
 
 /// L_Dia's (and a sphere end's) 5 directions: the pole and 4 at 30 deg elevation.
@@ -200,6 +252,7 @@ pub fn layout(m: &Machine, artefacts: &Artefacts, suite: Suite) -> Result<Layout
         .iter()
         .position(|t| t.kind == TargetKind::Nest);
     let mut out = Vec::new();
+    let mut notes = Vec::new();
     // a length's end: a nest seated once, a sphere touched at 5 points in one posture
     let end_contact = |t: usize| match radius(t) {
         None => Contact::Seat { postures: 1 },
@@ -254,7 +307,7 @@ pub fn layout(m: &Machine, artefacts: &Artefacts, suite: Suite) -> Result<Layout
                         centre_mm: (c + Vector3::from(*off) * r).into(),
                         contact: Contact::Touch {
                             radius_mm: rho,
-                            directions: probe_directions(SPHERE_POINTS),
+                            directions: hemisphere_directions(),
                             follow: false,
                         },
                         on_length: None,
@@ -280,12 +333,37 @@ pub fn layout(m: &Machine, artefacts: &Artefacts, suite: Suite) -> Result<Layout
             }
             let mut pos = 0;
             for l in 0..artefacts.lengths.len() {
-                for (name, u) in orientations() {
+                for ((name, u), off) in orientations().into_iter().zip(E_UNI_OFFSETS) {
                     pos += 1;
+                    let middle = c + Vector3::from(off) * r;
                     for rep in 1..=E_UNI_REPEATS {
-                        length_ends(&mut out, TestKind::EUni, pos, rep, l, c, name, u);
+                        length_ends(&mut out, TestKind::EUni, pos, rep, l, middle, name, u);
                     }
                 }
+            }
+            let n = artefacts.lengths.len();
+            if n > 0 && n < E_UNI_LENGTHS_WANTED {
+                notes.push(format!(
+                    "E_Uni: the artefacts have {n} calibrated length(s); the ISO 10360-2 \
+                     analogue measures {E_UNI_LENGTHS_WANTED} lengths spread over the range"
+                ));
+            }
+            let longest = artefacts
+                .lengths
+                .iter()
+                .map(|l| l.length_mm)
+                .fold(0.0, Real::max);
+            if n > 0 && longest < E_UNI_LONGEST_FRACTION * 2.0 * r {
+                notes.push(format!(
+                    "E_Uni: the longest calibrated length, {longest} mm, is {:.0} % of the \
+                     arm's measuring range 2 R = {:.0} mm; the ISO 10360-2 analogue asks for \
+                     at least {:.0} % ({:.0} mm), so the test says little of the arm's far \
+                     reach",
+                    100.0 * longest / (2.0 * r),
+                    2.0 * r,
+                    100.0 * E_UNI_LONGEST_FRACTION,
+                    E_UNI_LONGEST_FRACTION * 2.0 * r
+                ));
             }
         }
         Suite::B89_4_22 => {
@@ -318,7 +396,7 @@ pub fn layout(m: &Machine, artefacts: &Artefacts, suite: Suite) -> Result<Layout
                     centre_mm: c.into(),
                     contact: Contact::Touch {
                         radius_mm: rho,
-                        directions: probe_directions(SPHERE_POINTS),
+                        directions: hemisphere_directions(),
                         follow: false,
                     },
                     on_length: None,
@@ -350,6 +428,7 @@ pub fn layout(m: &Machine, artefacts: &Artefacts, suite: Suite) -> Result<Layout
         shoulder_mm: shoulder.into(),
         centre_mm: c.into(),
         placements: out,
+        notes,
     })
 }
 
@@ -400,6 +479,33 @@ mod tests {
                 .sum()
         };
         assert_eq!(count(&iso, TestKind::PSize), 2 * 25);
+        // P_Size / P_Form and the effective diameter: the pole, then rings at 67.5, 45, 22.5
+        // and 0 deg elevation (down to the equator) of 4, 8, 4, 8 points, as
+        // docs/standards.md states
+        let b89 = layout(&m, &a, Suite::B89_4_22).expect("b89");
+        for p in iso
+            .placements
+            .iter()
+            .chain(&b89.placements)
+            .filter(|p| matches!(p.test, TestKind::PSize | TestKind::EffectiveDiameter))
+        {
+            let Contact::Touch {
+                directions, follow, ..
+            } = &p.contact
+            else {
+                panic!("a sphere test seats")
+            };
+            assert!(!follow, "a fresh posture per point");
+            let mut by_el: std::collections::BTreeMap<i64, usize> = Default::default();
+            for d in directions {
+                assert!((Vector3::from(*d).norm() - 1.0).abs() < UNIT_TOL);
+                let el = crate::conventions::rad_to_deg(d[2].clamp(-1.0, 1.0).asin());
+                *by_el.entry((el * 10.0).round() as i64).or_default() += 1;
+            }
+            let want: std::collections::BTreeMap<i64, usize> =
+                [(0, 8), (225, 4), (450, 8), (675, 4), (900, 1)].into();
+            assert_eq!(by_el, want, "{:?}", p.test);
+        }
         assert_eq!(count(&iso, TestKind::LDia), 5 * 5);
         // 7 orientations x 3 repeats x 2 seated ends
         assert_eq!(count(&iso, TestKind::EUni), 7 * 3 * 2);
@@ -412,7 +518,6 @@ mod tests {
                 assert!((want - Vector3::from(p.centre_mm)).norm() < 1e-9);
             }
         }
-        let b89 = layout(&m, &a, Suite::B89_4_22).expect("b89");
         assert_eq!(count(&b89, TestKind::Spat), 3 * 10);
         assert_eq!(count(&b89, TestKind::EffectiveDiameter), 25);
         assert_eq!(count(&b89, TestKind::Volumetric), 20 * 2);

@@ -17,6 +17,7 @@ pub mod layout;
 pub mod p_size;
 pub mod simulate;
 pub mod spat;
+pub mod uncertainty;
 pub mod volumetric;
 
 use crate::conventions::Real;
@@ -392,6 +393,11 @@ impl Figures {
         if let Some(r) = &self.spat {
             v.push(("spat_max_mm", r.max_mm));
             v.push(("spat_2sigma_mm", r.two_sigma_mm));
+            v.push(("spat_per_coordinate_mm", r.per_coordinate_mm));
+            v.push((
+                "spat_2sigma_per_coordinate_mm",
+                r.two_sigma_per_coordinate_mm,
+            ));
         }
         if let Some(r) = &self.effective_diameter {
             v.push(("effective_diameter_mm", r.deviation_mm));
@@ -404,14 +410,32 @@ impl Figures {
     }
 }
 
+/// The test a figure name belongs to.
+pub fn figure_test(name: &str) -> Option<TestKind> {
+    Some(match name {
+        "p_size_mm" | "p_form_mm" => TestKind::PSize,
+        "l_dia_mm" => TestKind::LDia,
+        "e_uni_mm" => TestKind::EUni,
+        "spat_max_mm"
+        | "spat_2sigma_mm"
+        | "spat_per_coordinate_mm"
+        | "spat_2sigma_per_coordinate_mm" => TestKind::Spat,
+        "effective_diameter_mm" => TestKind::EffectiveDiameter,
+        "volumetric_max_mm" | "volumetric_2sigma_mm" => TestKind::Volumetric,
+        _ => return None,
+    })
+}
+
 /// Every figure name [`Figures::headline`] may give.
-pub const FIGURE_NAMES: [&str; 9] = [
+pub const FIGURE_NAMES: [&str; 11] = [
     "p_size_mm",
     "p_form_mm",
     "l_dia_mm",
     "e_uni_mm",
     "spat_max_mm",
     "spat_2sigma_mm",
+    "spat_per_coordinate_mm",
+    "spat_2sigma_per_coordinate_mm",
     "effective_diameter_mm",
     "volumetric_max_mm",
     "volumetric_2sigma_mm",
@@ -534,6 +558,74 @@ mod tests {
         assert_eq!(f.e_uni.expect("e_uni").measurements.len(), 21);
         assert_eq!(f.volumetric.expect("vol").measurements.len(), 20);
         assert_eq!(f.spat.expect("spat").positions.len(), 3);
+        // every posture at least 2 deg from every joint's end stop, the simulator's and the
+        // procedure's
+        let lay = layout::layout(&m, &artefacts(), Suite::Iso10360_12).expect("layout");
+        let proc = simulate::procedure_postures(&m, &lay, 3).expect("procedure");
+        for r in rows.iter().chain(&proc) {
+            assert!(
+                simulate::clear_of_end_stops(&m, &r.joints_rad),
+                "{:?} {:?}",
+                r.test,
+                r.joints_rad
+            );
+        }
+        // one 600 mm length for an arm of range 2 R: said
+        assert!(
+            lay.notes.iter().any(|n| n.contains("1 calibrated length")),
+            "{:?}",
+            lay.notes
+        );
+    }
+
+    #[test]
+    fn degenerate_logs_are_refused_with_their_reason() {
+        let m = arm7_like();
+        let a = artefacts();
+        let rows = rows(&m);
+        // 4 points per P_Size sphere position
+        let four: Vec<TestRow> = rows
+            .iter()
+            .filter(|r| r.test == TestKind::PSize)
+            .take(4)
+            .cloned()
+            .collect();
+        let e = p_size::evaluate(&m, &a, &four).unwrap_err().to_string();
+        assert!(
+            e.contains("need 25 points per position, the rows have 4"),
+            "{e}"
+        );
+        let four: Vec<TestRow> = rows
+            .iter()
+            .filter(|r| r.test == TestKind::EffectiveDiameter)
+            .take(4)
+            .cloned()
+            .collect();
+        let e = effective_diameter::evaluate(&m, &a, &four)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at least 5 points"), "{e}");
+        // one volumetric measurement: no 2 sigma
+        let one: Vec<TestRow> = rows
+            .iter()
+            .filter(|r| r.test == TestKind::Volumetric && r.position == 1)
+            .cloned()
+            .collect();
+        assert_eq!(one.len(), 2, "the two ends of one measurement");
+        let e = volumetric::evaluate(&m, &a, &one).unwrap_err().to_string();
+        assert!(
+            e.contains("at least 2 length measurements, the rows have 1"),
+            "{e}"
+        );
+        // SPAT rows all in one posture (a copy of the first seating)
+        let first = rows
+            .iter()
+            .find(|r| r.test == TestKind::Spat)
+            .cloned()
+            .expect("spat");
+        let same = vec![first; 10];
+        let e = spat::evaluate(&m, &a, &same).unwrap_err().to_string();
+        assert!(e.contains("all in one posture"), "{e}");
     }
 
     #[test]

@@ -33,7 +33,14 @@ pub struct PSizePosition {
     pub size_error_mm: Real,
     /// Range of the radial residuals, mm.
     pub form_mm: Real,
+    /// Standard uncertainty of the fitted diameter from the residuals' scatter, mm.
+    pub std_diameter_mm: Real,
+    /// RMS of the radial residuals, mm.
+    pub rms_mm: Real,
 }
+
+/// Points per position the test's name fixes (`P_Size.Sph.1x25`).
+pub const POINTS_PER_POSITION: usize = 25;
 
 /// P_Size and P_Form.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,7 +56,8 @@ pub struct PSizeResult {
 /// Evaluate the `p_size` rows.
 ///
 /// # Errors
-/// [`StandardsError::BadData`] (no rows, a nest, mixed targets in a position),
+/// [`StandardsError::BadData`] (no rows, a nest, mixed targets in a position, fewer than
+/// [`POINTS_PER_POSITION`] points at a position),
 /// [`StandardsError::Fit`] (fewer than 4 points, degenerate points).
 pub fn evaluate(
     machine: &Machine,
@@ -62,6 +70,14 @@ pub fn evaluate(
         let what = format!("p_size position {position}");
         let (target, _, d_centres) = one_sphere(artefacts, machine, &centres, &what)?;
         let pts: Vec<[Real; 3]> = centres.iter().map(|c| c.p).collect();
+        if pts.len() < POINTS_PER_POSITION {
+            return Err(StandardsError::BadData(format!(
+                "{what}: P_Size.Sph.1x25 and P_Form.Sph.1x25 need {POINTS_PER_POSITION} points \
+                 per position, the rows have {} (with 4 a sphere passes through every point \
+                 and the form error is 0 whatever the arm)",
+                pts.len()
+            )));
+        }
         let f = crate::fit::sphere(&pts).map_err(|source| StandardsError::Fit {
             what: what.clone(),
             source,
@@ -72,6 +88,8 @@ pub fn evaluate(
             points: pts.len(),
             size_error_mm: f.diameter_mm - d_centres,
             form_mm: f.stats.form_mm,
+            std_diameter_mm: f.std_diameter_mm.unwrap_or(0.0),
+            rms_mm: f.stats.rms_mm,
         });
     }
     let p_size_mm = largest_magnitude(positions.iter().map(|p| p.size_error_mm))

@@ -5,7 +5,8 @@
 //! too): this module only reaches them.
 //!
 //! Postures: inverse kinematics from a random start drawn over the joint ranges (each limited
-//! to +-170 deg), as `identify::simulate` does; noise: encoders plus Gaussian noise, a seated
+//! to +-170 deg), as `identify::simulate` does, kept only when every joint is at least
+//! [`END_STOP_CLEARANCE_DEG`] from its end stops; noise: encoders plus Gaussian noise, a seated
 //! ball off by 3-D Gaussian probing noise, a touching ball along the surface normal. The same
 //! seed gives the same rows (ChaCha8).
 
@@ -42,6 +43,21 @@ impl Default for TestSimOptions {
 }
 
 pub use super::layout::reach_and_shoulder;
+
+/// Every posture the simulator and the procedure use keeps each joint at least this far from
+/// its end stops, deg: an arm at a hard stop loses a degree of freedom and measures badly
+/// (FARO's manuals warn of it), and an operator keeps clear of the stops.
+pub const END_STOP_CLEARANCE_DEG: Real = 2.0;
+
+/// Whether every joint of `q` is at least [`END_STOP_CLEARANCE_DEG`] inside its range (a
+/// joint whose range is a full turn or more has no stop).
+pub fn clear_of_end_stops(m: &Machine, q: &[Real]) -> bool {
+    let c = deg_to_rad(END_STOP_CLEARANCE_DEG);
+    m.links().iter().zip(q).all(|(l, v)| {
+        l.max_rad - l.min_rad >= std::f64::consts::TAU - 1e-9
+            || (*v >= l.min_rad + c && *v <= l.max_rad - c)
+    })
+}
 
 struct Sim<'a> {
     m: &'a Machine,
@@ -81,17 +97,22 @@ impl Sim<'_> {
         let ik = IkOptions::default();
         if let Some(s) = start {
             if let Ok(sol) = solve_position(self.m, [p.x, p.y, p.z], s, &ik) {
-                return Ok(sol.joints_rad);
+                if clear_of_end_stops(self.m, &sol.joints_rad) {
+                    return Ok(sol.joints_rad);
+                }
             }
         }
-        for _ in 0..200 {
+        for _ in 0..400 {
             let s = self.random_start();
             if let Ok(sol) = solve_position(self.m, [p.x, p.y, p.z], &s, &ik) {
-                return Ok(sol.joints_rad);
+                if clear_of_end_stops(self.m, &sol.joints_rad) {
+                    return Ok(sol.joints_rad);
+                }
             }
         }
         Err(StandardsError::Unreachable(format!(
-            "[{:.1}, {:.1}, {:.1}] mm is out of the virtual arm's reach",
+            "[{:.1}, {:.1}, {:.1}] mm is out of the virtual arm's reach (or reachable only \
+             within {END_STOP_CLEARANCE_DEG} deg of a joint's end stop)",
             p.x, p.y, p.z
         )))
     }

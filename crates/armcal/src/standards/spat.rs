@@ -10,11 +10,16 @@
 //! `2 sigma = 2 sqrt(sum d_i^2 / (n - 1))` (**our reading** of the 2-sigma value: the radial
 //! deviations' root-sum-square with `n - 1`). The figures are the largest over locations.
 //!
+//! A location whose rows are all in one posture ([`distinct_postures`] below 2) is refused: it
+//! gives a zero figure that says nothing about the arm.
+//!
 //! Also, as a **vendor's reading** (FARO's manual shows the single-point test's deviations
 //! per coordinate as `(max - min) / 2`), per location the half range of the points' X, Y
 //! and Z coordinates (`per_coordinate_mm`), and over all locations and coordinates the
 //! largest (`SpatResult::per_coordinate_mm`, `spat_per_coordinate_mm` in the JSON). It is
-//! not a B89.4.22 figure: it is there to compare with a FARO report.
+//! not a B89.4.22 figure: it is there to compare with a FARO report. With it the per-axis
+//! 2 sigma (`two_sigma_per_coordinate_mm`, twice each coordinate's sample standard deviation
+//! about the mean), the vendors' "+-2 sigma"; both can be limited in a spec.
 
 use super::{by_position, two_sigma, StandardsError, TestKind, TestRow};
 use crate::conventions::Real;
@@ -39,6 +44,11 @@ pub struct SpatPosition {
     /// `(max - min) / 2` of the points' X, Y, Z coordinates, mm (FARO's per-coordinate
     /// reading, not B89.4.22's).
     pub per_coordinate_mm: [Real; 3],
+    /// `2 sqrt(sum (x_i - mean x)^2 / (n - 1))` per coordinate X, Y, Z, mm (the vendors'
+    /// +-2 sigma per axis).
+    pub two_sigma_per_coordinate_mm: [Real; 3],
+    /// Index (into the location's rows, in log order) of the seating farthest from the mean.
+    pub worst_row: usize,
 }
 
 /// SPAT.
@@ -53,6 +63,30 @@ pub struct SpatResult {
     /// The largest per-coordinate half range over locations and coordinates, mm (FARO's
     /// reading).
     pub per_coordinate_mm: Real,
+    /// The largest per-coordinate 2 sigma over locations and coordinates, mm.
+    pub two_sigma_per_coordinate_mm: Real,
+}
+
+/// Two seatings are in different postures when some joint differs by more than this, deg:
+/// the articulation test moves the arm through postures tens of degrees apart, and a log
+/// whose rows all lie within it was recorded in one posture (it would give a zero figure
+/// that says nothing about the arm).
+pub const SAME_POSTURE_DEG: Real = 1.0;
+
+/// Distinct postures among `joints_rad` rows (greedy: a row counts when it differs from every
+/// counted one by more than [`SAME_POSTURE_DEG`] in some joint).
+pub fn distinct_postures<'a>(rows: impl IntoIterator<Item = &'a [Real]>) -> usize {
+    let tol = crate::conventions::deg_to_rad(SAME_POSTURE_DEG);
+    let mut kept: Vec<&[Real]> = Vec::new();
+    for q in rows {
+        let new = kept
+            .iter()
+            .all(|k| k.iter().zip(q).any(|(a, b)| (a - b).abs() > tol));
+        if new {
+            kept.push(q);
+        }
+    }
+    kept.len()
 }
 
 /// Evaluate the `spat` rows.
@@ -88,6 +122,19 @@ pub fn evaluate(
                 centres.len()
             )));
         }
+        let postures = distinct_postures(
+            rows.iter()
+                .filter(|r| r.test == TestKind::Spat && r.position == position)
+                .map(|r| r.joints_rad.as_slice()),
+        );
+        if postures < 2 {
+            return Err(StandardsError::BadData(format!(
+                "{what}: the {} rows are all in one posture (every joint within {SAME_POSTURE_DEG} \
+                 deg of the first row's): the single-point articulation test needs the arm \
+                 moved through different postures with the probe kept in the nest",
+                centres.len()
+            )));
+        }
         let n = centres.len() as Real;
         let m = centres
             .iter()
@@ -98,6 +145,11 @@ pub fn evaluate(
             .map(|c| (Vector3::from(c.p) - m).norm())
             .collect();
         let mut half = [0.0; 3];
+        let mut two = [0.0; 3];
+        for (k, t2) in two.iter_mut().enumerate() {
+            let dev: Vec<Real> = centres.iter().map(|c| c.p[k] - m[k]).collect();
+            *t2 = two_sigma(&dev);
+        }
         for (k, h) in half.iter_mut().enumerate() {
             let (lo, hi) = centres
                 .iter()
@@ -113,6 +165,15 @@ pub fn evaluate(
             max_mm: d.iter().copied().fold(0.0, Real::max),
             two_sigma_mm: two_sigma(&d),
             per_coordinate_mm: half,
+            two_sigma_per_coordinate_mm: two,
+            worst_row: d
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, Real::NEG_INFINITY),
+                    |b, (i, v)| if *v > b.1 { (i, *v) } else { b },
+                )
+                .0,
         });
     }
     Ok(SpatResult {
@@ -124,6 +185,10 @@ pub fn evaluate(
         per_coordinate_mm: positions
             .iter()
             .flat_map(|p| p.per_coordinate_mm)
+            .fold(0.0, Real::max),
+        two_sigma_per_coordinate_mm: positions
+            .iter()
+            .flat_map(|p| p.two_sigma_per_coordinate_mm)
             .fold(0.0, Real::max),
         positions,
     })
@@ -161,15 +226,19 @@ mod tests {
             [0.0, 0.1, -0.03],
             [0.0, -0.1, -0.03],
         ];
-        let mut start = vec![0.3; m.dof()];
+        // each seating from its own start, so that the postures differ (the test refuses one
+        // posture)
         let rows: Vec<TestRow> = offs
             .iter()
-            .map(|o| {
+            .enumerate()
+            .map(|(i, o)| {
                 let p = c + Vector3::from(*o);
+                let start: Vec<Real> = (0..m.dof())
+                    .map(|j| if (i + j) % 2 == 0 { 0.5 } else { -0.3 })
+                    .collect();
                 let q = solve_position(&m, [p.x, p.y, p.z], &start, &IkOptions::default())
                     .expect("reachable")
                     .joints_rad;
-                start.clone_from(&q);
                 TestRow {
                     test: TestKind::Spat,
                     position: 1,
@@ -191,5 +260,23 @@ mod tests {
         assert!((p.max_mm - max).abs() < IK_ROUND_OFF_MM);
         let two = 2.0 * (d.iter().map(|x| x * x).sum::<Real>() / 3.0).sqrt();
         assert!((p.two_sigma_mm - two).abs() < IK_ROUND_OFF_MM);
+        // per axis: 2 sqrt(sum x^2 / 3) of each column of the offsets
+        for (k, got) in p.two_sigma_per_coordinate_mm.iter().enumerate() {
+            let want = 2.0 * (offs.iter().map(|o| o[k] * o[k]).sum::<Real>() / 3.0).sqrt();
+            assert!(
+                (got - want).abs() < IK_ROUND_OFF_MM,
+                "axis {k}: {got} vs {want}"
+            );
+        }
+        // the worst row is one farthest from the mean (the first two tie)
+        assert!(
+            (d[p.worst_row] - max).abs() < IK_ROUND_OFF_MM,
+            "{}",
+            p.worst_row
+        );
+        // every row in one posture: refused, not a zero figure
+        let one: Vec<TestRow> = (0..10).map(|_| rows[0].clone()).collect();
+        let e = evaluate(&m, &a, &one).unwrap_err().to_string();
+        assert!(e.contains("all in one posture"), "{e}");
     }
 }

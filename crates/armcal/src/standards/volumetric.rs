@@ -35,8 +35,12 @@ pub fn evaluate(
     rows: &[TestRow],
 ) -> Result<VolumetricResult, StandardsError> {
     let measurements = measure_lengths(machine, artefacts, rows, TestKind::Volumetric)?;
-    if measurements.is_empty() {
-        return Err(StandardsError::BadData("no volumetric rows".into()));
+    if measurements.len() < 2 {
+        return Err(StandardsError::BadData(format!(
+            "volumetric: the 2-sigma figure needs at least 2 length measurements, the rows \
+             have {} (B89.4.22 places the ball bar at many positions; the simulator at 20)",
+            measurements.len()
+        )));
     }
     let e: Vec<Real> = measurements.iter().map(|m| m.error_mm).collect();
     Ok(VolumetricResult {

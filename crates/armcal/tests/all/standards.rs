@@ -244,13 +244,9 @@ fn models(c: &Case) -> (Models, Artefacts) {
     )
 }
 
-/// Every figure by name, mm: the headline ones and FARO's per-coordinate SPAT reading.
+/// Every figure by name, mm (the vendors' per-axis SPAT figures among them).
 fn figures(f: &Figures) -> Vec<(&'static str, f64)> {
-    let mut v = f.headline();
-    if let Some(s) = &f.spat {
-        v.push(("spat_per_coordinate_mm", s.per_coordinate_mm));
-    }
-    v
+    f.headline()
 }
 
 fn describe(k: &str) -> &'static str {
@@ -259,9 +255,10 @@ fn describe(k: &str) -> &'static str {
         "p_form_mm" => "P_Form (ISO 10360-12)",
         "l_dia_mm" => "L_Dia (ISO 10360-12, largest centre distance)",
         "e_uni_mm" => "E_Uni (ISO 10360-12, signed, largest magnitude)",
-        "spat_max_mm" => "SPAT max deviation (B89.4.22, worst location)",
-        "spat_2sigma_mm" => "SPAT 2 sigma (B89.4.22, worst location)",
-        "spat_per_coordinate_mm" => "SPAT (max - min)/2 per coordinate (FARO's reading)",
+        "spat_max_mm" => "SPAT radial max deviation (our reading, worst location)",
+        "spat_2sigma_mm" => "SPAT radial 2 sigma (our reading, worst location)",
+        "spat_per_coordinate_mm" => "SPAT (max - min)/2 per axis (the vendors' reading)",
+        "spat_2sigma_per_coordinate_mm" => "SPAT 2 sigma per axis (the vendors' reading)",
         "effective_diameter_mm" => "effective diameter deviation (B89.4.22)",
         "volumetric_max_mm" => "volumetric max |error| (B89.4.22)",
         "volumetric_2sigma_mm" => "volumetric 2 sigma (B89.4.22)",
