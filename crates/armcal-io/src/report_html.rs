@@ -96,6 +96,170 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> String {
     format!("cannot draw a plot: {e:?}")
 }
 
+/// Largest magnitude of a length (mm) a report reads and plots: [`crate::limits::MAX_LENGTH_MM`]
+/// (a change or an uncertainty of 1e308 mm is not a result armcal writes, and an axis that
+/// wide makes the plotting library's tick search run for ever).
+pub const MAX_REPORTED_MM: f64 = crate::limits::MAX_LENGTH_MM;
+/// Largest magnitude of an angle (deg) a report reads and plots: one full turn.
+pub const MAX_REPORTED_DEG: f64 = 360.0;
+/// Most points a per-row plot draws; more rows are aggregated into this many columns (each
+/// the range of its rows), and the caption says so.
+pub const MAX_PLOTTED_ROWS: usize = 2000;
+
+/// A plot axis' half range: finite, positive and bounded whatever the data.
+fn bounded_axis(lim: f64) -> f64 {
+    if lim.is_finite() && lim > 1e-12 {
+        lim.min(1e12)
+    } else if lim.is_finite() {
+        1e-12
+    } else {
+        1e12
+    }
+}
+
+/// Check a figures JSON of `armcal test` before it is shown: every figure a finite number
+/// within [`MAX_REPORTED_MM`], every limit and uncertainty too, and every pass/fail it states
+/// re-decided from its figure, uncertainty and limit by the same rule `armcal test` applies
+/// (a hand-edited verdict is refused, not shown).
+///
+/// # Errors
+/// What is wrong, naming the figure.
+pub fn check_test_json(v: &Value) -> Result<(), String> {
+    use armcal::standards::uncertainty::{decide, Decision};
+    let num_ok = |x: f64| x.is_finite() && x.abs() <= MAX_REPORTED_MM;
+    for k in armcal::standards::FIGURE_NAMES {
+        let Some(x) = v.get(k) else { continue };
+        let Some(x) = x.as_f64().filter(|x| num_ok(*x)) else {
+            return Err(format!(
+                "`{k}` is not a finite number of at most {MAX_REPORTED_MM} mm"
+            ));
+        };
+        let u = match v["uncertainty"][k]["u_mm"].as_f64() {
+            Some(u) if u.is_finite() && (0.0..=MAX_REPORTED_MM).contains(&u) => u,
+            Some(_) => {
+                return Err(format!(
+                    "the uncertainty of `{k}` is not a number of mm in [0, {MAX_REPORTED_MM}]"
+                ))
+            }
+            None if v["uncertainty"].get(k).is_some() => {
+                return Err(format!("the uncertainty of `{k}` has no `u_mm`"))
+            }
+            None => 0.0,
+        };
+        let sp = &v["spec"][k];
+        if sp.is_null() {
+            continue;
+        }
+        let Some(limit) = sp["limit_mm"].as_f64().filter(|l| num_ok(*l) && *l > 0.0) else {
+            return Err(format!(
+                "the limit of `{k}` is not a number of mm in (0, {MAX_REPORTED_MM}]"
+            ));
+        };
+        let d = decide(x, u, limit);
+        let stated = match (sp["decision"].as_str(), sp["pass"].as_bool()) {
+            (Some(w), _) => Decision::from_word(w)
+                .ok_or_else(|| format!("`{k}`: unknown decision `{}`", crate::error::echo(w)))?,
+            (None, Some(true)) => Decision::Pass,
+            (None, Some(false)) => {
+                // written before the decision rule: fail meant |figure| > limit
+                if d == Decision::Pass {
+                    Decision::Fail
+                } else {
+                    d
+                }
+            }
+            (None, None) => return Err(format!("`{k}` has a limit but no pass/fail")),
+        };
+        let pass_flag = sp["pass"].as_bool();
+        if stated != d || pass_flag.is_some_and(|p| p != (d == Decision::Pass)) {
+            return Err(format!(
+                "`{k}` is stated `{}`, but {x:+.4} mm against the limit {limit:.4} mm with \
+                 U = {:.4} mm is `{}` by the file's own rule (ISO 14253-1, k = 2): the \
+                 verdict does not follow from the numbers (edited by hand?)",
+                if pass_flag == Some(true) && sp["decision"].is_null() {
+                    "pass"
+                } else {
+                    stated.word()
+                },
+                2.0 * u,
+                d.word()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The first value of an identification result that no armcal result holds (not finite, or
+/// beyond [`MAX_REPORTED_MM`] / [`MAX_REPORTED_DEG`]), as `where: value`; `None` if every
+/// value the report shows is plausible.
+pub fn implausible_in_result(r: &IdentResult) -> Option<String> {
+    let bad_mm = |v: f64| !(v.is_finite() && v.abs() <= MAX_REPORTED_MM);
+    let bad_deg = |v: f64| !(v.is_finite() && v.abs() <= MAX_REPORTED_DEG);
+    let say = |w: String, v: f64, unit: &str, lim: f64| {
+        Some(format!(
+            "{w} is {} {unit}, beyond {lim} {unit}: not a result armcal writes",
+            crate::error::echo_num(v)
+        ))
+    };
+    for p in &r.params {
+        let name = format!("parameter `{}`", crate::error::echo(&p.name));
+        if let Some(c) = p.change_deg {
+            for (what, v) in [
+                ("change", Some(c)),
+                ("std", p.std_deg),
+                ("nominal", p.nominal_deg),
+                ("value", p.value_deg),
+            ] {
+                if let Some(v) = v.filter(|v| bad_deg(*v)) {
+                    return say(format!("{name}'s {what}_deg"), v, "deg", MAX_REPORTED_DEG);
+                }
+            }
+        } else {
+            for (what, v) in [
+                ("change", Some(p.change)),
+                ("std", p.std),
+                ("nominal", Some(p.nominal)),
+                ("value", Some(p.value)),
+            ] {
+                if let Some(v) = v.filter(|v| bad_mm(*v)) {
+                    return say(format!("{name}'s {what}"), v, "mm", MAX_REPORTED_MM);
+                }
+            }
+        }
+    }
+    let mut mm: Vec<(String, f64)> = vec![("residual_rms_mm".into(), r.residual_rms_mm)];
+    for g in r.residuals_by_kind.iter().chain(&r.residuals_by_target) {
+        mm.push((
+            format!("residual of `{}`", crate::error::echo(&g.name)),
+            g.rms_mm,
+        ));
+        mm.push((
+            format!("residual of `{}`", crate::error::echo(&g.name)),
+            g.max_mm,
+        ));
+    }
+    for (i, v) in r.row_residuals_mm.iter().enumerate() {
+        mm.push((format!("row_residuals_mm[{i}]"), *v));
+    }
+    for w in &r.worst_rows {
+        mm.push(("a worst row's residual".into(), w.residual_mm));
+    }
+    for (w, v) in mm {
+        if bad_mm(v) {
+            return say(w, v, "mm", MAX_REPORTED_MM);
+        }
+    }
+    for (i, v) in r.singular_values.iter().enumerate() {
+        if !v.is_finite() || *v < 0.0 {
+            return Some(format!(
+                "singular_values[{i}] is {}: not a result armcal writes",
+                crate::error::echo_num(*v)
+            ));
+        }
+    }
+    None
+}
+
 /// Changes with +-2 sigma bars, one point per parameter.
 fn changes_svg(
     title: &str,
@@ -111,6 +275,7 @@ fn changes_svg(
             .fold(0.0, f64::max)
             .max(1e-12)
             * 1.1;
+        let lim = bounded_axis(lim);
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         let mut chart = ChartBuilder::on(&root)
@@ -155,8 +320,8 @@ fn singular_svg(sv: &[f64]) -> Result<String, String> {
             .copied()
             .filter(|v| *v > 0.0 && v.is_finite())
             .collect();
-        let hi = pos.iter().copied().fold(1e-12, f64::max) * 2.0;
-        let lo = pos.iter().copied().fold(hi, f64::min) / 2.0;
+        let hi = bounded_axis(pos.iter().copied().fold(1e-12, f64::max) * 2.0);
+        let lo = pos.iter().copied().fold(hi, f64::min).max(hi * 1e-30) / 2.0;
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         let mut chart = ChartBuilder::on(&root)
@@ -245,54 +410,92 @@ fn coverage_svg(joint: usize, range_deg: (f64, f64), angles_deg: &[f64]) -> Resu
 /// How many of the largest per-row residuals the plot marks (the result's worst rows).
 pub const WORST_MARKED: usize = 10;
 
-/// Every row's residual in order, the [`WORST_MARKED`] largest marked in red.
+/// Every row's residual in order, the [`WORST_MARKED`] largest marked in red; more than
+/// [`MAX_PLOTTED_ROWS`] rows are drawn as that many columns, each the range (min to max) of
+/// its rows, and the caption says so.
 fn rows_svg(residuals_mm: &[f64]) -> Result<String, String> {
     let mut order: Vec<usize> = (0..residuals_mm.len()).collect();
     order.sort_by(|a, b| residuals_mm[*b].total_cmp(&residuals_mm[*a]));
     order.truncate(WORST_MARKED);
-    let top = residuals_mm.iter().copied().fold(1e-12, f64::max) * 1.1;
+    let top = bounded_axis(residuals_mm.iter().copied().fold(1e-12, f64::max) * 1.1);
+    let n = residuals_mm.len();
+    let per = n.div_ceil(MAX_PLOTTED_ROWS).max(1);
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (1000, 300)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "residual of every row, in the data's order (red: the {} worst)",
-                    order.len()
-                ),
-                ("sans-serif", 18),
+        let caption = if per > 1 {
+            format!(
+                "residual of every row, in the data's order: {n} rows drawn as {} columns, \
+                 each the range of {per} rows (red: the {} worst)",
+                n.div_ceil(per),
+                order.len()
             )
+        } else {
+            format!(
+                "residual of every row, in the data's order (red: the {} worst)",
+                order.len()
+            )
+        };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(80)
-            .build_cartesian_2d(0f64..residuals_mm.len().max(1) as f64, 0.0..top)
+            .build_cartesian_2d(0f64..n.max(1) as f64, 0.0..top * 1e3)
             .map_err(plot_err)?;
         chart
             .configure_mesh()
             .x_desc("row (data files in order, then the calibrated lengths)")
-            .y_desc("residual, mm")
-            .y_label_formatter(&|v| format!("{v:.2e}"))
+            .y_desc("residual, um")
+            .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(plot_err)?;
+        if per > 1 {
+            chart
+                .draw_series(residuals_mm.chunks(per).enumerate().map(|(k, c)| {
+                    let lo = c.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = c.iter().copied().fold(0.0, f64::max);
+                    let x = (k * per) as f64 + 0.5 * c.len() as f64;
+                    PathElement::new(vec![(x, lo * 1e3), (x, hi * 1e3)], BLUE.stroke_width(1))
+                }))
+                .map_err(plot_err)?;
+        } else {
+            chart
+                .draw_series(
+                    residuals_mm
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| Circle::new((i as f64 + 0.5, *v * 1e3), 2, BLUE.filled())),
+                )
+                .map_err(plot_err)?;
+        }
         chart
             .draw_series(
-                residuals_mm
-                    .iter()
-                    .enumerate()
-                    .map(|(i, v)| Circle::new((i as f64 + 0.5, *v), 2, BLUE.filled())),
-            )
-            .map_err(plot_err)?;
-        chart
-            .draw_series(
-                order
-                    .iter()
-                    .map(|i| Circle::new((*i as f64 + 0.5, residuals_mm[*i]), 5, RED.filled())),
+                order.iter().map(|i| {
+                    Circle::new((*i as f64 + 0.5, residuals_mm[*i] * 1e3), 5, RED.filled())
+                }),
             )
             .map_err(plot_err)?;
         root.present().map_err(plot_err)?;
     }
     Ok(s)
+}
+
+/// A tick label: plain decimals, as few as the value needs (no `4.50e0`).
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        format!("{v:.1}")
+    } else if a >= 0.01 {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.1e}")
+    }
 }
 
 /// Grouped bars: one group per label, one bar per series (e.g. RMS and max per target, or a
@@ -313,6 +516,7 @@ fn bars_svg(
         .chain(limits.iter().flatten().copied())
         .fold(1e-12, f64::max)
         * 1.15;
+    let top = bounded_axis(top);
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();

@@ -23,6 +23,9 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
     }
     let slot = outs.output("--output", &a.output)?;
     let r = read_ident_result(&a.result)?;
+    if let Some(why) = armcal_io::report_html::implausible_in_result(&r) {
+        return Err(FormatError::invalid(Location::file(&a.result), why).into());
+    }
     let unix_s = |t: std::time::SystemTime| {
         t.duration_since(std::time::UNIX_EPOCH)
             .ok()
@@ -88,7 +91,9 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
     let mut tests = Vec::new();
     for p in &a.test {
         let text = std::fs::read_to_string(p).map_err(|e| FormatError::io(p, e))?;
-        let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        // a byte-order mark is accepted, as in --result
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+        let json: serde_json::Value = serde_json::from_str(text).map_err(|e| {
             FormatError::invalid(Location::file(p).at_line(e.line()), e.to_string())
         })?;
         if json.get("suite").and_then(|s| s.as_str()).is_none() {
@@ -98,6 +103,8 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
             )
             .into());
         }
+        armcal_io::report_html::check_test_json(&json)
+            .map_err(|why| FormatError::invalid(Location::file(p), why))?;
         let figures = armcal::standards::FIGURE_NAMES
             .iter()
             .filter(|k| json[**k].is_number())

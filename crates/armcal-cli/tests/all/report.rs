@@ -82,7 +82,8 @@ fn the_report_holds_the_figures_tables_and_plots() {
     let spec = d.join("spec.toml");
     std::fs::write(&spec, "e_uni_mm = 0.05\n").expect("spec");
     for (m, out) in [("machines/arm7-2.5m.toml", &nom), (s(&machine), &idf)] {
-        ok(&[
+        // the nominal model fails the limit: exit 3, the figures written all the same
+        let o = armcal(&[
             "test",
             "iso10360-12",
             "--machine",
@@ -96,6 +97,11 @@ fn the_report_holds_the_figures_tables_and_plots() {
             "--json",
             s(out),
         ]);
+        assert!(
+            matches!(o.status.code(), Some(0 | 3 | 4)),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
     let term = ok(&[
         "report",
@@ -246,4 +252,145 @@ fn the_report_holds_the_figures_tables_and_plots() {
         "{params:?}"
     );
     assert!(params.iter().any(|r| r.contains("a_2 (mm)")), "{params:?}");
+}
+
+/// Issue 19, class 2: numbers that break the report. Each refused with its file and exit 2
+/// and no report left, or (a huge result) drawn bounded and said.
+#[test]
+fn numbers_that_break_the_report_are_refused_or_bounded() {
+    let d = std::env::temp_dir().join(format!("armcal-report-nums-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("dir");
+    let data = d.join("data.csv");
+    let result = d.join("result.json");
+    ok(&[
+        "simulate-artefacts",
+        "--truth",
+        "examples/truth/arm7-errors.toml",
+        "--artefacts",
+        "examples/artefacts/arm7-nests-truth.toml",
+        "--postures",
+        "30",
+        "--seed",
+        "1",
+        "--output",
+        s(&data),
+    ]);
+    ok(&[
+        "identify",
+        "--machine",
+        "machines/arm7-2.5m.toml",
+        "--data",
+        s(&data),
+        "--artefacts",
+        "examples/artefacts/arm7-nests.toml",
+        "--output",
+        s(&result),
+    ]);
+    let html = d.join("report.html");
+    let refused = |args: &[&str], want: &str| {
+        let _ = std::fs::remove_file(&html);
+        let t0 = std::time::Instant::now();
+        let o = armcal(args);
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: want `{want}` in {err}");
+        assert!(!html.exists(), "no report left behind");
+        // a refusal, not a spin (the old 1e308 result never finished)
+        assert!(t0.elapsed().as_secs() < 30);
+    };
+    let text = std::fs::read_to_string(&result).expect("result");
+    let mut r: serde_json::Value = serde_json::from_str(&text).expect("json");
+    // a finite 1e308 change and std of a machine parameter
+    let mut big = r.clone();
+    let p = big["params"]
+        .as_array_mut()
+        .and_then(|ps| {
+            ps.iter_mut()
+                .find(|p| p["held"] == false && p["change_deg"].is_null())
+        })
+        .expect("a free length parameter");
+    p["change"] = serde_json::json!(1e308);
+    p["std"] = serde_json::json!(1e308);
+    let bigp = d.join("big.json");
+    std::fs::write(&bigp, big.to_string()).expect("write");
+    refused(
+        &["report", "--result", s(&bigp), "--output", s(&html)],
+        "beyond 100000 mm: not a result armcal writes",
+    );
+    // a hand-edited figures file: +5 mm shown as a pass against a 0.03 mm limit
+    let fig = d.join("fig.json");
+    std::fs::write(
+        &fig,
+        r#"{"machine": "m", "suite": "iso10360-12", "e_uni_mm": 5.0,
+            "spec": {"e_uni_mm": {"limit_mm": 0.03, "pass": true}}}"#,
+    )
+    .expect("write");
+    refused(
+        &[
+            "report",
+            "--result",
+            s(&result),
+            "--test",
+            s(&fig),
+            "--output",
+            s(&html),
+        ],
+        "the verdict does not follow from the numbers",
+    );
+    // the same, honest, behind a byte-order mark: accepted as in --result
+    let bom = d.join("bom.json");
+    std::fs::write(
+        &bom,
+        "\u{feff}{\"machine\": \"m\", \"suite\": \"iso10360-12\", \"e_uni_mm\": 0.01,\
+         \"spec\": {\"e_uni_mm\": {\"limit_mm\": 0.03, \"pass\": true}}}",
+    )
+    .expect("write");
+    ok(&[
+        "report",
+        "--result",
+        s(&result),
+        "--test",
+        s(&bom),
+        "--output",
+        s(&html),
+    ]);
+    // --data under identify's joint-angle rule: 500 deg refused with its line
+    let dt = std::fs::read_to_string(&data).expect("data");
+    let mut lines: Vec<String> = dt.lines().map(String::from).collect();
+    let first = lines
+        .iter()
+        .position(|l| l.starts_with("nest,"))
+        .expect("a nest row");
+    let mut f: Vec<String> = lines[first].split(',').map(String::from).collect();
+    f[2] = "500".into();
+    lines[first] = f.join(",");
+    let bad = d.join("bad.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").expect("write");
+    refused(
+        &[
+            "report",
+            "--result",
+            s(&result),
+            "--data",
+            s(&bad),
+            "--output",
+            s(&html),
+        ],
+        &format!("line {}, column theta1_deg", first + 1),
+    );
+    // 10^6 rows: drawn as columns and said, the report stays small
+    let n = 1_000_000;
+    r["row_residuals_mm"] = serde_json::json!((0..n)
+        .map(|i| 1e-3 * ((i % 997) as f64 / 997.0))
+        .collect::<Vec<f64>>());
+    let many = d.join("many.json");
+    std::fs::write(&many, r.to_string()).expect("write");
+    ok(&["report", "--result", s(&many), "--output", s(&html)]);
+    let rep = std::fs::read_to_string(&html).expect("report");
+    assert!(
+        rep.contains("1000000 rows drawn as 2000 columns, each the range of 500 rows"),
+        "the aggregation is said"
+    );
+    // one column per 500 rows instead of a circle per row: well under 2 MB (it was 92 MB)
+    assert!(rep.len() < 2_000_000, "{} bytes", rep.len());
 }
