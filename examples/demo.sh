@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet -p armcal-cli
-armcal=target/release/armcal
+armcal=${CARGO_TARGET_DIR:-target}/release/armcal
 out=${OUT:-out/demo}
 mkdir -p "$out"
 M=machines/romer-infinite-2.0.toml
@@ -76,8 +76,14 @@ step "identify every parameter, with covariance and a 200-trial Monte Carlo"
   --artefacts "$A7" --instrument-noise-mm 0.005 --encoder-noise-arcsec 2 --monte-carlo 200 \
   --output "$out/arm7-identify.json" --write-machine "$out/arm7-identified.toml"
 
-printf 'p_size_mm = 0.02\np_form_mm = 0.03\nl_dia_mm = 0.03\ne_uni_mm = 0.05\nspat_max_mm = 0.03\nspat_2sigma_mm = 0.04\neffective_diameter_mm = 0.02\nvolumetric_max_mm = 0.05\nvolumetric_2sigma_mm = 0.05\n' \
+printf 'p_size_mm = 0.02\np_form_mm = 0.03\nl_dia_mm = 0.03\ne_uni_mm = 0.05\nspat_max_mm = 0.03\nspat_2sigma_mm = 0.04\nspat_per_coordinate_mm = 0.03\nspat_2sigma_per_coordinate_mm = 0.03\neffective_diameter_mm = 0.02\nvolumetric_max_mm = 0.05\nvolumetric_2sigma_mm = 0.05\n' \
   > "$out/arm7-spec.toml"
+# the certificate's fields (a demonstration: simulated data, said on the report)
+printf '\n[certificate]\nlaboratory = "armcal demonstration lab"\ncertificate_number = "DEMO-0001"\ncustomer = "(demonstration)"\narm_model = "7-axis arm CMM, 2.5 m class (virtual)"\narm_serial = "SIM-7"\nprobe = "6 mm ball, 150 mm"\noperator = "examples/demo.sh"\ndate = "(simulated)"\nplace = "virtual"\ntemperature_c = "20.0 (simulated)"\nartefacts = "sphere_25 (25 mm), bars 600 mm and 500 mm, u = 1 um (simulated)"\napproved_by = "(not approved: demonstration)"\nsimulated = true\n' \
+  >> "$out/arm7-spec.toml"
+# armcal test exits 3 when a figure fails its limit, 4 when one is not decidable: expected here
+# for the nominal model
+verdict() { "$@" || { rc=$?; [ "$rc" -eq 3 ] || [ "$rc" -eq 4 ] || exit "$rc"; echo "(exit code $rc: a figure fails or is not decidable; the figures are written)"; }; }
 for suite in iso10360-12 b89.4.22; do
   step "$suite: the operator's procedure (all of it in $out/arm7-$suite-procedure.md)"
   "$armcal" plan-test "$suite" --machine machines/arm7-2.5m.toml --artefacts "$A7" \
@@ -86,9 +92,9 @@ for suite in iso10360-12 b89.4.22; do
   step "$suite tests on the virtual 7-axis arm, placed as the procedure says: nominal model, then the identified one"
   "$armcal" simulate-test "$suite" --truth examples/truth/arm7-errors.toml --artefacts "$A7" \
     --machine machines/arm7-2.5m.toml --seed 2 --encoder-noise-arcsec 1 --probing-noise-mm 0.002 --output "$out/arm7-$suite.csv"
-  "$armcal" test "$suite" --machine machines/arm7-2.5m.toml --log "$out/arm7-$suite.csv" \
+  verdict "$armcal" test "$suite" --machine machines/arm7-2.5m.toml --log "$out/arm7-$suite.csv" \
     --artefacts "$A7" --spec "$out/arm7-spec.toml" --json "$out/arm7-$suite-nominal.json"
-  "$armcal" test "$suite" --machine "$out/arm7-identified.toml" --log "$out/arm7-$suite.csv" \
+  verdict "$armcal" test "$suite" --machine "$out/arm7-identified.toml" --log "$out/arm7-$suite.csv" \
     --artefacts "$A7" --spec "$out/arm7-spec.toml" --json "$out/arm7-$suite-identified.json"
 done
 

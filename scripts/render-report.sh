@@ -5,7 +5,8 @@
 #   scripts/render-report.sh [report.html] [report.png]
 #
 # Defaults: the demo's report, out/demo/report.html -> out/demo/report.png; the page is
-# 1200 x 3000 px (HEIGHT=6000 for the whole demo report).
+# 1200 px wide and as tall as the report (estimated from its plots, table rows and
+# paragraphs, with room to spare; HEIGHT=N overrides it), so the whole page is captured.
 set -euo pipefail
 html=${1:-out/demo/report.html}
 png=${2:-${html%.html}.png}
@@ -18,6 +19,12 @@ if ! command -v chromium >/dev/null 2>&1; then
   apt-get install -y chromium >/dev/null || { apt-get update >/dev/null && apt-get install -y chromium >/dev/null; }
 fi
 abs=$(cd "$(dirname "$html")" && pwd)/$(basename "$html")
+if [ -z "${HEIGHT:-}" ]; then
+  svgs=$(grep -o '<svg' "$html" | wc -l)
+  rows=$(grep -o '<tr' "$html" | wc -l)
+  paras=$(grep -o '<p[ >]\|<h[123]\|<li>' "$html" | wc -l)
+  HEIGHT=$((600 + 380 * svgs + 30 * rows + 50 * paras))
+fi
 out=$(cd "$(dirname "$png")" && pwd)/$(basename "$png")
 # a fresh profile, and no background connections (the machine's network is closed)
 profile=$(mktemp -d)
@@ -25,5 +32,5 @@ trap 'rm -rf "$profile"' EXIT
 chromium --headless --no-sandbox --disable-gpu --hide-scrollbars --disable-quic \
   --no-first-run --disable-background-networking --disable-component-update --disable-sync \
   --user-data-dir="$profile" \
-  --screenshot="$out" --window-size=1200,"${HEIGHT:-3000}" "file://$abs" 2>/dev/null
+  --screenshot="$out" --window-size=1200,"$HEIGHT" "file://$abs" 2>/dev/null
 echo "render-report: $html -> $png"

@@ -571,6 +571,98 @@ fn bars_svg(
     Ok(s)
 }
 
+/// A figure's name as a certificate prints it.
+fn figure_label(k: &str) -> &'static str {
+    match k {
+        "p_size_mm" => "P_Size.Sph.1x25::Tact.AArm",
+        "p_form_mm" => "P_Form.Sph.1x25::Tact.AArm",
+        "l_dia_mm" => "L_Dia.5x5:Art:Tact.AArm",
+        "e_uni_mm" => "E_Uni:Tact.AArm",
+        "spat_max_mm" => "SPAT radial max (armcal's reading)",
+        "spat_2sigma_mm" => "SPAT radial 2 sigma (armcal's reading)",
+        "spat_per_coordinate_mm" => "SPAT (max - min)/2 per axis",
+        "spat_2sigma_per_coordinate_mm" => "SPAT 2 sigma per axis",
+        "effective_diameter_mm" => "effective diameter deviation",
+        "volumetric_max_mm" => "volumetric max",
+        "volumetric_2sigma_mm" => "volumetric 2 sigma",
+        _ => "",
+    }
+}
+
+/// A figure's short name for a plot's axis.
+fn short_label(k: &str) -> &'static str {
+    match k {
+        "p_size_mm" => "P_Size",
+        "p_form_mm" => "P_Form",
+        "l_dia_mm" => "L_Dia",
+        "e_uni_mm" => "E_Uni",
+        "spat_max_mm" => "SPAT max",
+        "spat_2sigma_mm" => "SPAT 2s",
+        "spat_per_coordinate_mm" => "SPAT axis",
+        "spat_2sigma_per_coordinate_mm" => "SPAT axis 2s",
+        "effective_diameter_mm" => "eff. diam.",
+        "volumetric_max_mm" => "vol. max",
+        "volumetric_2sigma_mm" => "vol. 2s",
+        _ => "",
+    }
+}
+
+/// Grouped bars of |figure| / limit on a log scale (bounded to [1e-3, 1e4]) with the limit
+/// (1) as a black line.
+fn ratio_svg(labels: &[String], series: &[(&str, Vec<f64>)]) -> Result<String, String> {
+    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN];
+    let n = labels.len().max(1);
+    let k = series.len().max(1);
+    let (lo, hi) = (1e-3, 1e4);
+    let clip = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { hi };
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (1000, 360)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), (lo..hi).log_scale())
+            .map_err(plot_err)?;
+        let names: Vec<String> = labels.to_vec();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .y_desc("|figure| / limit")
+            .x_labels(n.min(25))
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    names.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|v| tick(*v))
+            .draw()
+            .map_err(plot_err)?;
+        let w = 0.8 / k as f64;
+        for (j, (_, vals)) in series.iter().enumerate() {
+            let c = colours[j % colours.len()];
+            chart
+                .draw_series(vals.iter().enumerate().map(|(i, v)| {
+                    let x0 = i as f64 - 0.4 + w * j as f64;
+                    Rectangle::new([(x0, lo), (x0 + w, clip(*v))], c.mix(0.7).filled())
+                }))
+                .map_err(plot_err)?;
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(-0.5, 1.0), (n as f64 - 0.5, 1.0)],
+                BLACK.stroke_width(2),
+            )))
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(s)
+}
+
 /// The series' names and colours, for a caption: `blue: rms, red: max`.
 fn series_key(series: &[&str]) -> String {
     let names = ["blue", "red", "green", "magenta", "cyan"];
@@ -620,7 +712,7 @@ pub fn render_report(
         "<style>body{font-family:sans-serif;max-width:1050px;margin:auto;color:#222}\
         table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #bbb;padding:2px 6px;\
         text-align:right}td:first-child,th:first-child{text-align:left}.fail{color:#b00;\
-        font-weight:bold}.pass{color:#070}.held{color:#888}</style></head><body>",
+        font-weight:bold}.pass{color:#070}.undecided{color:#a60;font-weight:bold}.held{color:#888}</style></head><body>",
     );
     h.push_str(&format!("<h1>Calibration report: {}</h1>", esc(&r.machine)));
     h.push_str(&format!(
@@ -812,20 +904,84 @@ pub fn render_report(
         }
         h.push_str("</div>");
     }
-    // standards
+    // standards: the certificate
     if !tests.is_empty() {
-        h.push_str(
-            "<h2>The standards' figures</h2><table id=\"standards\"><tr><th>figure, mm</th>",
-        );
-        for t in tests {
+        let cert = tests
+            .iter()
+            .find_map(|t| t.json["certificate"].as_object().cloned())
+            .unwrap_or_default();
+        let simulated = cert.get("simulated").and_then(Value::as_str) == Some("true")
+            || tests.iter().any(|t| {
+                t.json["machine"]
+                    .as_str()
+                    .is_some_and(|m| m.contains("simulated"))
+            });
+        h.push_str("<h2 id=\"certificate\">Acceptance test certificate</h2>");
+        if simulated {
+            h.push_str(
+                "<p class=\"fail\" id=\"simulated\">SIMULATED DATA: the test logs of this \
+                 report come from a virtual arm, not from measurements.</p>",
+            );
+        }
+        h.push_str("<table id=\"certificate-fields\">");
+        let field = |k: &str| {
+            cert.get(k)
+                .and_then(Value::as_str)
+                .map_or_else(|| "(not stated)".to_string(), esc)
+        };
+        for (k, label) in [
+            ("laboratory", "Laboratory"),
+            ("certificate_number", "Certificate number"),
+            ("customer", "Customer"),
+            ("arm_model", "Arm (model)"),
+            ("arm_serial", "Arm (serial number)"),
+            ("probe", "Probe"),
+            ("operator", "Operator"),
+            ("date", "Date of the test"),
+            ("place", "Place"),
+            ("temperature_c", "Temperature, deg C"),
+            ("artefacts", "Artefacts and their certificates"),
+        ] {
+            h.push_str(&format!("<tr><td>{label}</td><td>{}</td></tr>", field(k)));
+        }
+        h.push_str("</table>");
+        let rule = tests
+            .iter()
+            .find_map(|t| t.json["decision_rule"].as_str())
+            .unwrap_or("|figure| <= limit (no uncertainty stated)");
+        h.push_str(&format!(
+            "<p id=\"decision-rule\">Decision rule: {}. U is the expanded uncertainty of \
+             each figure (its basis is listed below the table). All values in micrometres \
+             (um).</p>",
+            esc(rule)
+        ));
+        // as-found / as-left: the first file of a suite is as found, the last as left
+        let role = |i: usize| {
+            let suite = tests[i].json["suite"].as_str().unwrap_or("");
+            let same: Vec<usize> = (0..tests.len())
+                .filter(|j| tests[*j].json["suite"].as_str().unwrap_or("") == suite)
+                .collect();
+            if same.len() < 2 {
+                ""
+            } else if same.first() == Some(&i) {
+                "as found"
+            } else if same.last() == Some(&i) {
+                "as left"
+            } else {
+                ""
+            }
+        };
+        h.push_str("<table id=\"standards\"><tr><th>figure</th><th>limit, um</th>");
+        for (i, t) in tests.iter().enumerate() {
             h.push_str(&format!(
-                "<th>{}<br/>{} ({})</th>",
+                "<th>{}<br/>{}<br/>{} ({})</th>",
+                role(i),
                 esc(&t.label),
                 esc(t.json["machine"].as_str().unwrap_or("")),
                 esc(t.json["suite"].as_str().unwrap_or(""))
             ));
         }
-        h.push_str("<th>limit, mm</th></tr>");
+        h.push_str("</tr>");
         let limit = |k: &str| {
             tests
                 .iter()
@@ -835,60 +991,166 @@ pub fn render_report(
             .into_iter()
             .filter(|k| tests.iter().any(|t| t.json[*k].is_number()))
             .collect();
+        let um = |v: f64| format!("{:.1}", v * 1e3);
         for k in shown_figures.iter().copied() {
-            h.push_str(&format!("<tr><td>{k}</td>"));
+            h.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td>",
+                esc(figure_label(k)),
+                limit(k).map_or_else(|| "-".to_string(), um)
+            ));
             for t in tests {
                 match t.json[k].as_f64() {
                     Some(v) => {
-                        let verdict = match t.json["spec"][k]["pass"].as_bool() {
-                            Some(true) => format!(
-                                " <span class=\"pass\">pass (limit {})</span>",
-                                num(t.json["spec"][k]["limit_mm"].as_f64().unwrap_or(0.0))
-                            ),
-                            Some(false) => format!(
-                                " <span class=\"fail\">FAIL (limit {})</span>",
-                                num(t.json["spec"][k]["limit_mm"].as_f64().unwrap_or(0.0))
-                            ),
+                        let big_u = t.json["uncertainty"][k]["expanded_mm"].as_f64();
+                        let verdict = match t.json["spec"][k]["decision"].as_str().or_else(|| {
+                            t.json["spec"][k]["pass"]
+                                .as_bool()
+                                .map(|p| if p { "pass" } else { "fail" })
+                        }) {
+                            Some("pass") => " <span class=\"pass\">pass</span>".to_string(),
+                            Some("fail") => " <span class=\"fail\">FAIL</span>".to_string(),
+                            Some(w) => format!(" <span class=\"undecided\">{}</span>", esc(w)),
                             None => String::new(),
                         };
-                        h.push_str(&format!("<td>{:+.4}{verdict}</td>", v));
+                        h.push_str(&format!(
+                            "<td>{}{}{verdict}</td>",
+                            format_args!("{:+.1}", v * 1e3),
+                            big_u.map_or_else(String::new, |u| format!(" &#177; {}", um(u)))
+                        ));
                     }
                     None => h.push_str("<td>-</td>"),
                 }
             }
-            h.push_str(&format!(
-                "<td>{}</td></tr>",
-                limit(k).map_or_else(|| "-".to_string(), num)
-            ));
+            h.push_str("</tr>");
         }
         h.push_str("</table>");
-        let labels: Vec<String> = shown_figures.iter().map(|k| k.to_string()).collect();
-        let series: Vec<(&str, Vec<f64>)> = tests
+        // the figures against their limits: |figure| / limit, so every figure is on one scale
+        let limited: Vec<&str> = shown_figures
             .iter()
-            .map(|t| {
-                (
-                    t.label.as_str(),
-                    shown_figures
-                        .iter()
-                        .map(|k| t.json[*k].as_f64().unwrap_or(0.0))
-                        .collect(),
-                )
-            })
+            .copied()
+            .filter(|k| limit(k).is_some())
             .collect();
-        let names: Vec<&str> = tests.iter().map(|t| t.label.as_str()).collect();
-        let limits: Vec<Option<f64>> = shown_figures.iter().map(|k| limit(k)).collect();
-        h.push_str("<div id=\"standards-plot\">");
-        h.push_str(strip_xml_decl(&bars_svg(
-            &format!(
-                "|figure| per test file ({}; black: the spec's limit)",
-                series_key(&names)
-            ),
-            "|figure|, mm",
-            &labels,
-            &series,
-            &limits,
-        )?));
-        h.push_str("</div><p>Definitions and which parts are armcal's reading of the standards: docs/standards.md.</p>");
+        if !limited.is_empty() {
+            let labels: Vec<String> = limited.iter().map(|k| short_label(k).to_string()).collect();
+            let series: Vec<(&str, Vec<f64>)> = tests
+                .iter()
+                .map(|t| {
+                    (
+                        t.label.as_str(),
+                        limited
+                            .iter()
+                            .map(|k| {
+                                let l = limit(k).unwrap_or(1.0);
+                                t.json[*k].as_f64().map_or(0.0, |v| v.abs() / l)
+                            })
+                            .collect(),
+                    )
+                })
+                .collect();
+            let names: Vec<String> = (0..tests.len())
+                .map(|i| {
+                    let r = role(i);
+                    if r.is_empty() {
+                        tests[i].label.clone()
+                    } else {
+                        format!("{} ({r})", tests[i].label)
+                    }
+                })
+                .collect();
+            let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            h.push_str("<div id=\"standards-plot\">");
+            h.push_str(strip_xml_decl(&ratio_svg(&labels, &series)?));
+            h.push_str(&format!(
+                "</div><p>|figure| / limit per test file, log scale ({}); the black line is \
+                 the limit (1): a bar above it fails.</p>",
+                esc(&series_key(&name_refs))
+            ));
+        }
+        // per-position results and the uncertainty's basis
+        h.push_str("<h3>Per position</h3><table id=\"per-position\"><tr><th>file</th><th>test</th><th>position</th><th>result, um</th></tr>");
+        for t in tests {
+            let per = &t.json["per_position"];
+            let rowsets: [(&str, &str, &[&str]); 6] = [
+                ("p_size", "P_Size / P_Form", &["size_error_mm", "form_mm"]),
+                ("l_dia", "L_Dia", &["l_dia_mm"]),
+                ("e_uni", "E_Uni", &["error_mm"]),
+                (
+                    "spat",
+                    "SPAT",
+                    &["per_coordinate_mm", "two_sigma_per_coordinate_mm"],
+                ),
+                (
+                    "effective_diameter",
+                    "effective diameter",
+                    &["deviation_mm"],
+                ),
+                ("volumetric", "volumetric", &["error_mm"]),
+            ];
+            for (key, title, fields) in rowsets {
+                let Some(arr) = per[key].as_array() else {
+                    continue;
+                };
+                // the worst entry per test (by its first field's magnitude), and the count
+                let mag = |e: &Value| -> f64 {
+                    match &e[fields[0]] {
+                        Value::Array(a) => a
+                            .iter()
+                            .filter_map(Value::as_f64)
+                            .fold(0.0, |m, v| m.max(v.abs())),
+                        v => v.as_f64().map_or(0.0, f64::abs),
+                    }
+                };
+                let Some(worst) = arr.iter().max_by(|a, b| mag(a).total_cmp(&mag(b))) else {
+                    continue;
+                };
+                let pos = worst["position"].as_u64().unwrap_or(0);
+                let rep = worst["repeat"]
+                    .as_u64()
+                    .map_or_else(String::new, |r| format!(", repeat {r}"));
+                let vals: Vec<String> = fields
+                    .iter()
+                    .map(|f| match &worst[*f] {
+                        Value::Array(a) => format!(
+                            "{} [{}]",
+                            f.trim_end_matches("_mm"),
+                            a.iter()
+                                .filter_map(Value::as_f64)
+                                .map(|v| format!("{:.1}", v * 1e3))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                        v => format!(
+                            "{} {:+.1}",
+                            f.trim_end_matches("_mm"),
+                            v.as_f64().unwrap_or(0.0) * 1e3
+                        ),
+                    })
+                    .collect();
+                h.push_str(&format!(
+                    "<tr><td>{}</td><td>{title}</td><td>worst of {}: {pos}{rep}</td><td>{}</td></tr>",
+                    esc(&t.label),
+                    arr.len(),
+                    esc(&vals.join("; "))
+                ));
+            }
+        }
+        h.push_str("</table>");
+        if let Some(u) = tests.iter().find_map(|t| t.json["uncertainty"].as_object()) {
+            h.push_str("<h3>Uncertainty basis</h3><ul id=\"uncertainty-basis\">");
+            for (k, v) in u {
+                h.push_str(&format!(
+                    "<li>{}: {}</li>",
+                    esc(figure_label(k)),
+                    esc(v["basis"].as_str().unwrap_or(""))
+                ));
+            }
+            h.push_str("</ul>");
+        }
+        h.push_str(&format!(
+            "<p id=\"approval\">Approved by: {} &#160;&#160;&#160; Signature: \
+             ____________________ &#160;&#160;&#160; Date: ____________</p>",
+            field("approved_by")
+        ));
     }
     h.push_str(
         "<p class=\"held\">Written by armcal; self-contained, no network.</p></body></html>\n",

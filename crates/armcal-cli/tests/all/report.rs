@@ -166,18 +166,29 @@ fn the_report_holds_the_figures_tables_and_plots() {
                 .join(" ")
         })
         .collect();
-    for k in ["p_size_mm", "p_form_mm", "l_dia_mm", "e_uni_mm"] {
+    for k in [
+        "P_Size.Sph.1x25::Tact.AArm",
+        "P_Form.Sph.1x25::Tact.AArm",
+        "L_Dia.5x5:Art:Tact.AArm",
+        "E_Uni:Tact.AArm",
+    ] {
         assert!(rows.iter().any(|r| r.starts_with(k)), "{k} in {rows:?}");
     }
     let e = rows
         .iter()
-        .find(|r| r.starts_with("e_uni_mm"))
+        .find(|r| r.starts_with("E_Uni:Tact.AArm"))
         .expect("e_uni row");
-    assert!(e.contains("FAIL") && e.contains("pass"), "{e}");
+    // the nominal model is not proven conforming (its uncertainty, estimated from its own
+    // scatter, is large: fail or not decidable), the identified one passes
+    assert!(
+        (e.contains("FAIL") || e.contains("not decidable")) && e.contains("pass"),
+        "{e}"
+    );
+    assert!(text.contains("as found") && text.contains("as left"));
     // the words of what cannot be seen
     assert!(text.contains("What the data cannot see") && text.contains("held at nominal"));
     // the standards' limit column: e_uni's 0.05 from the spec
-    assert!(e.contains("0.050000"), "{e}");
+    assert!(e.contains("50.0"), "{e}");
     let div_svgs = |id: &str| {
         doc.descendants()
             .find(|n| n.attribute("id") == Some(id))
