@@ -96,6 +96,170 @@ fn plot_err<E: std::fmt::Debug>(e: E) -> String {
     format!("cannot draw a plot: {e:?}")
 }
 
+/// Largest magnitude of a length (mm) a report reads and plots: [`crate::limits::MAX_LENGTH_MM`]
+/// (a change or an uncertainty of 1e308 mm is not a result armcal writes, and an axis that
+/// wide makes the plotting library's tick search run for ever).
+pub const MAX_REPORTED_MM: f64 = crate::limits::MAX_LENGTH_MM;
+/// Largest magnitude of an angle (deg) a report reads and plots: one full turn.
+pub const MAX_REPORTED_DEG: f64 = 360.0;
+/// Most points a per-row plot draws; more rows are aggregated into this many columns (each
+/// the range of its rows), and the caption says so.
+pub const MAX_PLOTTED_ROWS: usize = 2000;
+
+/// A plot axis' half range: finite, positive and bounded whatever the data.
+fn bounded_axis(lim: f64) -> f64 {
+    if lim.is_finite() && lim > 1e-12 {
+        lim.min(1e12)
+    } else if lim.is_finite() {
+        1e-12
+    } else {
+        1e12
+    }
+}
+
+/// Check a figures JSON of `armcal test` before it is shown: every figure a finite number
+/// within [`MAX_REPORTED_MM`], every limit and uncertainty too, and every pass/fail it states
+/// re-decided from its figure, uncertainty and limit by the same rule `armcal test` applies
+/// (a hand-edited verdict is refused, not shown).
+///
+/// # Errors
+/// What is wrong, naming the figure.
+pub fn check_test_json(v: &Value) -> Result<(), String> {
+    use armcal::standards::uncertainty::{decide, Decision};
+    let num_ok = |x: f64| x.is_finite() && x.abs() <= MAX_REPORTED_MM;
+    for k in armcal::standards::FIGURE_NAMES {
+        let Some(x) = v.get(k) else { continue };
+        let Some(x) = x.as_f64().filter(|x| num_ok(*x)) else {
+            return Err(format!(
+                "`{k}` is not a finite number of at most {MAX_REPORTED_MM} mm"
+            ));
+        };
+        let u = match v["uncertainty"][k]["u_mm"].as_f64() {
+            Some(u) if u.is_finite() && (0.0..=MAX_REPORTED_MM).contains(&u) => u,
+            Some(_) => {
+                return Err(format!(
+                    "the uncertainty of `{k}` is not a number of mm in [0, {MAX_REPORTED_MM}]"
+                ))
+            }
+            None if v["uncertainty"].get(k).is_some() => {
+                return Err(format!("the uncertainty of `{k}` has no `u_mm`"))
+            }
+            None => 0.0,
+        };
+        let sp = &v["spec"][k];
+        if sp.is_null() {
+            continue;
+        }
+        let Some(limit) = sp["limit_mm"].as_f64().filter(|l| num_ok(*l) && *l > 0.0) else {
+            return Err(format!(
+                "the limit of `{k}` is not a number of mm in (0, {MAX_REPORTED_MM}]"
+            ));
+        };
+        let d = decide(x, u, limit);
+        let stated = match (sp["decision"].as_str(), sp["pass"].as_bool()) {
+            (Some(w), _) => Decision::from_word(w)
+                .ok_or_else(|| format!("`{k}`: unknown decision `{}`", crate::error::echo(w)))?,
+            (None, Some(true)) => Decision::Pass,
+            (None, Some(false)) => {
+                // written before the decision rule: fail meant |figure| > limit
+                if d == Decision::Pass {
+                    Decision::Fail
+                } else {
+                    d
+                }
+            }
+            (None, None) => return Err(format!("`{k}` has a limit but no pass/fail")),
+        };
+        let pass_flag = sp["pass"].as_bool();
+        if stated != d || pass_flag.is_some_and(|p| p != (d == Decision::Pass)) {
+            return Err(format!(
+                "`{k}` is stated `{}`, but {x:+.4} mm against the limit {limit:.4} mm with \
+                 U = {:.4} mm is `{}` by the file's own rule (ISO 14253-1, k = 2): the \
+                 verdict does not follow from the numbers (edited by hand?)",
+                if pass_flag == Some(true) && sp["decision"].is_null() {
+                    "pass"
+                } else {
+                    stated.word()
+                },
+                2.0 * u,
+                d.word()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The first value of an identification result that no armcal result holds (not finite, or
+/// beyond [`MAX_REPORTED_MM`] / [`MAX_REPORTED_DEG`]), as `where: value`; `None` if every
+/// value the report shows is plausible.
+pub fn implausible_in_result(r: &IdentResult) -> Option<String> {
+    let bad_mm = |v: f64| !(v.is_finite() && v.abs() <= MAX_REPORTED_MM);
+    let bad_deg = |v: f64| !(v.is_finite() && v.abs() <= MAX_REPORTED_DEG);
+    let say = |w: String, v: f64, unit: &str, lim: f64| {
+        Some(format!(
+            "{w} is {} {unit}, beyond {lim} {unit}: not a result armcal writes",
+            crate::error::echo_num(v)
+        ))
+    };
+    for p in &r.params {
+        let name = format!("parameter `{}`", crate::error::echo(&p.name));
+        if let Some(c) = p.change_deg {
+            for (what, v) in [
+                ("change", Some(c)),
+                ("std", p.std_deg),
+                ("nominal", p.nominal_deg),
+                ("value", p.value_deg),
+            ] {
+                if let Some(v) = v.filter(|v| bad_deg(*v)) {
+                    return say(format!("{name}'s {what}_deg"), v, "deg", MAX_REPORTED_DEG);
+                }
+            }
+        } else {
+            for (what, v) in [
+                ("change", Some(p.change)),
+                ("std", p.std),
+                ("nominal", Some(p.nominal)),
+                ("value", Some(p.value)),
+            ] {
+                if let Some(v) = v.filter(|v| bad_mm(*v)) {
+                    return say(format!("{name}'s {what}"), v, "mm", MAX_REPORTED_MM);
+                }
+            }
+        }
+    }
+    let mut mm: Vec<(String, f64)> = vec![("residual_rms_mm".into(), r.residual_rms_mm)];
+    for g in r.residuals_by_kind.iter().chain(&r.residuals_by_target) {
+        mm.push((
+            format!("residual of `{}`", crate::error::echo(&g.name)),
+            g.rms_mm,
+        ));
+        mm.push((
+            format!("residual of `{}`", crate::error::echo(&g.name)),
+            g.max_mm,
+        ));
+    }
+    for (i, v) in r.row_residuals_mm.iter().enumerate() {
+        mm.push((format!("row_residuals_mm[{i}]"), *v));
+    }
+    for w in &r.worst_rows {
+        mm.push(("a worst row's residual".into(), w.residual_mm));
+    }
+    for (w, v) in mm {
+        if bad_mm(v) {
+            return say(w, v, "mm", MAX_REPORTED_MM);
+        }
+    }
+    for (i, v) in r.singular_values.iter().enumerate() {
+        if !v.is_finite() || *v < 0.0 {
+            return Some(format!(
+                "singular_values[{i}] is {}: not a result armcal writes",
+                crate::error::echo_num(*v)
+            ));
+        }
+    }
+    None
+}
+
 /// Changes with +-2 sigma bars, one point per parameter.
 fn changes_svg(
     title: &str,
@@ -111,6 +275,7 @@ fn changes_svg(
             .fold(0.0, f64::max)
             .max(1e-12)
             * 1.1;
+        let lim = bounded_axis(lim);
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         let mut chart = ChartBuilder::on(&root)
@@ -155,8 +320,8 @@ fn singular_svg(sv: &[f64]) -> Result<String, String> {
             .copied()
             .filter(|v| *v > 0.0 && v.is_finite())
             .collect();
-        let hi = pos.iter().copied().fold(1e-12, f64::max) * 2.0;
-        let lo = pos.iter().copied().fold(hi, f64::min) / 2.0;
+        let hi = bounded_axis(pos.iter().copied().fold(1e-12, f64::max) * 2.0);
+        let lo = pos.iter().copied().fold(hi, f64::min).max(hi * 1e-30) / 2.0;
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
         let mut chart = ChartBuilder::on(&root)
@@ -245,54 +410,92 @@ fn coverage_svg(joint: usize, range_deg: (f64, f64), angles_deg: &[f64]) -> Resu
 /// How many of the largest per-row residuals the plot marks (the result's worst rows).
 pub const WORST_MARKED: usize = 10;
 
-/// Every row's residual in order, the [`WORST_MARKED`] largest marked in red.
+/// Every row's residual in order, the [`WORST_MARKED`] largest marked in red; more than
+/// [`MAX_PLOTTED_ROWS`] rows are drawn as that many columns, each the range (min to max) of
+/// its rows, and the caption says so.
 fn rows_svg(residuals_mm: &[f64]) -> Result<String, String> {
     let mut order: Vec<usize> = (0..residuals_mm.len()).collect();
     order.sort_by(|a, b| residuals_mm[*b].total_cmp(&residuals_mm[*a]));
     order.truncate(WORST_MARKED);
-    let top = residuals_mm.iter().copied().fold(1e-12, f64::max) * 1.1;
+    let top = bounded_axis(residuals_mm.iter().copied().fold(1e-12, f64::max) * 1.1);
+    let n = residuals_mm.len();
+    let per = n.div_ceil(MAX_PLOTTED_ROWS).max(1);
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (1000, 300)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "residual of every row, in the data's order (red: the {} worst)",
-                    order.len()
-                ),
-                ("sans-serif", 18),
+        let caption = if per > 1 {
+            format!(
+                "residual of every row, in the data's order: {n} rows drawn as {} columns, \
+                 each the range of {per} rows (red: the {} worst)",
+                n.div_ceil(per),
+                order.len()
             )
+        } else {
+            format!(
+                "residual of every row, in the data's order (red: the {} worst)",
+                order.len()
+            )
+        };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(80)
-            .build_cartesian_2d(0f64..residuals_mm.len().max(1) as f64, 0.0..top)
+            .build_cartesian_2d(0f64..n.max(1) as f64, 0.0..top * 1e3)
             .map_err(plot_err)?;
         chart
             .configure_mesh()
             .x_desc("row (data files in order, then the calibrated lengths)")
-            .y_desc("residual, mm")
-            .y_label_formatter(&|v| format!("{v:.2e}"))
+            .y_desc("residual, um")
+            .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(plot_err)?;
+        if per > 1 {
+            chart
+                .draw_series(residuals_mm.chunks(per).enumerate().map(|(k, c)| {
+                    let lo = c.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = c.iter().copied().fold(0.0, f64::max);
+                    let x = (k * per) as f64 + 0.5 * c.len() as f64;
+                    PathElement::new(vec![(x, lo * 1e3), (x, hi * 1e3)], BLUE.stroke_width(1))
+                }))
+                .map_err(plot_err)?;
+        } else {
+            chart
+                .draw_series(
+                    residuals_mm
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| Circle::new((i as f64 + 0.5, *v * 1e3), 2, BLUE.filled())),
+                )
+                .map_err(plot_err)?;
+        }
         chart
             .draw_series(
-                residuals_mm
-                    .iter()
-                    .enumerate()
-                    .map(|(i, v)| Circle::new((i as f64 + 0.5, *v), 2, BLUE.filled())),
-            )
-            .map_err(plot_err)?;
-        chart
-            .draw_series(
-                order
-                    .iter()
-                    .map(|i| Circle::new((*i as f64 + 0.5, residuals_mm[*i]), 5, RED.filled())),
+                order.iter().map(|i| {
+                    Circle::new((*i as f64 + 0.5, residuals_mm[*i] * 1e3), 5, RED.filled())
+                }),
             )
             .map_err(plot_err)?;
         root.present().map_err(plot_err)?;
     }
     Ok(s)
+}
+
+/// A tick label: plain decimals, as few as the value needs (no `4.50e0`).
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        format!("{v:.1}")
+    } else if a >= 0.01 {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.1e}")
+    }
 }
 
 /// Grouped bars: one group per label, one bar per series (e.g. RMS and max per target, or a
@@ -313,6 +516,7 @@ fn bars_svg(
         .chain(limits.iter().flatten().copied())
         .fold(1e-12, f64::max)
         * 1.15;
+    let top = bounded_axis(top);
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
@@ -367,6 +571,98 @@ fn bars_svg(
     Ok(s)
 }
 
+/// A figure's name as a certificate prints it.
+fn figure_label(k: &str) -> &'static str {
+    match k {
+        "p_size_mm" => "P_Size.Sph.1x25::Tact.AArm",
+        "p_form_mm" => "P_Form.Sph.1x25::Tact.AArm",
+        "l_dia_mm" => "L_Dia.5x5:Art:Tact.AArm",
+        "e_uni_mm" => "E_Uni:Tact.AArm",
+        "spat_max_mm" => "SPAT radial max (armcal's reading)",
+        "spat_2sigma_mm" => "SPAT radial 2 sigma (armcal's reading)",
+        "spat_per_coordinate_mm" => "SPAT (max - min)/2 per axis",
+        "spat_2sigma_per_coordinate_mm" => "SPAT 2 sigma per axis",
+        "effective_diameter_mm" => "effective diameter deviation",
+        "volumetric_max_mm" => "volumetric max",
+        "volumetric_2sigma_mm" => "volumetric 2 sigma",
+        _ => "",
+    }
+}
+
+/// A figure's short name for a plot's axis.
+fn short_label(k: &str) -> &'static str {
+    match k {
+        "p_size_mm" => "P_Size",
+        "p_form_mm" => "P_Form",
+        "l_dia_mm" => "L_Dia",
+        "e_uni_mm" => "E_Uni",
+        "spat_max_mm" => "SPAT max",
+        "spat_2sigma_mm" => "SPAT 2s",
+        "spat_per_coordinate_mm" => "SPAT axis",
+        "spat_2sigma_per_coordinate_mm" => "SPAT axis 2s",
+        "effective_diameter_mm" => "eff. diam.",
+        "volumetric_max_mm" => "vol. max",
+        "volumetric_2sigma_mm" => "vol. 2s",
+        _ => "",
+    }
+}
+
+/// Grouped bars of |figure| / limit on a log scale (bounded to [1e-3, 1e4]) with the limit
+/// (1) as a black line.
+fn ratio_svg(labels: &[String], series: &[(&str, Vec<f64>)]) -> Result<String, String> {
+    let colours = [BLUE, RED, GREEN, MAGENTA, CYAN];
+    let n = labels.len().max(1);
+    let k = series.len().max(1);
+    let (lo, hi) = (1e-3, 1e4);
+    let clip = |v: f64| if v.is_finite() { v.clamp(lo, hi) } else { hi };
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, (1000, 360)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), (lo..hi).log_scale())
+            .map_err(plot_err)?;
+        let names: Vec<String> = labels.to_vec();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .y_desc("|figure| / limit")
+            .x_labels(n.min(25))
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    names.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|v| tick(*v))
+            .draw()
+            .map_err(plot_err)?;
+        let w = 0.8 / k as f64;
+        for (j, (_, vals)) in series.iter().enumerate() {
+            let c = colours[j % colours.len()];
+            chart
+                .draw_series(vals.iter().enumerate().map(|(i, v)| {
+                    let x0 = i as f64 - 0.4 + w * j as f64;
+                    Rectangle::new([(x0, lo), (x0 + w, clip(*v))], c.mix(0.7).filled())
+                }))
+                .map_err(plot_err)?;
+        }
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(-0.5, 1.0), (n as f64 - 0.5, 1.0)],
+                BLACK.stroke_width(2),
+            )))
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(s)
+}
+
 /// The series' names and colours, for a caption: `blue: rms, red: max`.
 fn series_key(series: &[&str]) -> String {
     let names = ["blue", "red", "green", "magenta", "cyan"];
@@ -416,7 +712,7 @@ pub fn render_report(
         "<style>body{font-family:sans-serif;max-width:1050px;margin:auto;color:#222}\
         table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #bbb;padding:2px 6px;\
         text-align:right}td:first-child,th:first-child{text-align:left}.fail{color:#b00;\
-        font-weight:bold}.pass{color:#070}.held{color:#888}</style></head><body>",
+        font-weight:bold}.pass{color:#070}.undecided{color:#a60;font-weight:bold}.held{color:#888}</style></head><body>",
     );
     h.push_str(&format!("<h1>Calibration report: {}</h1>", esc(&r.machine)));
     h.push_str(&format!(
@@ -608,20 +904,84 @@ pub fn render_report(
         }
         h.push_str("</div>");
     }
-    // standards
+    // standards: the certificate
     if !tests.is_empty() {
-        h.push_str(
-            "<h2>The standards' figures</h2><table id=\"standards\"><tr><th>figure, mm</th>",
-        );
-        for t in tests {
+        let cert = tests
+            .iter()
+            .find_map(|t| t.json["certificate"].as_object().cloned())
+            .unwrap_or_default();
+        let simulated = cert.get("simulated").and_then(Value::as_str) == Some("true")
+            || tests.iter().any(|t| {
+                t.json["machine"]
+                    .as_str()
+                    .is_some_and(|m| m.contains("simulated"))
+            });
+        h.push_str("<h2 id=\"certificate\">Acceptance test certificate</h2>");
+        if simulated {
+            h.push_str(
+                "<p class=\"fail\" id=\"simulated\">SIMULATED DATA: the test logs of this \
+                 report come from a virtual arm, not from measurements.</p>",
+            );
+        }
+        h.push_str("<table id=\"certificate-fields\">");
+        let field = |k: &str| {
+            cert.get(k)
+                .and_then(Value::as_str)
+                .map_or_else(|| "(not stated)".to_string(), esc)
+        };
+        for (k, label) in [
+            ("laboratory", "Laboratory"),
+            ("certificate_number", "Certificate number"),
+            ("customer", "Customer"),
+            ("arm_model", "Arm (model)"),
+            ("arm_serial", "Arm (serial number)"),
+            ("probe", "Probe"),
+            ("operator", "Operator"),
+            ("date", "Date of the test"),
+            ("place", "Place"),
+            ("temperature_c", "Temperature, deg C"),
+            ("artefacts", "Artefacts and their certificates"),
+        ] {
+            h.push_str(&format!("<tr><td>{label}</td><td>{}</td></tr>", field(k)));
+        }
+        h.push_str("</table>");
+        let rule = tests
+            .iter()
+            .find_map(|t| t.json["decision_rule"].as_str())
+            .unwrap_or("|figure| <= limit (no uncertainty stated)");
+        h.push_str(&format!(
+            "<p id=\"decision-rule\">Decision rule: {}. U is the expanded uncertainty of \
+             each figure (its basis is listed below the table). All values in micrometres \
+             (um).</p>",
+            esc(rule)
+        ));
+        // as-found / as-left: the first file of a suite is as found, the last as left
+        let role = |i: usize| {
+            let suite = tests[i].json["suite"].as_str().unwrap_or("");
+            let same: Vec<usize> = (0..tests.len())
+                .filter(|j| tests[*j].json["suite"].as_str().unwrap_or("") == suite)
+                .collect();
+            if same.len() < 2 {
+                ""
+            } else if same.first() == Some(&i) {
+                "as found"
+            } else if same.last() == Some(&i) {
+                "as left"
+            } else {
+                ""
+            }
+        };
+        h.push_str("<table id=\"standards\"><tr><th>figure</th><th>limit, um</th>");
+        for (i, t) in tests.iter().enumerate() {
             h.push_str(&format!(
-                "<th>{}<br/>{} ({})</th>",
+                "<th>{}<br/>{}<br/>{} ({})</th>",
+                role(i),
                 esc(&t.label),
                 esc(t.json["machine"].as_str().unwrap_or("")),
                 esc(t.json["suite"].as_str().unwrap_or(""))
             ));
         }
-        h.push_str("<th>limit, mm</th></tr>");
+        h.push_str("</tr>");
         let limit = |k: &str| {
             tests
                 .iter()
@@ -631,60 +991,166 @@ pub fn render_report(
             .into_iter()
             .filter(|k| tests.iter().any(|t| t.json[*k].is_number()))
             .collect();
+        let um = |v: f64| format!("{:.1}", v * 1e3);
         for k in shown_figures.iter().copied() {
-            h.push_str(&format!("<tr><td>{k}</td>"));
+            h.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td>",
+                esc(figure_label(k)),
+                limit(k).map_or_else(|| "-".to_string(), um)
+            ));
             for t in tests {
                 match t.json[k].as_f64() {
                     Some(v) => {
-                        let verdict = match t.json["spec"][k]["pass"].as_bool() {
-                            Some(true) => format!(
-                                " <span class=\"pass\">pass (limit {})</span>",
-                                num(t.json["spec"][k]["limit_mm"].as_f64().unwrap_or(0.0))
-                            ),
-                            Some(false) => format!(
-                                " <span class=\"fail\">FAIL (limit {})</span>",
-                                num(t.json["spec"][k]["limit_mm"].as_f64().unwrap_or(0.0))
-                            ),
+                        let big_u = t.json["uncertainty"][k]["expanded_mm"].as_f64();
+                        let verdict = match t.json["spec"][k]["decision"].as_str().or_else(|| {
+                            t.json["spec"][k]["pass"]
+                                .as_bool()
+                                .map(|p| if p { "pass" } else { "fail" })
+                        }) {
+                            Some("pass") => " <span class=\"pass\">pass</span>".to_string(),
+                            Some("fail") => " <span class=\"fail\">FAIL</span>".to_string(),
+                            Some(w) => format!(" <span class=\"undecided\">{}</span>", esc(w)),
                             None => String::new(),
                         };
-                        h.push_str(&format!("<td>{:+.4}{verdict}</td>", v));
+                        h.push_str(&format!(
+                            "<td>{}{}{verdict}</td>",
+                            format_args!("{:+.1}", v * 1e3),
+                            big_u.map_or_else(String::new, |u| format!(" &#177; {}", um(u)))
+                        ));
                     }
                     None => h.push_str("<td>-</td>"),
                 }
             }
-            h.push_str(&format!(
-                "<td>{}</td></tr>",
-                limit(k).map_or_else(|| "-".to_string(), num)
-            ));
+            h.push_str("</tr>");
         }
         h.push_str("</table>");
-        let labels: Vec<String> = shown_figures.iter().map(|k| k.to_string()).collect();
-        let series: Vec<(&str, Vec<f64>)> = tests
+        // the figures against their limits: |figure| / limit, so every figure is on one scale
+        let limited: Vec<&str> = shown_figures
             .iter()
-            .map(|t| {
-                (
-                    t.label.as_str(),
-                    shown_figures
-                        .iter()
-                        .map(|k| t.json[*k].as_f64().unwrap_or(0.0))
-                        .collect(),
-                )
-            })
+            .copied()
+            .filter(|k| limit(k).is_some())
             .collect();
-        let names: Vec<&str> = tests.iter().map(|t| t.label.as_str()).collect();
-        let limits: Vec<Option<f64>> = shown_figures.iter().map(|k| limit(k)).collect();
-        h.push_str("<div id=\"standards-plot\">");
-        h.push_str(strip_xml_decl(&bars_svg(
-            &format!(
-                "|figure| per test file ({}; black: the spec's limit)",
-                series_key(&names)
-            ),
-            "|figure|, mm",
-            &labels,
-            &series,
-            &limits,
-        )?));
-        h.push_str("</div><p>Definitions and which parts are armcal's reading of the standards: docs/standards.md.</p>");
+        if !limited.is_empty() {
+            let labels: Vec<String> = limited.iter().map(|k| short_label(k).to_string()).collect();
+            let series: Vec<(&str, Vec<f64>)> = tests
+                .iter()
+                .map(|t| {
+                    (
+                        t.label.as_str(),
+                        limited
+                            .iter()
+                            .map(|k| {
+                                let l = limit(k).unwrap_or(1.0);
+                                t.json[*k].as_f64().map_or(0.0, |v| v.abs() / l)
+                            })
+                            .collect(),
+                    )
+                })
+                .collect();
+            let names: Vec<String> = (0..tests.len())
+                .map(|i| {
+                    let r = role(i);
+                    if r.is_empty() {
+                        tests[i].label.clone()
+                    } else {
+                        format!("{} ({r})", tests[i].label)
+                    }
+                })
+                .collect();
+            let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            h.push_str("<div id=\"standards-plot\">");
+            h.push_str(strip_xml_decl(&ratio_svg(&labels, &series)?));
+            h.push_str(&format!(
+                "</div><p>|figure| / limit per test file, log scale ({}); the black line is \
+                 the limit (1): a bar above it fails.</p>",
+                esc(&series_key(&name_refs))
+            ));
+        }
+        // per-position results and the uncertainty's basis
+        h.push_str("<h3>Per position</h3><table id=\"per-position\"><tr><th>file</th><th>test</th><th>position</th><th>result, um</th></tr>");
+        for t in tests {
+            let per = &t.json["per_position"];
+            let rowsets: [(&str, &str, &[&str]); 6] = [
+                ("p_size", "P_Size / P_Form", &["size_error_mm", "form_mm"]),
+                ("l_dia", "L_Dia", &["l_dia_mm"]),
+                ("e_uni", "E_Uni", &["error_mm"]),
+                (
+                    "spat",
+                    "SPAT",
+                    &["per_coordinate_mm", "two_sigma_per_coordinate_mm"],
+                ),
+                (
+                    "effective_diameter",
+                    "effective diameter",
+                    &["deviation_mm"],
+                ),
+                ("volumetric", "volumetric", &["error_mm"]),
+            ];
+            for (key, title, fields) in rowsets {
+                let Some(arr) = per[key].as_array() else {
+                    continue;
+                };
+                // the worst entry per test (by its first field's magnitude), and the count
+                let mag = |e: &Value| -> f64 {
+                    match &e[fields[0]] {
+                        Value::Array(a) => a
+                            .iter()
+                            .filter_map(Value::as_f64)
+                            .fold(0.0, |m, v| m.max(v.abs())),
+                        v => v.as_f64().map_or(0.0, f64::abs),
+                    }
+                };
+                let Some(worst) = arr.iter().max_by(|a, b| mag(a).total_cmp(&mag(b))) else {
+                    continue;
+                };
+                let pos = worst["position"].as_u64().unwrap_or(0);
+                let rep = worst["repeat"]
+                    .as_u64()
+                    .map_or_else(String::new, |r| format!(", repeat {r}"));
+                let vals: Vec<String> = fields
+                    .iter()
+                    .map(|f| match &worst[*f] {
+                        Value::Array(a) => format!(
+                            "{} [{}]",
+                            f.trim_end_matches("_mm"),
+                            a.iter()
+                                .filter_map(Value::as_f64)
+                                .map(|v| format!("{:.1}", v * 1e3))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                        v => format!(
+                            "{} {:+.1}",
+                            f.trim_end_matches("_mm"),
+                            v.as_f64().unwrap_or(0.0) * 1e3
+                        ),
+                    })
+                    .collect();
+                h.push_str(&format!(
+                    "<tr><td>{}</td><td>{title}</td><td>worst of {}: {pos}{rep}</td><td>{}</td></tr>",
+                    esc(&t.label),
+                    arr.len(),
+                    esc(&vals.join("; "))
+                ));
+            }
+        }
+        h.push_str("</table>");
+        if let Some(u) = tests.iter().find_map(|t| t.json["uncertainty"].as_object()) {
+            h.push_str("<h3>Uncertainty basis</h3><ul id=\"uncertainty-basis\">");
+            for (k, v) in u {
+                h.push_str(&format!(
+                    "<li>{}: {}</li>",
+                    esc(figure_label(k)),
+                    esc(v["basis"].as_str().unwrap_or(""))
+                ));
+            }
+            h.push_str("</ul>");
+        }
+        h.push_str(&format!(
+            "<p id=\"approval\">Approved by: {} &#160;&#160;&#160; Signature: \
+             ____________________ &#160;&#160;&#160; Date: ____________</p>",
+            field("approved_by")
+        ));
     }
     h.push_str(
         "<p class=\"held\">Written by armcal; self-contained, no network.</p></body></html>\n",
