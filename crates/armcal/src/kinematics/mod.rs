@@ -7,6 +7,7 @@ mod ik;
 mod jacobian;
 mod lanes;
 pub mod urdf_chain;
+pub mod urdf_export;
 
 pub use fk::{Chain, Frames};
 pub use ik::{solve_position, IkError, IkOptions, IkSolution};
