@@ -244,6 +244,14 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
             _ => 2,
         });
     }
+    if let Some(u) = cause.downcast_ref::<crate::urdf_export::UrdfExportError>() {
+        use crate::urdf_export::UrdfExportError as U;
+        return Some(match u {
+            U::Format(FormatError::NotFinite { .. }) => 1,
+            U::Format(_) => 2,
+            U::Export(_) | U::SelfCheck { .. } => 1,
+        });
+    }
     if let Some(f) = cause.downcast_ref::<armcal::fit::FitError>() {
         return Some(fit_exit_code(f));
     }

@@ -17,12 +17,15 @@
 //! * [`report_html`]: the self-contained HTML report (inline SVG plots by plotters).
 //! * [`test_log`]: ISO 10360-12 / B89.4.22 test logs (CSV), specifications (TOML), figures (JSON).
 //! * [`urdf`]: a serial chain of a URDF robot description imported as a machine.
+//! * [`urdf_export`]: a calibrated machine written back into its URDF (only joint origins).
+//! * [`dh_table`]: a machine's parameters per link as CSV or JSON.
 //! * [`verify_report`]: the standard-sphere verification as JSON, and its check.
 //! * [`validate_report`]: the judgement of an identified machine on held-out data (JSON).
 #![deny(missing_docs)]
 
 pub mod artefacts;
 pub mod calib_result;
+pub mod dh_table;
 pub mod error;
 pub mod ident_data;
 pub mod ident_result;
@@ -36,6 +39,7 @@ pub mod report_html;
 pub mod table;
 pub mod test_log;
 pub mod urdf;
+pub mod urdf_export;
 pub mod validate_report;
 pub mod verify_report;
 

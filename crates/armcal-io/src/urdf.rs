@@ -128,22 +128,22 @@ impl UrdfImport {
 }
 
 /// The text being parsed, for locations.
-struct Src<'a, 'input> {
-    path: &'a Path,
-    doc: &'a Document<'input>,
+pub(crate) struct Src<'a, 'input> {
+    pub(crate) path: &'a Path,
+    pub(crate) doc: &'a Document<'input>,
 }
 
 impl Src<'_, '_> {
-    fn at(&self, pos: usize) -> Location {
+    pub(crate) fn at(&self, pos: usize) -> Location {
         let p = self.doc.text_pos_at(pos);
         Location::file(self.path)
             .at_line(p.row as usize)
             .at_column(p.col.to_string())
     }
-    fn line(&self, node: Node<'_, '_>) -> usize {
+    pub(crate) fn line(&self, node: Node<'_, '_>) -> usize {
         self.doc.text_pos_at(node.range().start).row as usize
     }
-    fn err(&self, node: Node<'_, '_>, message: impl Into<String>) -> FormatError {
+    pub(crate) fn err(&self, node: Node<'_, '_>, message: impl Into<String>) -> FormatError {
         FormatError::invalid(self.at(node.range().start), message)
     }
     /// An error at the value of attribute `attr` of `node` (or at the node).
@@ -167,7 +167,7 @@ struct JointEl<'a, 'input> {
 
 /// Parse a number written in metres as millimetres by moving its decimal point, so that
 /// `0.333` becomes exactly the double nearest 333.
-fn metres_to_mm(text: &str) -> Option<Real> {
+pub(crate) fn metres_to_mm(text: &str) -> Option<Real> {
     let (mantissa, exp) = match text.find(['e', 'E']) {
         Some(i) => (&text[..i], text[i + 1..].parse::<i32>().ok()?),
         None => (text, 0),
@@ -217,18 +217,27 @@ fn triple(
 }
 
 /// The first child element called `tag`.
-fn child<'a, 'input>(node: Node<'a, 'input>, tag: &str) -> Option<Node<'a, 'input>> {
+pub(crate) fn child<'a, 'input>(node: Node<'a, 'input>, tag: &str) -> Option<Node<'a, 'input>> {
     node.children()
         .find(|c| c.is_element() && c.tag_name().name() == tag)
 }
 
 /// `<origin>` of a joint as an isometry (mm).
 fn origin(src: &Src<'_, '_>, j: &JointEl<'_, '_>) -> Result<IsometryMatrix3<Real>, FormatError> {
-    let Some(o) = child(j.node, "origin") else {
+    joint_origin(src, j.node, j.name)
+}
+
+/// `<origin>` of the joint element `node` called `name` as an isometry (mm).
+pub(crate) fn joint_origin(
+    src: &Src<'_, '_>,
+    node: Node<'_, '_>,
+    name: &str,
+) -> Result<IsometryMatrix3<Real>, FormatError> {
+    let Some(o) = child(node, "origin") else {
         return Ok(IsometryMatrix3::identity());
     };
-    let xyz = triple(src, o, "xyz", j.name, "metres", metres_to_mm)?.unwrap_or([0.0; 3]);
-    let [r, p, y] = triple(src, o, "rpy", j.name, "radians", plain_number)?.unwrap_or([0.0; 3]);
+    let xyz = triple(src, o, "xyz", name, "metres", metres_to_mm)?.unwrap_or([0.0; 3]);
+    let [r, p, y] = triple(src, o, "rpy", name, "radians", plain_number)?.unwrap_or([0.0; 3]);
     // URDF: R = Rz(yaw) Ry(pitch) Rx(roll), from exact elementary matrices (a zero angle
     // gives an exact identity factor, a quarter turn exact zeros and ones but for cos)
     let (sr, cr) = r.sin_cos();
@@ -264,16 +273,12 @@ fn quoted_list(names: &[&str]) -> String {
     s.join(", ")
 }
 
-/// Import the chain from link `base` to link `tip` of a URDF document's text; `path` is
-/// used in messages. `ball_diameter_mm` goes into the probe.
-pub fn parse_urdf(
+/// Parse a document, its syntax errors located.
+pub(crate) fn parse_document<'input>(
     path: &Path,
-    text: &str,
-    base: &str,
-    tip: &str,
-    ball_diameter_mm: Real,
-) -> Result<UrdfImport, FormatError> {
-    let doc = Document::parse(text).map_err(|e| {
+    text: &'input str,
+) -> Result<Document<'input>, FormatError> {
+    Document::parse(text).map_err(|e| {
         let p = e.pos();
         let msg = e.to_string();
         // roxmltree ends its messages with " at ROW:COL"; the location says it already
@@ -285,8 +290,34 @@ pub fn parse_urdf(
                 .at_column(p.col.to_string()),
             format!("not well-formed XML: {msg}"),
         )
-    })?;
-    let src = Src { path, doc: &doc };
+    })
+}
+
+/// The chain from `base` to `tip` as read from the document, before its conversion.
+pub(crate) struct ChainRead<'a, 'input> {
+    /// The `<robot name>`.
+    pub(crate) robot_name: String,
+    /// The joints of the path, base to tip.
+    pub(crate) path_joints: Vec<PathJoint>,
+    /// Their elements, in the same order.
+    pub(crate) elements: Vec<Node<'a, 'input>>,
+    /// Their own `<origin>`s (mm), in the same order.
+    pub(crate) origins: Vec<IsometryMatrix3<Real>>,
+    /// The moving joints, fixed joints before each folded into its origin.
+    pub(crate) axis_joints: Vec<AxisJoint>,
+    /// The tip link's origin in the last moving joint's frame, mm.
+    pub(crate) tip_mm: Vector3<Real>,
+    /// The joint whose child is the base link (None: the base link is the root).
+    pub(crate) mount: Option<Node<'a, 'input>>,
+}
+
+/// Walk the chain from `base` to `tip` (see the module documentation).
+pub(crate) fn read_chain<'a, 'input>(
+    src: &Src<'a, 'input>,
+    base: &str,
+    tip: &str,
+) -> Result<ChainRead<'a, 'input>, FormatError> {
+    let (path, doc) = (src.path, src.doc);
     let robot = doc.root_element();
     if robot.tag_name().name() != "robot" {
         return Err(src.err(
@@ -305,7 +336,7 @@ pub fn parse_urdf(
     for n in robot.children().filter(|n| n.is_element()) {
         match n.tag_name().name() {
             "link" => {
-                let name = required(&src, n, "name", "a <link>")?;
+                let name = required(src, n, "name", "a <link>")?;
                 if let Some((_, first)) = links.iter().find(|(l, _)| *l == name) {
                     return Err(src.err(
                         n,
@@ -318,7 +349,7 @@ pub fn parse_urdf(
                 links.push((name, n));
             }
             "joint" => {
-                let name = required(&src, n, "name", "a <joint>")?;
+                let name = required(src, n, "name", "a <joint>")?;
                 let what = format!("joint `{name}`");
                 if let Some(first) = joints.iter().find(|j| j.name == name) {
                     return Err(src.err(
@@ -329,11 +360,11 @@ pub fn parse_urdf(
                         ),
                     ));
                 }
-                let kind = required(&src, n, "type", &what)?;
+                let kind = required(src, n, "type", &what)?;
                 let link_of = |tag: &str| -> Result<&str, FormatError> {
                     let c = child(n, tag)
                         .ok_or_else(|| src.err(n, format!("{what} has no <{tag}> element")))?;
-                    required(&src, c, "link", &format!("the <{tag}> of {what}"))
+                    required(src, c, "link", &format!("the <{tag}> of {what}"))
                 };
                 let parent = link_of("parent")?;
                 let child_link = link_of("child")?;
@@ -419,6 +450,7 @@ pub fn parse_urdf(
     let mut axis_joints: Vec<AxisJoint> = Vec::new();
     let mut path_joints: Vec<PathJoint> = Vec::new();
     let mut pending = IsometryMatrix3::identity();
+    let mut origins: Vec<IsometryMatrix3<Real>> = Vec::new();
     for j in &path_joints_el {
         let on_path = format!(
             "joint `{}` on the chain from `{base}` to `{tip}` is {}",
@@ -450,7 +482,8 @@ pub fn parse_urdf(
                 ));
             }
         };
-        let t = origin(&src, j)?;
+        let t = origin(src, j)?;
+        origins.push(t);
         if kind == PathJointKind::Fixed {
             pending *= t;
             path_joints.push(PathJoint {
@@ -473,7 +506,7 @@ pub fn parse_urdf(
             ));
         }
         let axis = match child(j.node, "axis") {
-            Some(a) => triple(&src, a, "xyz", j.name, "a direction", plain_number)?
+            Some(a) => triple(src, a, "xyz", j.name, "a direction", plain_number)?
                 .map(Vector3::from)
                 .unwrap_or_else(Vector3::x),
             None => Vector3::x(),
@@ -578,14 +611,45 @@ pub fn parse_urdf(
         ));
     }
 
-    let tip_mm = pending.translation.vector;
+    let mount = joints.iter().find(|j| j.child == base).map(|j| j.node);
+    Ok(ChainRead {
+        robot_name,
+        path_joints,
+        elements: path_joints_el.iter().map(|j| j.node).collect(),
+        origins,
+        axis_joints,
+        tip_mm: pending.translation.vector,
+        mount,
+    })
+}
+
+/// Import the chain from link `base` to link `tip` of a URDF document's text; `path` is
+/// used in messages. `ball_diameter_mm` goes into the probe.
+pub fn parse_urdf(
+    path: &Path,
+    text: &str,
+    base: &str,
+    tip: &str,
+    ball_diameter_mm: Real,
+) -> Result<UrdfImport, FormatError> {
+    let doc = parse_document(path, text)?;
+    let src = Src { path, doc: &doc };
+    let chain = read_chain(&src, base, tip)?;
+    let ChainRead {
+        robot_name,
+        path_joints,
+        elements,
+        axis_joints,
+        tip_mm,
+        ..
+    } = chain;
+    let n = axis_joints.len();
     let joint_node = |k: usize| {
         // the element of machine link k (1-based)
-        let name = &path_joints.iter().find(|j| j.link == Some(k))?.name;
-        path_joints_el
+        path_joints
             .iter()
-            .find(|j| j.name == name)
-            .map(|j| j.node)
+            .position(|j| j.link == Some(k))
+            .map(|i| elements[i])
     };
     let geo = chain_geometry(&axis_joints, &tip_mm).map_err(|e| match e {
         ChainError::BadAxis { joint, .. } => match joint_node(joint) {

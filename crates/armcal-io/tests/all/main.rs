@@ -4,3 +4,4 @@
 mod fuzz_regressions;
 mod machines;
 mod urdf;
+mod urdf_export;

@@ -24,7 +24,7 @@ fn fixture(name: &str) -> PathBuf {
 }
 
 /// `<repo>/../shared/realdata/mukca`, if it is there.
-fn mukca() -> Option<PathBuf> {
+pub(crate) fn mukca() -> Option<PathBuf> {
     let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/realdata/mukca");
     if d.join("urdf/panda.urdf").is_file() {
         Some(d)
@@ -39,7 +39,7 @@ fn mukca() -> Option<PathBuf> {
 
 // ---------------------------------------------------------------- reference kinematics
 
-struct RefJoint {
+pub(crate) struct RefJoint {
     moving: bool,
     xyz_m: [f64; 3],
     rpy: [f64; 3],
@@ -66,7 +66,7 @@ fn el<'a>(j: &roxmltree::Node<'a, '_>, tag: &str) -> Option<Attrs<'a>> {
 }
 
 /// The joints from `base` to `tip`, base first, read directly from the XML.
-fn ref_chain(text: &str, base: &str, tip: &str) -> Vec<RefJoint> {
+pub(crate) fn ref_chain(text: &str, base: &str, tip: &str) -> Vec<RefJoint> {
     let doc = roxmltree::Document::parse(text).unwrap();
     let joints: Vec<roxmltree::Node> = doc
         .root_element()
@@ -120,7 +120,7 @@ fn rodrigues(axis: [f64; 3], q: f64) -> Matrix3<f64> {
 }
 
 /// The tip link's origin in the base link's frame, mm.
-fn ref_fk(chain: &[RefJoint], q: &[f64]) -> Vector3<f64> {
+pub(crate) fn ref_fk(chain: &[RefJoint], q: &[f64]) -> Vector3<f64> {
     let mut t = Matrix4::identity();
     let mut k = 0;
     for j in chain {
@@ -135,15 +135,15 @@ fn ref_fk(chain: &[RefJoint], q: &[f64]) -> Vector3<f64> {
 }
 
 /// xorshift64*, uniform in [0, 1).
-struct Rng(u64);
+pub(crate) struct Rng(pub(crate) u64);
 impl Rng {
-    fn next(&mut self) -> f64 {
+    pub(crate) fn next(&mut self) -> f64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
         self.0 ^= self.0 >> 27;
         (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
     }
-    fn pose(&mut self, n: usize) -> Vec<f64> {
+    pub(crate) fn pose(&mut self, n: usize) -> Vec<f64> {
         (0..n).map(|_| (2.0 * self.next() - 1.0) * PI).collect()
     }
 }
