@@ -71,6 +71,9 @@ pub enum Command {
     /// Import a machine from another description (a URDF robot model).
     #[command(subcommand)]
     Import(ImportCommand),
+    /// Write a machine into another description: back into its URDF, or a DH table.
+    #[command(subcommand)]
+    Export(ExportCommand),
 }
 
 /// `armcal paper-check`.
@@ -111,6 +114,70 @@ pub struct ImportUrdfArgs {
     /// The machine file to write (TOML).
     #[arg(long)]
     pub output: PathBuf,
+    /// Overwrite protection.
+    #[command(flatten)]
+    pub out: OutputFlags,
+}
+
+/// What `armcal export` writes.
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// The URDF the machine was imported from, with only the `<origin>`s of the chain's
+    /// joints rewritten so that its forward kinematics from --base to --tip are the
+    /// machine's; everything else kept byte for byte. Prints the changed joints (also as
+    /// `<origin>` elements to paste into a xacro).
+    Urdf(ExportUrdfArgs),
+    /// The machine's parameters per link in armcal's convention (units in the column names).
+    Dh(ExportDhArgs),
+}
+
+/// `armcal export urdf`.
+#[derive(Debug, Args)]
+pub struct ExportUrdfArgs {
+    /// The (identified) machine file, imported from --urdf's chain by `armcal import urdf`.
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// The original URDF file.
+    #[arg(long)]
+    pub urdf: PathBuf,
+    /// The chain's base link (as given to `armcal import urdf`).
+    #[arg(long)]
+    pub base: String,
+    /// The chain's tip link (as given to `armcal import urdf`).
+    #[arg(long)]
+    pub tip: String,
+    /// The calibrated URDF to write.
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Also write the changed joints as CSV (name, old and new xyz in m and rpy in rad).
+    #[arg(long)]
+    pub table: Option<PathBuf>,
+    /// Overwrite protection.
+    #[command(flatten)]
+    pub out: OutputFlags,
+}
+
+/// The format of `armcal export dh`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DhFormat {
+    /// One row per link.
+    Csv,
+    /// The links, the base pose and the probe.
+    Json,
+}
+
+/// `armcal export dh`.
+#[derive(Debug, Args)]
+pub struct ExportDhArgs {
+    /// The machine file.
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// The table to write.
+    #[arg(long)]
+    pub output: PathBuf,
+    /// csv (links only) or json (links, base pose, probe).
+    #[arg(long, value_enum, default_value_t = DhFormat::Csv)]
+    pub format: DhFormat,
     /// Overwrite protection.
     #[command(flatten)]
     pub out: OutputFlags,

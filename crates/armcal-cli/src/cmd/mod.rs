@@ -3,6 +3,7 @@
 //! through it, and puts its report into the [`Term`] that `main` prints last.
 
 mod calibrate;
+mod export;
 mod fit;
 mod fk;
 mod ident_input;
@@ -17,7 +18,7 @@ mod sphere;
 mod standards;
 mod validate;
 
-use crate::args::{Cli, Command, ImportCommand};
+use crate::args::{Cli, Command, ExportCommand, ImportCommand};
 use crate::term::Term;
 
 /// Run a parsed command line.
@@ -39,6 +40,8 @@ pub fn run(cli: Cli, t: &mut Term) -> anyhow::Result<()> {
         Command::Report(a) => report_cmd::run(a, t),
         Command::PaperCheck(a) => paper_check::run(a, t),
         Command::Import(ImportCommand::Urdf(a)) => import::urdf(a, t),
+        Command::Export(ExportCommand::Urdf(a)) => export::urdf(a, t),
+        Command::Export(ExportCommand::Dh(a)) => export::dh(a, t),
     }
 }
 

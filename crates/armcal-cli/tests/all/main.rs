@@ -7,3 +7,4 @@ mod identify;
 mod import;
 mod report;
 mod standards;
+mod urdf_export;
