@@ -54,6 +54,13 @@ class Machine:
         """Import the serial chain from link ``base`` to link ``tip`` of a URDF file."""
     def to_toml(self, path: StrPath) -> None:
         """Write the machine file (TOML), atomically."""
+    def export_urdf(
+        self, original: StrPath, base: str, tip: str, path: StrPath
+    ) -> list[dict[str, Any]]:
+        """Write this machine back into the URDF it was imported from (``armcal export
+        urdf``): only the joint origins of the chain ``base`` -> ``tip`` rewritten; returns
+        the rewritten origins (joint, line, role, old/new xyz_m and rpy_rad as written,
+        moved_mm, turned_deg). ArmcalError for a machine of another chain."""
     def toml(self) -> str:
         """The machine file's text (TOML)."""
     @property

@@ -205,6 +205,58 @@ impl PyMachine {
         Ok(PyMachine::new(imp.machine, header))
     }
 
+    /// Write this machine back into the URDF `original` it was imported from (the chain
+    /// `base` -> `tip`), as `armcal export urdf` does: the original text with only the
+    /// chain's joint origins rewritten, written to `path` atomically (never over
+    /// `original`). Returns the rewritten origins as dicts: joint, line, role, old_xyz_m,
+    /// old_rpy_rad, new_xyz_m, new_rpy_rad (as written, strings of three numbers),
+    /// moved_mm, turned_deg.
+    fn export_urdf<'py>(
+        &self,
+        py: Python<'py>,
+        original: PathBuf,
+        base: &str,
+        tip: &str,
+        path: PathBuf,
+    ) -> PyResult<Bound<'py, PyList>> {
+        use armcal_io::urdf_export::{export_urdf, OriginRole};
+        let mut outs = armcal_io::output::Outputs::new(false);
+        outs.input("original", &original);
+        let slot = outs.output("path", &path).map_err(err)?;
+        let text = armcal_io::error::read_text(&original).map_err(err)?;
+        let e = export_urdf(
+            &original,
+            &text,
+            base,
+            tip,
+            &self.m,
+            armcal_io::Location::file("<machine>"),
+        )
+        .map_err(err)?;
+        outs.set(slot, e.text.into_bytes());
+        outs.commit().map_err(err)?;
+        let list = PyList::empty(py);
+        for c in &e.changes {
+            let d = PyDict::new(py);
+            d.set_item("joint", &c.joint)?;
+            d.set_item("line", c.line)?;
+            let role = match c.role {
+                OriginRole::Link(k) => format!("link {k}"),
+                OriginRole::Tool => "tool".into(),
+                OriginRole::Mount => "mount".into(),
+            };
+            d.set_item("role", role)?;
+            d.set_item("old_xyz_m", &c.old_xyz_m)?;
+            d.set_item("old_rpy_rad", &c.old_rpy_rad)?;
+            d.set_item("new_xyz_m", &c.new_xyz_m)?;
+            d.set_item("new_rpy_rad", &c.new_rpy_rad)?;
+            d.set_item("moved_mm", c.moved_mm)?;
+            d.set_item("turned_deg", c.turned_deg)?;
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
     /// Write the machine file (TOML), atomically; the same text as `toml()`.
     fn to_toml(&self, path: PathBuf) -> PyResult<()> {
         write_machine(&path, &self.m, &self.header).map_err(err)
