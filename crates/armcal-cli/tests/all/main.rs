@@ -7,4 +7,5 @@ mod identify;
 mod import;
 mod report;
 mod standards;
+mod urdf_export;
 mod vocabulary;
