@@ -44,6 +44,7 @@ use armcal::conventions::Real;
 use armcal::identify::{Artefacts, Length, Target, TargetKind};
 use serde::de::IgnoredAny;
 use serde::Deserialize;
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -370,12 +371,14 @@ fn toml_error(src: &Src<'_>, e: &toml::de::Error) -> FormatError {
 /// Parse an artefacts file's text; `path` is used in messages.
 pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let src = Src { path, text };
+    let src = Src::new(path, text);
     let raw: RawFile = toml::from_str(text).map_err(|e| toml_error(&src, &e))?;
     let r = Reader { src };
     let mut targets: Vec<Target> = Vec::new();
     let mut target_lines: Vec<usize> = Vec::new();
     let mut target_spans: Vec<Range<usize>> = Vec::new();
+    // each name's target, so that a file of many targets is read in linear time
+    let mut index_of: HashMap<String, usize> = HashMap::new();
     let mut add = |r: &Reader<'_>,
                    name: String,
                    name_span: Range<usize>,
@@ -383,7 +386,7 @@ pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatE
                    kind: TargetKind,
                    position_mm: Option<[Real; 3]>|
      -> Result<(), FormatError> {
-        if let Some(i) = targets.iter().position(|t| t.name == name) {
+        if let Some(&i) = index_of.get(&name) {
             return Err(r.src.err(
                 &name_span,
                 format!(
@@ -395,6 +398,7 @@ pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatE
                 ),
             ));
         }
+        index_of.insert(name.clone(), targets.len());
         target_lines.push(r.src.line(table_span.start));
         target_spans.push(table_span);
         targets.push(Target {
@@ -461,7 +465,7 @@ pub fn parse_artefacts(path: &Path, text: &str) -> Result<ArtefactsFile, FormatE
         }
         let mut between = [0usize; 2];
         for (slot, n) in between.iter_mut().zip(&names) {
-            *slot = targets.iter().position(|t| t.name == *n).ok_or_else(|| {
+            *slot = index_of.get(*n).copied().ok_or_else(|| {
                 r.src.err(
                     &bspan,
                     format!(

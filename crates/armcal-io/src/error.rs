@@ -119,6 +119,69 @@ pub fn echo(s: &str) -> String {
     out
 }
 
+/// Where each line of a text starts, computed once, so that turning many byte offsets into
+/// lines and columns costs a binary search each (not a count from the start of the file,
+/// which made a reader quadratic: issue 19, class 5). Lines end at `\n`; columns count
+/// characters, 1-based.
+///
+/// ```
+/// use armcal_io::error::LineIndex;
+/// let text = "a = 1\n# comment\nbé = 2\n";
+/// let ix = LineIndex::new(text);
+/// assert_eq!(ix.line_col(text, 0), (1, 1));
+/// assert_eq!(ix.line_col(text, text.find('=').unwrap()), (1, 3));
+/// assert_eq!(ix.line_col(text, text.rfind('=').unwrap()), (3, 4));
+/// assert_eq!(ix.line_col(text, usize::MAX), (4, 1));
+/// ```
+#[derive(Debug, Clone)]
+pub struct LineIndex {
+    /// Byte offset of the start of every line; the first is 0.
+    starts: Vec<usize>,
+}
+
+impl LineIndex {
+    /// The index of `text` (one pass).
+    pub fn new(text: &str) -> Self {
+        let mut starts = vec![0];
+        starts.extend(
+            text.bytes()
+                .enumerate()
+                .filter(|(_, b)| *b == b'\n')
+                .map(|(i, _)| i + 1),
+        );
+        LineIndex { starts }
+    }
+
+    /// 1-based line and column (in characters) of byte `offset` of `text` (the text the
+    /// index was made from); an offset past the end is the end, one inside a character
+    /// that character.
+    pub fn line_col(&self, text: &str, offset: usize) -> (usize, usize) {
+        let mut o = offset.min(text.len());
+        while o > 0 && !text.is_char_boundary(o) {
+            o -= 1;
+        }
+        let line = self.starts.partition_point(|s| *s <= o).max(1);
+        let start = self.starts[line - 1].min(o);
+        let col = text.get(start..o).map_or(0, |s| s.chars().count()) + 1;
+        (line, col)
+    }
+
+    /// The 1-based line of byte `offset`.
+    pub fn line(&self, offset: usize) -> usize {
+        self.starts.partition_point(|s| *s <= offset).max(1)
+    }
+
+    /// The text of 1-based line `line` (without its line break), or `""`.
+    pub fn line_text<'t>(&self, text: &'t str, line: usize) -> &'t str {
+        let Some(start) = line.checked_sub(1).and_then(|i| self.starts.get(i)) else {
+            return "";
+        };
+        let end = self.starts.get(line).map_or(text.len(), |e| e - 1);
+        let s = text.get(*start..end.max(*start)).unwrap_or("");
+        s.strip_suffix('\r').unwrap_or(s)
+    }
+}
+
 /// An error reading or writing one of armcal's file formats.
 #[derive(Debug, Error)]
 pub enum FormatError {

@@ -40,7 +40,7 @@
 //! last bit of the degree/radian conversion) and writing that machine again gives the same
 //! text.
 
-use crate::error::{echo, write_atomic, FormatError, Location};
+use crate::error::{echo, write_atomic, FormatError, LineIndex, Location};
 use crate::limits::{MAX_LENGTH_MM, MAX_MACHINE_ANGLE_DEG};
 use armcal::conventions::{rad_to_deg, Real};
 use armcal::identify::PriorOptions;
@@ -154,23 +154,30 @@ struct Outline {
     probe: Option<Spanned<IgnoredAny>>,
 }
 
-/// The text being parsed, for turning byte offsets into lines and columns.
+/// The text being parsed, for turning byte offsets into lines and columns (through a
+/// [`LineIndex`] made on first use, so that many locations cost a binary search each).
 pub(crate) struct Src<'a> {
     pub(crate) path: &'a Path,
     pub(crate) text: &'a str,
+    index: std::cell::OnceCell<LineIndex>,
 }
 
-impl Src<'_> {
+impl<'a> Src<'a> {
+    pub(crate) fn new(path: &'a Path, text: &'a str) -> Self {
+        Src {
+            path,
+            text,
+            index: std::cell::OnceCell::new(),
+        }
+    }
+
+    fn index(&self) -> &LineIndex {
+        self.index.get_or_init(|| LineIndex::new(self.text))
+    }
+
     /// 1-based line and column (in characters) of byte `offset`.
     pub(crate) fn line_col(&self, offset: usize) -> (usize, usize) {
-        let mut o = offset.min(self.text.len());
-        while o > 0 && !self.text.is_char_boundary(o) {
-            o -= 1;
-        }
-        let before = self.text.get(..o).unwrap_or("");
-        let line = before.matches('\n').count() + 1;
-        let col = before.rsplit('\n').next().unwrap_or("").chars().count() + 1;
-        (line, col)
+        self.index().line_col(self.text, offset)
     }
 
     pub(crate) fn line(&self, offset: usize) -> usize {
@@ -195,7 +202,7 @@ impl Src<'_> {
     /// The text of the line holding `offset`, trimmed, escaped and shortened for a message.
     pub(crate) fn line_text(&self, offset: usize) -> String {
         let line = self.line(offset);
-        echo(self.text.lines().nth(line - 1).unwrap_or("").trim())
+        echo(self.index().line_text(self.text, line).trim())
     }
 }
 
@@ -471,7 +478,7 @@ fn toml_error(src: &Src<'_>, e: &toml::de::Error) -> FormatError {
 
 /// Parse a machine file's text; `path` is used only in messages.
 pub fn parse_machine(path: &Path, text: &str) -> Result<Machine, FormatError> {
-    let src = Src { path, text };
+    let src = Src::new(path, text);
     let raw: RawFile = toml::from_str(text).map_err(|e| toml_error(&src, &e))?;
     let mut r = Reader {
         src,
@@ -649,7 +656,7 @@ pub fn parse_prior(
     text: &str,
     dof: usize,
 ) -> Result<Option<PriorOptions>, FormatError> {
-    let src = Src { path, text };
+    let src = Src::new(path, text);
     let raw: PriorOnly = toml::from_str(text).map_err(|e| toml_error(&src, &e))?;
     let Some(table) = raw.prior else {
         return Ok(None);
@@ -763,10 +770,10 @@ pub fn read_prior(path: &Path, dof: usize) -> Result<Option<PriorOptions>, Forma
 pub fn read_machine(path: &Path) -> Result<Machine, FormatError> {
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
     let text = String::from_utf8(bytes).map_err(|e| {
-        let (line, col) = Src {
+        let (line, col) = Src::new(
             path,
-            text: std::str::from_utf8(&e.as_bytes()[..e.utf8_error().valid_up_to()]).unwrap_or(""),
-        }
+            std::str::from_utf8(&e.as_bytes()[..e.utf8_error().valid_up_to()]).unwrap_or(""),
+        )
         .line_col(usize::MAX);
         FormatError::invalid(
             Location::file(path)
@@ -1286,10 +1293,7 @@ mod tests {
     fn machine_errors_are_located() {
         let text = good();
         let mut r = Reader {
-            src: Src {
-                path: Path::new(P),
-                text: &text,
-            },
+            src: Src::new(Path::new(P), &text),
             spans: Vec::new(),
         };
         // re-read to collect the spans the way parse_machine does

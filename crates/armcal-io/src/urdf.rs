@@ -27,13 +27,14 @@
 //! machine are the URDF's joint positions, unchanged, and its forward kinematics equals the
 //! URDF chain's to round-off.
 
-use crate::error::{echo_num, FormatError, Location};
+use crate::error::{echo_num, FormatError, LineIndex, Location};
 use crate::limits::MAX_MACHINE_ANGLE_DEG;
 use armcal::conventions::{rad_to_deg, Real};
 use armcal::kinematics::urdf_chain::{chain_geometry, AxisJoint, ChainError};
 use armcal::machine::{Machine, MachineError, MAX_JOINTS, MIN_JOINTS};
 use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 use roxmltree::{Document, Node};
+use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -127,21 +128,24 @@ impl UrdfImport {
     }
 }
 
-/// The text being parsed, for locations.
+/// The text being parsed, for locations: line starts indexed once (roxmltree's
+/// `text_pos_at` counts from the start of the text each time, which made a URDF of many
+/// joints quadratic: issue 19, class 5).
 struct Src<'a, 'input> {
     path: &'a Path,
     doc: &'a Document<'input>,
+    index: LineIndex,
 }
 
 impl Src<'_, '_> {
     fn at(&self, pos: usize) -> Location {
-        let p = self.doc.text_pos_at(pos);
+        let (line, col) = self.index.line_col(self.doc.input_text(), pos);
         Location::file(self.path)
-            .at_line(p.row as usize)
-            .at_column(p.col.to_string())
+            .at_line(line)
+            .at_column(col.to_string())
     }
     fn line(&self, node: Node<'_, '_>) -> usize {
-        self.doc.text_pos_at(node.range().start).row as usize
+        self.index.line(node.range().start)
     }
     fn err(&self, node: Node<'_, '_>, message: impl Into<String>) -> FormatError {
         FormatError::invalid(self.at(node.range().start), message)
@@ -286,7 +290,11 @@ pub fn parse_urdf(
             format!("not well-formed XML: {msg}"),
         )
     })?;
-    let src = Src { path, doc: &doc };
+    let src = Src {
+        path,
+        doc: &doc,
+        index: LineIndex::new(text),
+    };
     let robot = doc.root_element();
     if robot.tag_name().name() != "robot" {
         return Err(src.err(
@@ -300,13 +308,16 @@ pub fn parse_urdf(
     let robot_name = robot.attribute("name").unwrap_or("").to_string();
 
     // links and joints are the direct children of <robot> (a <transmission> has <joint>s too)
+    // (the maps by name keep a file of many links and joints linear: issue 19, class 5)
     let mut links: Vec<(&str, Node<'_, '_>)> = Vec::new();
+    let mut link_at: HashMap<&str, usize> = HashMap::new();
     let mut joints: Vec<JointEl<'_, '_>> = Vec::new();
+    let mut joint_at: HashMap<&str, usize> = HashMap::new();
     for n in robot.children().filter(|n| n.is_element()) {
         match n.tag_name().name() {
             "link" => {
                 let name = required(&src, n, "name", "a <link>")?;
-                if let Some((_, first)) = links.iter().find(|(l, _)| *l == name) {
+                if let Some((_, first)) = link_at.get(name).map(|i| &links[*i]) {
                     return Err(src.err(
                         n,
                         format!(
@@ -315,12 +326,13 @@ pub fn parse_urdf(
                         ),
                     ));
                 }
+                link_at.insert(name, links.len());
                 links.push((name, n));
             }
             "joint" => {
                 let name = required(&src, n, "name", "a <joint>")?;
                 let what = format!("joint `{name}`");
-                if let Some(first) = joints.iter().find(|j| j.name == name) {
+                if let Some(first) = joint_at.get(name).map(|i| &joints[*i]) {
                     return Err(src.err(
                         n,
                         format!(
@@ -337,6 +349,7 @@ pub fn parse_urdf(
                 };
                 let parent = link_of("parent")?;
                 let child_link = link_of("child")?;
+                joint_at.insert(name, joints.len());
                 joints.push(JointEl {
                     node: n,
                     name,
@@ -350,7 +363,7 @@ pub fn parse_urdf(
     }
     let link_names: Vec<&str> = links.iter().map(|(n, _)| *n).collect();
     for (flag, name) in [("--base", base), ("--tip", tip)] {
-        if !link_names.contains(&name) {
+        if !link_at.contains_key(name) {
             return Err(FormatError::invalid(
                 Location::file(path),
                 format!(
@@ -365,10 +378,16 @@ pub fn parse_urdf(
     // walk up from the tip
     let mut path_rev: Vec<&JointEl<'_, '_>> = Vec::new();
     let mut visited: Vec<&str> = vec![tip];
+    let mut on_way: HashSet<&str> = HashSet::from([tip]);
+    // the joints of which each link is the child
+    let mut parents_of: HashMap<&str, Vec<&JointEl<'_, '_>>> = HashMap::new();
+    for j in &joints {
+        parents_of.entry(j.child).or_default().push(j);
+    }
     let mut cur = tip;
     while cur != base {
-        let parents: Vec<&JointEl<'_, '_>> = joints.iter().filter(|j| j.child == cur).collect();
-        match parents.as_slice() {
+        let parents: &[&JointEl<'_, '_>] = parents_of.get(cur).map_or(&[], Vec::as_slice);
+        match parents {
             [] => {
                 let chain = visited
                     .iter()
@@ -385,7 +404,7 @@ pub fn parse_urdf(
                 ));
             }
             [j] => {
-                if visited.contains(&j.parent) {
+                if on_way.contains(j.parent) {
                     return Err(src.err(
                         j.node,
                         format!(
@@ -397,6 +416,7 @@ pub fn parse_urdf(
                 }
                 path_rev.push(j);
                 visited.push(j.parent);
+                on_way.insert(j.parent);
                 cur = j.parent;
             }
             [a, b, ..] => {

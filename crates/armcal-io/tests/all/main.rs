@@ -2,5 +2,6 @@
 //! minutes of a cold build). Each module is one former test file.
 
 mod fuzz_regressions;
+mod linear_time;
 mod machines;
 mod urdf;
