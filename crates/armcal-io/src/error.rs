@@ -307,6 +307,12 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
             _ => 2,
         });
     }
+    if cause
+        .downcast_ref::<crate::output::RepeatedInput>()
+        .is_some()
+    {
+        return Some(2);
+    }
     if let Some(f) = cause.downcast_ref::<armcal::fit::FitError>() {
         return Some(fit_exit_code(f));
     }

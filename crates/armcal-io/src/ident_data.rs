@@ -217,13 +217,13 @@ pub fn read_ident_data(
         while let Some(r) = reader.next_record()? {
             let (o, line, label) = ident_row(reader.columns(), &cols, &r, &mut ranges, a)?;
             if data.observations.len() == MAX_ROWS {
-                return Err(too_many_rows(p));
+                return Err(too_many_rows(Location::file(p).at_line(line)));
             }
             data.observations.push(o);
             data.sources.push(RowSource { file, line, label });
         }
         if data.observations.len() == before {
-            return Err(no_rows(p));
+            return Err(no_rows(reader.columns()));
         }
         data.files.push(p.clone());
         data.formats.push(DataFormat::Identification);
@@ -281,7 +281,7 @@ pub fn add_joint_log(
     let log = read_joint_log(path, m.dof())?;
     let notes = log.check_ranges(path, m)?;
     if data.observations.len() + log.rows_rad.len() > MAX_ROWS {
-        return Err(too_many_rows(path));
+        return Err(too_many_rows(Location::file(path)));
     }
     let file = data.files.len();
     data.files.push(path.to_path_buf());
@@ -312,13 +312,18 @@ fn is_measurement_file(t: &Columns) -> bool {
         && t.optional_column("posture").is_some()
 }
 
-fn no_rows(path: &Path) -> FormatError {
-    FormatError::invalid(Location::file(path), "the file has a header but no rows")
+/// A file of a header and no rows: at the header's line.
+fn no_rows(t: &Columns) -> FormatError {
+    FormatError::invalid(
+        Location::file(t.path()).at_line(t.header_line()),
+        "the file has a header but no rows",
+    )
 }
 
-fn too_many_rows(path: &Path) -> FormatError {
+/// More rows than armcal reads, at `loc` (the line where the limit was passed, if known).
+fn too_many_rows(loc: Location) -> FormatError {
     FormatError::invalid(
-        Location::file(path),
+        loc,
         format!(
             "more than {MAX_ROWS} rows over all the data files, the most armcal reads for one \
              identification"
@@ -349,10 +354,10 @@ pub fn add_table(
         )
     };
     if rows.is_empty() {
-        return Err(no_rows(t.path()));
+        return Err(no_rows(t));
     }
     if data.observations.len() + rows.len() > MAX_ROWS {
-        return Err(too_many_rows(t.path()));
+        return Err(too_many_rows(Location::file(t.path())));
     }
     let file = data.files.len();
     data.files.push(t.path().to_path_buf());

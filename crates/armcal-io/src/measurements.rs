@@ -106,7 +106,7 @@ pub fn parse_table(t: &Table) -> Result<Vec<Measurement>, FormatError> {
     }
     if out.is_empty() {
         return Err(FormatError::invalid(
-            Location::file(t.path()),
+            Location::file(t.path()).at_line(t.header_line()),
             "the file has a header but no measurements",
         ));
     }

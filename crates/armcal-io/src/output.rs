@@ -52,7 +52,7 @@ pub const TEMP_SUFFIX: &str = ".tmp";
 
 /// Which file a path is: device and inode for an existing file, the directory's device and
 /// inode and the name for one that does not exist yet.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 enum Identity {
     Existing(u64, u64),
     New(u64, u64, std::ffi::OsString),
@@ -80,6 +80,67 @@ fn existing_identity(path: &Path) -> Option<Identity> {
         let c = fs::canonicalize(path).ok()?;
         Some(Identity::New(0, 0, c.into_os_string()))
     }
+}
+
+/// An input file given twice to options whose contents add up (`--data`, `--joint-log`,
+/// `report --test`): the second would count its rows again. Inputs are compared as outputs
+/// are, by device and inode (symbolic links followed), so another spelling, a symbolic link
+/// or a hard link is caught (issue 19, class 3). Bad input: exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{flag} {} is the same file as {first_flag} {}: {consequence}",
+    escape_path(path),
+    escape_path(first)
+)]
+pub struct RepeatedInput {
+    /// The option of the second mention.
+    pub flag: String,
+    /// The path as given the second time.
+    pub path: PathBuf,
+    /// The option of the first mention.
+    pub first_flag: String,
+    /// The path as given the first time.
+    pub first: PathBuf,
+    /// What counting it twice would do ("its rows would count twice").
+    pub consequence: String,
+}
+
+/// Refuse an input given twice among `given` (option, path), by [`RepeatedInput`]'s rule;
+/// a path that cannot be examined is left to its reader (which says why).
+///
+/// ```
+/// use armcal_io::output::refuse_repeated_inputs;
+/// let dir = tempfile::tempdir()?;
+/// let d = dir.path().join("d.csv");
+/// std::fs::write(&d, "kind\n")?;
+/// let link = dir.path().join("link.csv");
+/// std::fs::hard_link(&d, &link)?;
+/// let e = refuse_repeated_inputs(&[("--data", &d), ("--data", &link)], "its rows would count twice")
+///     .unwrap_err();
+/// assert!(e.to_string().contains("link.csv is the same file as --data"));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn refuse_repeated_inputs(
+    given: &[(&str, &Path)],
+    consequence: &str,
+) -> Result<(), RepeatedInput> {
+    let mut seen: std::collections::HashMap<Identity, usize> = std::collections::HashMap::new();
+    for (i, (flag, path)) in given.iter().enumerate() {
+        let Some(id) = existing_identity(path) else {
+            continue;
+        };
+        if let Some(&j) = seen.get(&id) {
+            return Err(RepeatedInput {
+                flag: flag.to_string(),
+                path: path.to_path_buf(),
+                first_flag: given[j].0.to_string(),
+                first: given[j].1.to_path_buf(),
+                consequence: consequence.to_string(),
+            });
+        }
+        seen.insert(id, i);
+    }
+    Ok(())
 }
 
 fn parent_dir(path: &Path) -> PathBuf {

@@ -69,7 +69,7 @@ pub fn parse_points(path: &Path, text: &str) -> Result<Vec<Point3>, FormatError>
         .collect::<Result<Vec<Point3>, FormatError>>()?;
     if points.is_empty() {
         return Err(FormatError::invalid(
-            Location::file(path),
+            Location::file(path).at_line(table.header_line()),
             "the file holds no points (a header but no data rows)",
         ));
     }

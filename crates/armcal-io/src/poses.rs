@@ -78,7 +78,7 @@ pub fn angle_indices(t: &Columns, dof: usize) -> Result<Vec<usize>, FormatError>
     if let Some((k, i)) = found.iter().find(|(k, _)| *k > dof) {
         return Err(FormatError::invalid(
             Location::file(t.path())
-                .at_line(1)
+                .at_line(t.header_line())
                 .at_column(t.headers()[*i].clone()),
             format!(
                 "the file has an angle column for joint {k} but the machine has {dof} joints \
@@ -149,7 +149,7 @@ fn collect_poses<R: Read>(mut r: PoseReader<R>, path: &Path) -> Result<PoseFile,
     }
     if file.lines.is_empty() {
         return Err(FormatError::invalid(
-            Location::file(path),
+            Location::file(path).at_line(r.columns().header_line()),
             "the file has a header but no poses",
         ));
     }

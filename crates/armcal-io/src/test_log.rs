@@ -17,7 +17,8 @@
 //! [`armcal::standards::FIGURE_NAMES`]; a figure passes when `|figure| <= limit`.
 
 use crate::artefacts::ArtefactsFile;
-use crate::error::{echo, escape_path, FormatError, Location};
+use crate::error::{echo, echo_num, escape_path, FormatError, Location};
+use crate::machine_toml::{article, toml_message, Src};
 use crate::poses::{angle_columns, angle_indices, JointRangeCheck, RangeNote};
 use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
@@ -29,6 +30,7 @@ use armcal::standards::{
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
+use toml::Spanned;
 
 /// A test log as read: the rows and the 1-based line of each.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,7 +126,7 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
     }
     if log.rows.is_empty() {
         return Err(FormatError::invalid(
-            Location::file(t.path()),
+            Location::file(t.path()).at_line(t.header_line()),
             "the file has a header but no rows",
         ));
     }
@@ -260,36 +262,53 @@ impl Spec {
 ///
 /// # Errors
 /// [`FormatError::Invalid`] for TOML syntax, an unknown key, or a limit that is not a finite
-/// number > 0.
+/// number > 0; each names the file, line and column (of the key, or of the bad value).
+///
+/// ```
+/// use armcal_io::test_log::parse_spec;
+/// let text = "# limits\n\np_size_mm = 0.01\np_form_mm = -1\n";
+/// let e = parse_spec(std::path::Path::new("spec.toml"), text).unwrap_err();
+/// assert!(e.to_string().starts_with("spec.toml, line 4, column 13: "), "{e}");
+/// ```
 pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
-    let loc = || Location::file(path);
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| FormatError::invalid(loc(), e.message().to_string()))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let src = Src::new(path, text);
+    let table: BTreeMap<Spanned<String>, Spanned<toml::Value>> =
+        toml::from_str(text).map_err(|e: toml::de::Error| match toml_message(&src, &e) {
+            Ok((message, span)) => src.err(&span, message),
+            Err(located) => located,
+        })?;
     let mut spec = Spec::default();
     for (k, v) in table {
-        if !FIGURE_NAMES.contains(&k.as_str()) {
-            return Err(FormatError::invalid(
-                loc(),
+        if !FIGURE_NAMES.contains(&k.get_ref().as_str()) {
+            return Err(src.err(
+                &k.span(),
                 format!(
                     "unknown figure `{}` (expected any of {})",
-                    echo(&k),
+                    echo(k.get_ref()),
                     FIGURE_NAMES.join(", ")
                 ),
             ));
         }
-        let x = match v {
-            toml::Value::Float(f) => f,
-            toml::Value::Integer(i) => i as Real,
-            _ => Real::NAN,
+        let span = v.span();
+        let (x, shown) = match v.into_inner() {
+            toml::Value::Float(f) => (f, echo_num(f)),
+            toml::Value::Integer(i) => (i as Real, i.to_string()),
+            other => (
+                Real::NAN,
+                format!("{} {}", article(other.type_str()), other.type_str()),
+            ),
         };
         if !(x.is_finite() && x > 0.0) {
-            return Err(FormatError::invalid(
-                loc(),
-                format!("`{}` must be a number of mm > 0", echo(&k)),
+            return Err(src.err(
+                &span,
+                format!(
+                    "`{}` must be a number of mm > 0, found {shown}",
+                    echo(k.get_ref())
+                ),
             ));
         }
-        spec.limits.insert(k, x);
+        spec.limits.insert(k.into_inner(), x);
     }
     Ok(spec)
 }
@@ -299,7 +318,7 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
 /// # Errors
 /// As [`parse_spec`], and reading the file.
 pub fn read_spec(path: &Path) -> Result<Spec, FormatError> {
-    let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     parse_spec(path, &text)
 }
 

@@ -7,15 +7,14 @@
 //! The joint-angle rule's notes (angles beyond a joint's declared range, accepted) become
 //! warnings on standard error ([`range_warnings`]); the caller may add them to its result.
 
-use super::shown;
-use crate::args::{IdentDataArgs, UsageError};
+use crate::args::IdentDataArgs;
 use crate::term::Term;
 use armcal::machine::Machine;
 use armcal_io::artefacts::ArtefactsFile;
 use armcal_io::ident_data::{add_joint_log, read_ident_data, IdentData};
-use armcal_io::output::Outputs;
+use armcal_io::output::{refuse_repeated_inputs, Outputs, RepeatedInput};
 use armcal_io::poses::RangeNote;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Declare the data files as the run's inputs (before its outputs), so no output replaces
 /// one.
@@ -33,7 +32,7 @@ pub fn declare(outs: &mut Outputs, a: &IdentDataArgs) {
 /// in [`IdentData::range_notes`]).
 ///
 /// # Errors
-/// [`UsageError`] for a file given twice (under any spelling or link); the readers' located
+/// [`RepeatedInput`] for a file given twice (under any spelling or link); the readers' located
 /// errors, a joint log's with its option as context.
 pub fn load(
     a: &IdentDataArgs,
@@ -59,25 +58,11 @@ pub fn range_warnings(t: &mut Term, notes: &[RangeNote]) {
     }
 }
 
-/// Which file a path is: device and inode (links followed), or where there are none the
-/// canonical path; `None` if it cannot be examined (the reader will say why).
-fn identity(p: &Path) -> Option<(u64, u64, Option<PathBuf>)> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        let m = std::fs::metadata(p).ok()?;
-        Some((m.dev(), m.ino(), None))
-    }
-    #[cfg(not(unix))]
-    {
-        std::fs::canonicalize(p).ok().map(|c| (0, 0, Some(c)))
-    }
-}
-
 /// Refuse an input file given twice, as --data or --joint-log (its rows would count twice),
 /// compared by device and inode so another spelling, a symbolic link or a hard link is
-/// caught.
-fn refuse_repeated(a: &IdentDataArgs) -> Result<(), UsageError> {
+/// caught: the rule of every command's repeated inputs
+/// ([`armcal_io::output::refuse_repeated_inputs`]).
+fn refuse_repeated(a: &IdentDataArgs) -> Result<(), RepeatedInput> {
     let given: Vec<(&str, &Path)> = a
         .data
         .iter()
@@ -88,18 +73,5 @@ fn refuse_repeated(a: &IdentDataArgs) -> Result<(), UsageError> {
                 .map(|j| ("--joint-log", j.path.as_path())),
         )
         .collect();
-    let ids: Vec<_> = given.iter().map(|(_, p)| identity(p)).collect();
-    for (i, id) in ids.iter().enumerate() {
-        let Some(id) = id else { continue };
-        if let Some(j) = ids[..i].iter().position(|b| b.as_ref() == Some(id)) {
-            return Err(UsageError(format!(
-                "{} {} is the same file as {} {}: its rows would count twice",
-                given[i].0,
-                shown(given[i].1),
-                given[j].0,
-                shown(given[j].1)
-            )));
-        }
-    }
-    Ok(())
+    refuse_repeated_inputs(&given, "its rows would count twice")
 }

@@ -7,7 +7,7 @@ use crate::term::Term;
 use armcal_io::error::{FormatError, Location};
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::parse_machine;
-use armcal_io::output::Outputs;
+use armcal_io::output::{refuse_repeated_inputs, Outputs};
 use armcal_io::poses::{angles_of, check_joint_ranges};
 use armcal_io::report_html::{render_report, utc_date_time, Coverage, ReportMeta, TestDoc};
 use armcal_io::table::Table;
@@ -21,6 +21,13 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
     for p in &a.data {
         outs.input("--data", p);
     }
+    // a file given twice would be shown (and its rows counted) twice
+    let tests: Vec<(&str, &std::path::Path)> =
+        a.test.iter().map(|p| ("--test", p.as_path())).collect();
+    refuse_repeated_inputs(&tests, "its figures would be shown twice")?;
+    let data: Vec<(&str, &std::path::Path)> =
+        a.data.iter().map(|p| ("--data", p.as_path())).collect();
+    refuse_repeated_inputs(&data, "its rows would count twice")?;
     let slot = outs.output("--output", &a.output)?;
     let r = read_ident_result(&a.result)?;
     let unix_s = |t: std::time::SystemTime| {

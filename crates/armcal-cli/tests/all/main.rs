@@ -6,4 +6,5 @@ mod hardening;
 mod identify;
 mod import;
 mod report;
+mod round_two;
 mod standards;
