@@ -118,6 +118,10 @@ if [ -f "$MUKCA/urdf/panda.urdf" ]; then
   "$armcal" identify --machine "$out/panda.toml" --data "$out/panda-front.csv" \
     --artefacts "$out/panda-sockets.toml" --output "$out/panda-identify.json" \
     --write-machine "$out/panda-identified.toml"
+else
+  step "real data: skipped"
+  echo "skipped: $MUKCA is not there (the MUKCa recordings of a real Franka Panda, outside this"
+  echo "repository; see the README, \"Real data\", for what they are and where they come from)"
 fi
 
 printf '\nall outputs in %s\n' "$out"

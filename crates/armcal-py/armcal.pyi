@@ -74,7 +74,9 @@ class Machine:
         """The base pose (x-y-z fixed-axis rotation, degrees)."""
     def fk(self, q_deg: ArrayLike) -> F64Array:
         """Probe-ball centres, mm, of joint angles in degrees: ``(n, dof)`` -> ``(n, 3)``,
-        one pose ``(dof,)`` -> ``(3,)``. Joint ranges are not checked. Releases the GIL and
+        one pose ``(dof,)`` -> ``(3,)``. The CLI's joint-angle rule: an angle not finite or
+        beyond one turn (360 deg) either way raises ``ArmcalError`` naming ``<q_deg>``, the
+        line (pose i: i + 2) and the column; one outside the declared range is accepted. Releases the GIL and
         runs in parallel from 10 000 poses on; the figures are ``armcal fk``'s to the bit."""
     def jacobian(self, q_deg: ArrayLike) -> F64Array:
         """The ``(3, dof)`` Jacobian of the probe-ball centre (mm) with respect to the joint
@@ -102,7 +104,9 @@ class FitResult:
 
 def fit_sphere(points: ArrayLike) -> FitResult:
     """Sphere through ``(n, 3)`` points, mm: centre_mm, diameter_mm, std_centre_mm,
-    std_diameter_mm."""
+    std_diameter_mm. Coordinates follow a point file's rule (finite, within 1e6 mm):
+    others raise ``ArmcalError`` naming ``<points>``, the line (point i: i + 2) and the
+    column."""
 
 def fit_plane(points: ArrayLike) -> FitResult:
     """Plane: point_mm, normal, std_offset_mm (float), std_tilt_rad (2)."""
@@ -120,12 +124,26 @@ class MonteCarloDict(TypedDict):
     hi95: float
 
 class ParamDict(TypedDict):
+    """One unknown, as in the result JSON of ``armcal identify`` (the same keys and values).
+    ``name`` ends in the unit of ``nominal``, ``value``, ``change``, ``std``, ``prior_std``
+    and ``monte_carlo`` (``_mm`` or ``_rad``, as in the JSON); angles also in degrees, as
+    every interface speaks them: ``nominal_deg``, ``value_deg``, ``change_deg``,
+    ``std_deg``, ``prior_std_deg`` (None for lengths)."""
     name: str
+    group: str
+    unit: str
     nominal: float
     value: float
+    change: float
     std: Optional[float]
     held: bool
     monte_carlo: Optional[MonteCarloDict]
+    nominal_deg: Optional[float]
+    value_deg: Optional[float]
+    change_deg: Optional[float]
+    std_deg: Optional[float]
+    prior_std: Optional[float]
+    prior_std_deg: Optional[float]
 
 class GroupDict(TypedDict):
     name: str
@@ -202,7 +220,10 @@ def identify(
     ``dalpha,link3.a,probe``. ``monte_carlo`` trials need the noise model; without one each
     data kind's noise is estimated from its residuals. ``robust``: down-weight rows beyond
     the screening threshold (Huber) instead of refusing them; ``prior_scale``: fix the
-    scale of the prior's tolerances (else estimated from the data)."""
+    scale of the prior's tolerances (else estimated from the data). The CLI's rules apply:
+    ``instrument_noise_mm`` from 0 to 10, ``encoder_noise_arcsec`` from 0 to 3600,
+    ``monte_carlo`` and ``seed`` whole numbers >= 0; anything else raises ``ArmcalError``
+    with the CLI's message."""
 
 class Calibration:
     """The result of :func:`calibrate`: the six perpendicularity errors da1..da6."""

@@ -4,8 +4,8 @@ use armcal::calib::plan::PlanOptions;
 use armcal::machine::Pose;
 use armcal_io::ident_data::JointLogKind;
 use armcal_io::limits::{
-    MAX_ENCODER_NOISE_ARCSEC, MAX_INSTRUMENT_NOISE_MM, MAX_LENGTH_MM, MAX_MACHINE_ANGLE_DEG,
-    MAX_POSTURES, MAX_REFERENCE_POINTS, MAX_REPEATS, MAX_SPHERE_POINTS, MAX_SWEEP_POINTS,
+    MAX_LENGTH_MM, MAX_MACHINE_ANGLE_DEG, MAX_POSTURES, MAX_REFERENCE_POINTS, MAX_REPEATS,
+    MAX_SPHERE_POINTS, MAX_SWEEP_POINTS,
 };
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -230,14 +230,16 @@ pub fn parse_length_mm(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// Reference-instrument noise, mm, at most [`MAX_INSTRUMENT_NOISE_MM`].
+/// Reference-instrument noise, mm, at most
+/// [`armcal_io::limits::MAX_INSTRUMENT_NOISE_MM`].
 pub fn parse_instrument_noise_mm(s: &str) -> Result<f64, String> {
-    nonneg_at_most(s, MAX_INSTRUMENT_NOISE_MM, "mm")
+    // the rule is the library's, shared with the Python package
+    armcal_io::limits::check_instrument_noise_mm(parse_nonneg(s)?)
 }
 
-/// Encoder noise, arcsec, at most [`MAX_ENCODER_NOISE_ARCSEC`].
+/// Encoder noise, arcsec, at most [`armcal_io::limits::MAX_ENCODER_NOISE_ARCSEC`].
 pub fn parse_encoder_noise_arcsec(s: &str) -> Result<f64, String> {
-    nonneg_at_most(s, MAX_ENCODER_NOISE_ARCSEC, "arcsec")
+    armcal_io::limits::check_encoder_noise_arcsec(parse_nonneg(s)?)
 }
 
 /// An angle in `0..=180` deg (a margin or a spread: more than half a turn means nothing).

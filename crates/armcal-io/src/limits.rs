@@ -65,6 +65,53 @@ pub const MAX_INSTRUMENT_NOISE_MM: Real = 10.0;
 /// arcsec.
 pub const MAX_ENCODER_NOISE_ARCSEC: Real = 3600.0;
 
+/// The rule of a reference-instrument noise, mm per axis, one standard deviation, for every
+/// interface (the CLI's `--instrument-noise-mm`, the Python package's
+/// `instrument_noise_mm`): a finite number from 0 to [`MAX_INSTRUMENT_NOISE_MM`]. The error
+/// is the message (without the option's name).
+///
+/// ```
+/// use armcal_io::limits::check_instrument_noise_mm;
+/// assert_eq!(check_instrument_noise_mm(0.005), Ok(0.005));
+/// assert_eq!(check_instrument_noise_mm(11.0).unwrap_err(), "11 mm is beyond the limit of 10 mm");
+/// assert!(check_instrument_noise_mm(-1.0).is_err());
+/// ```
+pub fn check_instrument_noise_mm(v: Real) -> Result<Real, String> {
+    nonneg_at_most(v, MAX_INSTRUMENT_NOISE_MM, "mm")
+}
+
+/// The rule of an encoder noise, arcsec per joint, one standard deviation, for every
+/// interface: a finite number from 0 to [`MAX_ENCODER_NOISE_ARCSEC`].
+///
+/// ```
+/// use armcal_io::limits::check_encoder_noise_arcsec;
+/// assert_eq!(check_encoder_noise_arcsec(2.0), Ok(2.0));
+/// assert_eq!(
+///     check_encoder_noise_arcsec(4000.0).unwrap_err(),
+///     "4000 arcsec is beyond the limit of 3600 arcsec"
+/// );
+/// ```
+pub fn check_encoder_noise_arcsec(v: Real) -> Result<Real, String> {
+    nonneg_at_most(v, MAX_ENCODER_NOISE_ARCSEC, "arcsec")
+}
+
+/// A finite number in `0..=max` (`unit` for the message).
+fn nonneg_at_most(v: Real, max: Real, unit: &str) -> Result<Real, String> {
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(format!(
+            "{} {unit} is not a finite number >= 0",
+            crate::error::echo_num(v)
+        ));
+    }
+    if v > max {
+        return Err(format!(
+            "{} {unit} is beyond the limit of {max} {unit}",
+            crate::error::echo_num(v)
+        ));
+    }
+    Ok(v)
+}
+
 /// Longest value from a file that a message repeats, in characters; longer ones are cut and
 /// end in an ellipsis (a 1 MB field must not fill the terminal).
 pub const MAX_ECHO_CHARS: usize = 40;

@@ -375,17 +375,34 @@ impl Columns {
     /// +-[`MAX_COORDINATE_MM`].
     pub fn coordinate_mm(&self, rec: &Record, col: usize) -> Result<f64, FormatError> {
         let v = self.number(rec, col)?;
-        if v.abs() > MAX_COORDINATE_MM {
-            return Err(FormatError::invalid(
-                self.location(rec, col),
-                format!(
-                    "{v:?} mm is beyond the limit of +-{MAX_COORDINATE_MM} mm for a measured \
-                     coordinate"
-                ),
-            ));
-        }
-        Ok(v)
+        check_coordinate_mm(v, || self.location(rec, col))
     }
+}
+
+/// The rule of a measured coordinate, mm, for every reader and interface (a point file's
+/// `x_mm`, the Python package's point arrays): a finite number within
+/// +-[`MAX_COORDINATE_MM`]; the error at `at()`.
+///
+/// # Errors
+/// [`FormatError::Invalid`] saying which rule the value breaks.
+pub fn check_coordinate_mm(v: f64, at: impl Fn() -> Location) -> Result<f64, FormatError> {
+    if !v.is_finite() {
+        return Err(FormatError::invalid(
+            at(),
+            format!("`{}` is not a finite number", crate::error::echo_num(v)),
+        ));
+    }
+    if v.abs() > MAX_COORDINATE_MM {
+        return Err(FormatError::invalid(
+            at(),
+            format!(
+                "{} mm is beyond the limit of +-{MAX_COORDINATE_MM} mm for a measured \
+                 coordinate",
+                crate::error::echo_num(v)
+            ),
+        ));
+    }
+    Ok(v)
 }
 
 fn csv_error(path: &Path, e: csv::Error, lines: &mut Lines) -> FormatError {

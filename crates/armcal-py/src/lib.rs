@@ -28,7 +28,7 @@ use armcal_io::ident_result::{IdentInputs, IdentResult};
 use armcal_io::machine_toml::{machine_to_toml, read_machine, write_machine};
 use armcal_io::measurements::read_measurements_for;
 use armcal_io::output::ensure_finite;
-use armcal_io::poses::{angle_columns, parse_poses, read_poses};
+use armcal_io::poses::{angle_columns, parse_poses, read_poses, JointRangeCheck};
 use armcal_io::table::{CsvOut, Table};
 use armcal_io::test_log::{
     evaluate_log, figure_values, figures_to_json, parse_spec, parse_test_log, read_spec,
@@ -129,6 +129,50 @@ fn bad(msg: impl Into<String>) -> PyErr {
     to_py(anyhow::Error::new(BadInput(msg.into())))
 }
 
+/// A whole number argument `name` in `0..=max` (a seed, a count of trials): anything else,
+/// a negative or too large int included, is bad input (`ArmcalError`, as the CLI's exit
+/// code 2), never Python's `OverflowError` or `TypeError`.
+fn whole_number(v: &Bound<'_, PyAny>, name: &str, max: u64) -> PyResult<u64> {
+    let is_int =
+        v.is_instance_of::<pyo3::types::PyInt>() && !v.is_instance_of::<pyo3::types::PyBool>();
+    match v.extract::<u64>() {
+        Ok(n) if is_int && n <= max => Ok(n),
+        _ => {
+            let shown = v
+                .str()
+                .map(|s| armcal_io::error::echo(&s.to_string_lossy()))
+                .unwrap_or_else(|_| "?".into());
+            Err(bad(format!(
+                "{name}: `{shown}` is not a whole number from 0 to {max}"
+            )))
+        }
+    }
+}
+
+/// The noise model of the optional `instrument_noise_mm` and `encoder_noise_arcsec`, by
+/// the CLI's rules (`armcal_io::limits`): each a finite number from 0 to its limit.
+fn noise_of(
+    instrument_mm: Option<f64>,
+    encoder_arcsec: Option<f64>,
+) -> PyResult<Option<NoiseModel>> {
+    use armcal_io::limits::{check_encoder_noise_arcsec, check_instrument_noise_mm};
+    let i = instrument_mm
+        .map(check_instrument_noise_mm)
+        .transpose()
+        .map_err(|m| bad(format!("instrument_noise_mm: {m}")))?;
+    let e = encoder_arcsec
+        .map(check_encoder_noise_arcsec)
+        .transpose()
+        .map_err(|m| bad(format!("encoder_noise_arcsec: {m}")))?;
+    Ok(match (i, e) {
+        (None, None) => None,
+        (i, e) => Some(NoiseModel {
+            instrument_mm: i.unwrap_or(0.0),
+            encoder_arcsec: e.unwrap_or(0.0),
+        }),
+    })
+}
+
 // ---------------------------------------------------------------------------------------
 // arrays
 
@@ -155,8 +199,22 @@ fn points_of(x: &Bound<'_, PyAny>) -> PyResult<Vec<fit::Point3>> {
         )));
     }
     let s = a.as_slice().map_err(|e| bad(e.to_string()))?;
+    // a point file's rule for its coordinates (a CSV of x_mm, y_mm, z_mm: row i on line i + 2)
+    for (i, c) in s.chunks_exact(3).enumerate() {
+        for (v, col) in c.iter().zip(["x_mm", "y_mm", "z_mm"]) {
+            armcal_io::table::check_coordinate_mm(*v, || {
+                armcal_io::Location::file(POINTS_ARRAY_NAME)
+                    .at_line(i + 2)
+                    .at_column(col)
+            })
+            .map_err(err)?;
+        }
+    }
     Ok(s.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
+
+/// The name a point array gets in the fits' messages.
+const POINTS_ARRAY_NAME: &str = "<points>";
 
 // ---------------------------------------------------------------------------------------
 // Machine
@@ -270,8 +328,11 @@ impl PyMachine {
     }
 
     /// Probe-ball centres, mm, of poses in degrees: an `(n, dof)` array gives `(n, 3)`, one
-    /// pose of shape `(dof,)` gives `(3,)`. Joint ranges are not checked. Runs without the
-    /// GIL, in parallel from 10 000 poses on; the result is the CLI's `armcal fk` to the bit.
+    /// pose of shape `(dof,)` gives `(3,)`. The CLI's joint-angle rule applies: an angle
+    /// that is not finite or beyond one turn either way is refused (`ArmcalError`, naming
+    /// `<q_deg>`, the line pose i has in a pose file, i + 2, and the column); one outside
+    /// its joint's declared range is accepted. Runs without the GIL, in parallel from
+    /// 10 000 poses on; the result is the CLI's `armcal fk` to the bit.
     fn fk<'py>(&self, q_deg: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let py = q_deg.py();
         let a = as_f64_array(q_deg)?;
@@ -290,6 +351,10 @@ impl PyMachine {
             }
         };
         let q = a.as_slice().map_err(|e| bad(e.to_string()))?;
+        let mut rule = JointRangeCheck::new(Path::new(Q_NAME), &self.m);
+        for (i, pose) in q.chunks_exact(dof).enumerate() {
+            rule.row(pose, i + 2).map_err(err)?;
+        }
         let out = PyArray2::<f64>::zeros(py, [n, 3], false);
         {
             // SAFETY: `out` was just created here and is not shared with anyone yet
@@ -574,6 +639,8 @@ fn fit_circle(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<PyFit> {
 #[pyclass(name = "Identification", module = "armcal", frozen)]
 struct PyIdentification {
     id: Identification,
+    /// The parameters as the result JSON holds them (`armcal identify --output`).
+    params: serde_json::Value,
     corrected: PyMachine,
     target_names: Vec<String>,
     json: String,
@@ -581,32 +648,15 @@ struct PyIdentification {
 
 #[pymethods]
 impl PyIdentification {
-    /// Every candidate parameter: dicts of name (with unit: `_mm` or `_rad`), nominal,
-    /// value, std (None when held), held, and monte_carlo (None, or a dict of std, lo95,
-    /// hi95).
+    /// Every candidate parameter: the dicts of the result JSON's `params` (`armcal identify
+    /// --output`; the same keys and values): name (with the unit of `nominal`, `value`,
+    /// `change` and `std`: `_mm` or `_rad`, as in the JSON), group, unit, nominal, value,
+    /// change, std (None when held), held, monte_carlo (None, or a dict of std, lo95, hi95),
+    /// prior_std, and for angles the same in degrees, as every interface speaks them:
+    /// nominal_deg, value_deg, change_deg, std_deg, prior_std_deg (None for lengths).
     #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let out = PyList::empty(py);
-        for p in &self.id.params {
-            let d = PyDict::new(py);
-            d.set_item("name", &p.name)?;
-            d.set_item("nominal", p.nominal)?;
-            d.set_item("value", p.value)?;
-            d.set_item("std", p.std)?;
-            d.set_item("held", p.held)?;
-            match p.monte_carlo {
-                Some((s, lo, hi)) => {
-                    let m = PyDict::new(py);
-                    m.set_item("std", s)?;
-                    m.set_item("lo95", lo)?;
-                    m.set_item("hi95", hi)?;
-                    d.set_item("monte_carlo", m)?;
-                }
-                None => d.set_item("monte_carlo", py.None())?,
-            }
-            out.append(d)?;
-        }
-        Ok(out)
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &self.params)
     }
     /// The combinations of parameters the data do not determine, in words.
     #[getter]
@@ -846,7 +896,7 @@ fn is_path(x: &Bound<'_, PyAny>) -> PyResult<bool> {
 /// threshold instead of refusing; `prior_scale`: fix the prior's scale (else estimated).
 #[pyfunction]
 #[pyo3(signature = (machine, data, artefacts, params = "all", instrument_noise_mm = None,
-    encoder_noise_arcsec = None, monte_carlo = 0, seed = 1, robust = false, prior_scale = None))]
+    encoder_noise_arcsec = None, monte_carlo = None, seed = None, robust = false, prior_scale = None))]
 #[allow(clippy::too_many_arguments)]
 fn identify(
     py: Python<'_>,
@@ -856,12 +906,20 @@ fn identify(
     params: &str,
     instrument_noise_mm: Option<f64>,
     encoder_noise_arcsec: Option<f64>,
-    monte_carlo: usize,
-    seed: u64,
+    monte_carlo: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
     robust: bool,
     prior_scale: Option<f64>,
 ) -> PyResult<PyIdentification> {
     let nominal = &machine.m;
+    // the CLI's rules: --monte-carlo and --seed are whole numbers >= 0 (the library says
+    // how many trials it runs); None: 0 trials, seed 1 (the CLI's defaults)
+    let monte_carlo = match monte_carlo {
+        None => 0,
+        Some(v) => usize::try_from(whole_number(v, "monte_carlo", usize::MAX as u64)?)
+            .map_err(|e| bad(format!("monte_carlo: {e}")))?,
+    };
+    let seed = seed.map_or(Ok(1), |v| whole_number(v, "seed", u64::MAX))?;
     if let Some(s) = prior_scale {
         if !(s.is_finite() && (1e-3..=1e3).contains(&s)) {
             return Err(bad(
@@ -869,13 +927,7 @@ fn identify(
             ));
         }
     }
-    let noise = match (instrument_noise_mm, encoder_noise_arcsec) {
-        (None, None) => None,
-        (i, e) => Some(NoiseModel {
-            instrument_mm: i.unwrap_or(0.0),
-            encoder_arcsec: e.unwrap_or(0.0),
-        }),
-    };
+    let noise = noise_of(instrument_noise_mm, encoder_noise_arcsec)?;
     if monte_carlo > 0 && noise.is_none() {
         return Err(bad(
             "monte_carlo re-simulates the data with the stated noise: give the noise model \
@@ -954,7 +1006,9 @@ fn identify(
     let json_path = Path::new("<result>");
     let json = String::from_utf8(result.to_json(json_path).map_err(err)?)
         .map_err(|e| bad(e.to_string()))?;
+    let params = serde_json::to_value(&result.params).map_err(|e| bad(e.to_string()))?;
     Ok(PyIdentification {
+        params,
         target_names: art
             .artefacts
             .targets
@@ -1367,13 +1421,10 @@ fn calibrate(
     encoder_noise_arcsec: Option<f64>,
 ) -> PyResult<PyCalibration> {
     let nominal = &machine.m;
-    let noise = match (instrument_noise_mm, encoder_noise_arcsec) {
-        (None, None) => None,
-        (i, e) => Some(model::NoiseModel {
-            instrument_mm: i.unwrap_or(0.0),
-            encoder_arcsec: e.unwrap_or(0.0),
-        }),
-    };
+    let noise = noise_of(instrument_noise_mm, encoder_noise_arcsec)?.map(|n| model::NoiseModel {
+        instrument_mm: n.instrument_mm,
+        encoder_arcsec: n.encoder_arcsec,
+    });
     if method != "model" && method != "paper" {
         return Err(bad(format!(
             "method must be `model` or `paper`, got `{}`",

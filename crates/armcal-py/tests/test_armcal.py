@@ -302,7 +302,8 @@ def test_identify_prior_scale_and_robust_as_the_cli(cli, arm7_data, tmp_path):
 
 def test_realdata_mukca_panda_identified_from_front_predicts_right(tmp_path):
     if not (MUKCA / "urdf" / "panda.urdf").is_file():
-        pytest.skip(f"{MUKCA} is absent")
+        pytest.skip(f"real data absent: {MUKCA} (the MUKCa Franka Panda recordings, "
+                    "outside this repository; see the README's 'Real data')")
     nominal = armcal.Machine.from_urdf(MUKCA / "urdf/panda.urdf", "panda_link0", "ball_link")
     assert nominal.dof == 7
 
@@ -723,3 +724,110 @@ def test_error_bad_standards_inputs(cli, tmp_path):
         armcal.standards_test(m, log, art, "iso10360-2")
     with pytest.raises(armcal.ArmcalError, match="None is not a TOML value"):
         armcal.artefacts_toml({"nest": [{"name": "a", "position_mm": [1, None, 2]}]})
+
+
+# --- the CLI's rules and units, side by side (issue 19, class 7) -----------------------------
+
+
+def after_place(msg):
+    """A message without its file (`poses.csv, line 2, ...` -> `line 2, ...`)."""
+    return msg.split(", ", 1)[1]
+
+
+def test_seed_and_monte_carlo_follow_the_cli_rule(cli, arm7_data, tmp_path):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    m = armcal.Machine.from_toml(mpath)
+    out = tmp_path / "id.json"
+    for flag, kw in [("--seed", "seed"), ("--monte-carlo", "monte_carlo")]:
+        for value in [-1, 2**64, 1.5]:
+            p = run(cli, "identify", "--machine", mpath, "--data", arm7_data, "--artefacts", art,
+                    "--instrument-noise-mm", 0.005, "--encoder-noise-arcsec", 2,
+                    f"{flag}={value}", "--output", out, ok=False)
+            assert p.returncode == 2, (flag, value, p.stderr)
+            with pytest.raises(armcal.ArmcalError, match=kw) as e:
+                armcal.identify(m, arm7_data, art, instrument_noise_mm=0.005,
+                                encoder_noise_arcsec=2, **{kw: value})
+            assert "whole number" in str(e.value)
+            assert not isinstance(e.value, OverflowError)
+    assert not out.exists()
+
+
+def test_noise_beyond_the_cli_limits_is_refused_with_its_message(cli, arm7_data, tmp_path):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    m = armcal.Machine.from_toml(mpath)
+    out = tmp_path / "id.json"
+    for flag, kw, value, said in [
+        ("--instrument-noise-mm", "instrument_noise_mm", 11, "11 mm is beyond the limit of 10 mm"),
+        ("--encoder-noise-arcsec", "encoder_noise_arcsec", 4000,
+         "4000 arcsec is beyond the limit of 3600 arcsec"),
+        ("--instrument-noise-mm", "instrument_noise_mm", -1, "is not a finite number >= 0"),
+    ]:
+        p = run(cli, "identify", "--machine", mpath, "--data", arm7_data, "--artefacts", art,
+                f"{flag}={value}", "--output", out, ok=False)
+        assert p.returncode == 2 and said in p.stderr, p.stderr
+        with pytest.raises(armcal.ArmcalError, match=said):
+            armcal.identify(m, arm7_data, art, **{kw: value})
+    romer = armcal.Machine.from_toml(MACHINES / "romer-infinite-2.0.toml")
+    with pytest.raises(armcal.ArmcalError, match="11 mm is beyond the limit of 10 mm"):
+        armcal.calibrate(romer, tmp_path / "none.csv", instrument_noise_mm=11)
+    assert not out.exists()
+
+
+def test_fk_refuses_the_angles_the_cli_refuses(cli, tmp_path):
+    mpath = MACHINES / "romer-infinite-2.0.toml"
+    m = armcal.Machine.from_toml(mpath)
+    q = np.zeros((3, 6))
+    q[1, 1] = 500.0
+    poses = tmp_path / "poses.csv"
+    write_poses(poses, q)
+    out = tmp_path / "fk.csv"
+    code, msg = cli_error(run(cli, "fk", "--machine", mpath, "--angles", poses, "--output", out,
+                              ok=False))
+    assert code == 2 and msg.startswith(f"{poses}, line 3, column theta2_deg: "), msg
+    with pytest.raises(armcal.ArmcalError) as e:
+        m.fk(q)
+    assert str(e.value).startswith("<q_deg>, line 3, column theta2_deg: ")
+    assert after_place(str(e.value)) == after_place(msg)
+    assert not out.exists()
+    # inside one turn, outside the declared range: accepted by both
+    q[1, 1] = 300.0
+    assert m.fk(q).shape == (3, 3)
+
+
+def test_fit_sphere_on_huge_points_says_what_is_wrong_as_the_cli(cli, tmp_path):
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(20, 3)) * 1e200
+    f = tmp_path / "pts.csv"
+    with open(f, "w", newline="") as h:
+        w = csv.writer(h)
+        w.writerow(["x_mm", "y_mm", "z_mm"])
+        w.writerows(pts.tolist())
+    code, msg = cli_error(run(cli, "fit", "sphere", "--points", f, ok=False))
+    assert code == 2 and "line 2, column x_mm" in msg and "beyond the limit" in msg, msg
+    with pytest.raises(armcal.ArmcalError) as e:
+        armcal.fit_sphere(pts)
+    assert "collinear" not in str(e.value)
+    assert after_place(str(e.value)) == after_place(msg)
+    pts[0, 0] = np.inf
+    with pytest.raises(armcal.ArmcalError, match="not a finite number"):
+        armcal.fit_sphere(pts)
+
+
+def test_identify_gives_angles_in_degrees_as_the_cli(cli, arm7_data, tmp_path):
+    mpath = MACHINES / "arm7-2.5m.toml"
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    out = tmp_path / "id.json"
+    run(cli, "identify", "--machine", mpath, "--data", arm7_data, "--artefacts", art,
+        "--output", out)
+    want = {p["name"]: p for p in json.loads(out.read_text())["params"]}
+    r = armcal.identify(armcal.Machine.from_toml(mpath), arm7_data, art)
+    angles = [p for p in r.params if p["unit"] == "rad"]
+    assert any(p["name"] == "dalpha_1_rad" for p in angles)
+    for p in r.params:
+        assert p == want[p["name"]], p["name"]
+        if p["unit"] == "rad":
+            assert p["value_deg"] == pytest.approx(math.degrees(p["value"]), rel=1e-15)
+        else:
+            assert p["value_deg"] is None

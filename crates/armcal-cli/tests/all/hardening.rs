@@ -842,7 +842,9 @@ fn absurd_machines_noise_and_coordinates_are_refused_before_any_work() {
     .unwrap();
     let err = fails(2, &["fit", "sphere", "--points", s(&pts), "--json"]);
     assert!(
-        err.contains("far.csv, line 2, column x_mm: 1e160 mm is beyond the limit of +-1000000 mm"),
+        err.contains(
+            "far.csv, line 2, column x_mm: 1.000000e160 mm is beyond the limit of +-1000000 mm"
+        ),
         "{err}"
     );
 }

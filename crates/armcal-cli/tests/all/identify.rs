@@ -8,6 +8,7 @@ use armcal::conventions::rad_to_deg;
 use armcal::kinematics::Chain;
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::read_machine;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -607,8 +608,11 @@ fn mukca() -> Option<&'static str> {
     if root().join(D).join("urdf/gen3lite.urdf").is_file() {
         Some(D)
     } else {
-        println!(
-            "NOTICE: {D} is absent beside the repository: the tests on the real Kinova are skipped"
+        // the test harness captures println! and eprintln! of a passing test: write to
+        // the real standard error, so that the skip shows in the normal output
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED (real data absent): {D} is absent beside the repository: the tests on the real Kinova are skipped (the MUKCa recordings live outside this repository: see the README, Real data)"
         );
         None
     }

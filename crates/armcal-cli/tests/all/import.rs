@@ -3,6 +3,7 @@
 //! README's check figure, and bad input gets exit code 2 and a message that names the
 //! problem.
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -34,8 +35,11 @@ fn mukca() -> Option<PathBuf> {
     if d.join("urdf/panda.urdf").is_file() {
         Some(d)
     } else {
-        println!(
-            "NOTICE: {} is absent: the import of the real Franka Panda is not tested",
+        // the test harness captures println! and eprintln! of a passing test: write to
+        // the real standard error, so that the skip shows in the normal output
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED (real data absent): {} is absent: the import of the real Franka Panda is not tested (the MUKCa recordings live outside this repository: see the README, Real data)",
             d.display()
         );
         None

@@ -15,6 +15,7 @@ use armcal_io::urdf::{parse_urdf, read_urdf, PathJointKind, UrdfImport};
 use armcal_io::FormatError;
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use std::f64::consts::PI;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
@@ -29,8 +30,11 @@ fn mukca() -> Option<PathBuf> {
     if d.join("urdf/panda.urdf").is_file() {
         Some(d)
     } else {
-        println!(
-            "NOTICE: {} is absent: the tests on the real Franka Panda are skipped",
+        // the test harness captures println! and eprintln! of a passing test: write to
+        // the real standard error, so that the skip shows in the normal output
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED (real data absent): {} is absent: the tests on the real Franka Panda are skipped (the MUKCa recordings live outside this repository: see the README, Real data)",
             d.display()
         );
         None

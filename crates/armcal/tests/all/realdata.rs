@@ -15,6 +15,7 @@ use armcal::machine::Machine;
 use armcal_io::poses::read_headerless_rad;
 use armcal_io::urdf::read_urdf;
 use nalgebra::Vector3;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// `<repo>/../shared/realdata/mukca`, if it is there.
@@ -23,8 +24,11 @@ fn mukca() -> Option<PathBuf> {
     if d.join("urdf/panda.urdf").is_file() {
         Some(d)
     } else {
-        println!(
-            "NOTICE: {} is absent: the real-data identification is skipped",
+        // the test harness captures println! and eprintln! of a passing test: write to
+        // the real standard error, so that the skip shows in the normal output
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED (real data absent): {} is absent: the real-data identification is skipped (the MUKCa recordings live outside this repository: see the README, Real data)",
             d.display()
         );
         None
