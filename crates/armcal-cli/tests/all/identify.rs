@@ -520,11 +520,16 @@ fn data_errors_name_file_line_and_column() {
         let v: Vec<&str> = args.iter().map(String::as_str).collect();
         fails(code, &v)
     };
-    // seven angle columns for a 6-joint machine
+    // seven angle columns for a 6-joint machine: at the header's own line, after the
+    // simulator's comment lines (issue 19, class 1)
+    let header_line = text.lines().position(|l| l.starts_with("kind,")).unwrap() + 1;
+    assert!(header_line > 1);
     let e = run(2, identify(&data, ROMER));
     assert!(
-        e.contains(&format!("{}, line 1, column theta7_deg", data.display()))
-            && e.contains("the machine has 6 joints"),
+        e.contains(&format!(
+            "{}, line {header_line}, column theta7_deg",
+            data.display()
+        )) && e.contains("the machine has 6 joints"),
         "{e}"
     );
     // six for a 7-joint one
