@@ -20,7 +20,8 @@
 //! decidable.
 
 use crate::artefacts::ArtefactsFile;
-use crate::error::{echo, escape_path, FormatError, Location};
+use crate::error::{echo, echo_num, escape_path, FormatError, Location};
+use crate::machine_toml::{article, toml_message, Src};
 use crate::poses::{angle_columns, angle_indices, JointRangeCheck, RangeNote};
 use crate::table::{fmt_f64, CsvOut, Table};
 use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
@@ -35,6 +36,7 @@ use armcal::standards::{
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
+use toml::Spanned;
 
 /// A test log as read: the rows and the 1-based line of each.
 #[derive(Debug, Clone, PartialEq)]
@@ -130,7 +132,7 @@ pub fn parse_test_log(t: &Table, m: &Machine, a: &ArtefactsFile) -> Result<TestL
     }
     if log.rows.is_empty() {
         return Err(FormatError::invalid(
-            Location::file(t.path()),
+            Location::file(t.path()).at_line(t.header_line()),
             "the file has a header but no rows",
         ));
     }
@@ -296,25 +298,33 @@ impl Spec {
 ///
 /// # Errors
 /// [`FormatError::Invalid`] for TOML syntax, an unknown key, or a limit that is not a finite
-/// number > 0.
+/// number > 0; each names the file, line and column (of the key, or of the bad value).
+///
+/// ```
+/// use armcal_io::test_log::parse_spec;
+/// let text = "# limits\n\np_size_mm = 0.01\np_form_mm = -1\n";
+/// let e = parse_spec(std::path::Path::new("spec.toml"), text).unwrap_err();
+/// assert!(e.to_string().starts_with("spec.toml, line 4, column 13: "), "{e}");
+/// ```
 pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
-    let loc = || Location::file(path);
-    let table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| FormatError::invalid(loc(), e.message().to_string()))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let src = Src::new(path, text);
+    let table: BTreeMap<Spanned<String>, Spanned<toml::Value>> =
+        toml::from_str(text).map_err(|e: toml::de::Error| match toml_message(&src, &e) {
+            Ok((message, span)) => src.err(&span, message),
+            Err(located) => located,
+        })?;
     let mut spec = Spec::default();
     for (k, v) in table {
-        if k == "certificate" {
-            let toml::Value::Table(c) = v else {
-                return Err(FormatError::invalid(
-                    loc(),
-                    "`certificate` must be a table ([certificate])",
-                ));
+        if k.get_ref() == "certificate" {
+            let span = v.span();
+            let toml::Value::Table(c) = v.into_inner() else {
+                return Err(src.err(&span, "`certificate` must be a table ([certificate])"));
             };
             for (ck, cv) in c {
                 if !CERTIFICATE_FIELDS.contains(&ck.as_str()) {
-                    return Err(FormatError::invalid(
-                        loc(),
+                    return Err(src.err(
+                        &span,
                         format!(
                             "unknown [certificate] field `{}` (expected any of {})",
                             echo(&ck),
@@ -328,19 +338,19 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
                     toml::Value::Integer(i) => i.to_string(),
                     toml::Value::Float(f) if f.is_finite() && f.abs() < 1e6 => f.to_string(),
                     _ => {
-                        return Err(FormatError::invalid(
-                            loc(),
-                            format!("[certificate] `{ck}` must be text"),
-                        ))
+                        return Err(
+                            src.err(&span, format!("[certificate] `{}` must be text", echo(&ck)))
+                        )
                     }
                 };
                 if text.chars().count() > MAX_CERTIFICATE_TEXT || text.chars().any(char::is_control)
                 {
-                    return Err(FormatError::invalid(
-                        loc(),
+                    return Err(src.err(
+                        &span,
                         format!(
-                            "[certificate] `{ck}` must be one line of at most \
-                             {MAX_CERTIFICATE_TEXT} characters"
+                            "[certificate] `{}` must be one line of at most \
+                             {MAX_CERTIFICATE_TEXT} characters",
+                            echo(&ck)
                         ),
                     ));
                 }
@@ -348,28 +358,35 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
             }
             continue;
         }
-        if !FIGURE_NAMES.contains(&k.as_str()) {
-            return Err(FormatError::invalid(
-                loc(),
+        if !FIGURE_NAMES.contains(&k.get_ref().as_str()) {
+            return Err(src.err(
+                &k.span(),
                 format!(
                     "unknown figure `{}` (expected any of {})",
-                    echo(&k),
+                    echo(k.get_ref()),
                     FIGURE_NAMES.join(", ")
                 ),
             ));
         }
-        let x = match v {
-            toml::Value::Float(f) => f,
-            toml::Value::Integer(i) => i as Real,
-            _ => Real::NAN,
+        let span = v.span();
+        let (x, shown) = match v.into_inner() {
+            toml::Value::Float(f) => (f, echo_num(f)),
+            toml::Value::Integer(i) => (i as Real, i.to_string()),
+            other => (
+                Real::NAN,
+                format!("{} {}", article(other.type_str()), other.type_str()),
+            ),
         };
         if !(x.is_finite() && x > 0.0) {
-            return Err(FormatError::invalid(
-                loc(),
-                format!("`{}` must be a number of mm > 0", echo(&k)),
+            return Err(src.err(
+                &span,
+                format!(
+                    "`{}` must be a number of mm > 0, found {shown}",
+                    echo(k.get_ref())
+                ),
             ));
         }
-        spec.limits.insert(k, x);
+        spec.limits.insert(k.into_inner(), x);
     }
     Ok(spec)
 }
@@ -379,7 +396,7 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
 /// # Errors
 /// As [`parse_spec`], and reading the file.
 pub fn read_spec(path: &Path) -> Result<Spec, FormatError> {
-    let text = std::fs::read_to_string(path).map_err(|e| FormatError::io(path, e))?;
+    let text = crate::error::read_text(path)?;
     parse_spec(path, &text)
 }
 

@@ -354,10 +354,7 @@ pub fn export_urdf(
     machine_at: Location,
 ) -> Result<UrdfExport, UrdfExportError> {
     let doc = parse_document(urdf_path, text)?;
-    let src = Src {
-        path: urdf_path,
-        doc: &doc,
-    };
+    let src = Src::new(urdf_path, &doc);
     let chain = read_chain(&src, base, tip)?;
     let imported = import_name(&chain.robot_name, base, tip);
     let moving: Vec<&str> = chain
@@ -543,10 +540,7 @@ pub fn export_urdf(
 
     // read back and compare
     let doc2 = parse_document(urdf_path, &out)?;
-    let src2 = Src {
-        path: urdf_path,
-        doc: &doc2,
-    };
+    let src2 = Src::new(urdf_path, &doc2);
     let back = read_chain(&src2, base, tip)?;
     // the forward kinematics from the base link: the machine with the nominal base pose
     let nominal_base = chain_geometry(&chain.axis_joints, &chain.tip_mm)

@@ -8,6 +8,7 @@ use armcal::conventions::rad_to_deg;
 use armcal::kinematics::Chain;
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::read_machine;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -519,11 +520,16 @@ fn data_errors_name_file_line_and_column() {
         let v: Vec<&str> = args.iter().map(String::as_str).collect();
         fails(code, &v)
     };
-    // seven angle columns for a 6-joint machine
+    // seven angle columns for a 6-joint machine: at the header's own line, after the
+    // simulator's comment lines (issue 19, class 1)
+    let header_line = text.lines().position(|l| l.starts_with("kind,")).unwrap() + 1;
+    assert!(header_line > 1);
     let e = run(2, identify(&data, ROMER));
     assert!(
-        e.contains(&format!("{}, line 1, column theta7_deg", data.display()))
-            && e.contains("the machine has 6 joints"),
+        e.contains(&format!(
+            "{}, line {header_line}, column theta7_deg",
+            data.display()
+        )) && e.contains("the machine has 6 joints"),
         "{e}"
     );
     // six for a 7-joint one
@@ -607,8 +613,11 @@ fn mukca() -> Option<&'static str> {
     if root().join(D).join("urdf/gen3lite.urdf").is_file() {
         Some(D)
     } else {
-        println!(
-            "NOTICE: {D} is absent beside the repository: the tests on the real Kinova are skipped"
+        // the test harness captures println! and eprintln! of a passing test: write to
+        // the real standard error, so that the skip shows in the normal output
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED (real data absent): {D} is absent beside the repository: the tests on the real Kinova are skipped (the MUKCa recordings live outside this repository: see the README, Real data)"
         );
         None
     }

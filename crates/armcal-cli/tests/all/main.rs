@@ -6,6 +6,7 @@ mod hardening;
 mod identify;
 mod import;
 mod report;
+mod round_two;
 mod standards;
 mod urdf_export;
 mod vocabulary;

@@ -2,6 +2,7 @@
 //! minutes of a cold build). Each module is one former test file.
 
 mod fuzz_regressions;
+mod linear_time;
 mod machines;
 mod urdf;
 mod urdf_export;
