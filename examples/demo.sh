@@ -5,7 +5,9 @@
 # Outputs go to out/demo/ (override with OUT=...).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet -p armcal-cli
+echo "== building armcal (release): a first build on a fresh 2-core machine takes some minutes;"
+echo "   cargo shows each crate as it compiles"
+cargo build --release -p armcal-cli
 armcal=${CARGO_TARGET_DIR:-target}/release/armcal
 out=${OUT:-out/demo}
 mkdir -p "$out"
@@ -69,7 +71,7 @@ step "full identification of a 7-axis arm: simulate nests, a sphere and ball bar
 A7=examples/artefacts/arm7-nests.toml
 "$armcal" simulate-artefacts --truth examples/truth/arm7-errors.toml \
   --artefacts examples/artefacts/arm7-nests-truth.toml --postures 30 --seed 1 \
-  --encoder-noise-arcsec 2 --probing-noise-mm 0.005 --output "$out/arm7-artefacts.csv"
+  --encoder-noise-arcsec 2 --instrument-noise-mm 0.005 --output "$out/arm7-artefacts.csv"
 
 step "identify every parameter, with covariance and a 200-trial Monte Carlo"
 "$armcal" identify --machine machines/arm7-2.5m.toml --data "$out/arm7-artefacts.csv" \
@@ -91,7 +93,7 @@ for suite in iso10360-12 b89.4.22; do
   grep -m 3 '^## Step' "$out/arm7-$suite-procedure.md"
   step "$suite tests on the virtual 7-axis arm, placed as the procedure says: nominal model, then the identified one"
   "$armcal" simulate-test "$suite" --truth examples/truth/arm7-errors.toml --artefacts "$A7" \
-    --machine machines/arm7-2.5m.toml --seed 2 --encoder-noise-arcsec 1 --probing-noise-mm 0.002 --output "$out/arm7-$suite.csv"
+    --machine machines/arm7-2.5m.toml --seed 2 --encoder-noise-arcsec 1 --instrument-noise-mm 0.002 --output "$out/arm7-$suite.csv"
   verdict "$armcal" test "$suite" --machine machines/arm7-2.5m.toml --log "$out/arm7-$suite.csv" \
     --artefacts "$A7" --spec "$out/arm7-spec.toml" --json "$out/arm7-$suite-nominal.json"
   verdict "$armcal" test "$suite" --machine "$out/arm7-identified.toml" --log "$out/arm7-$suite.csv" \

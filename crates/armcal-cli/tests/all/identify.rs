@@ -331,6 +331,18 @@ fn noisy_identification_with_monte_carlo() {
         .filter(|p| p.held)
         .all(|p| p.monte_carlo.is_none()));
     assert!(r.point_std_mm > 0.0 && r.length_500_std_mm > 0.0);
+    // the README quotes these figures (issue 19, stale text: it said 3.5 um for the length
+    // after the code gave 1.86 um): they are the ones this run gives, to its rounding
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let quoted = format!(
+        "a measured point known\n  to {:.1} um and a 500 mm length to {:.1} um",
+        r.point_std_mm * 1e3,
+        r.length_500_std_mm * 1e3
+    );
+    assert!(
+        readme.contains(&quoted),
+        "README.md does not quote this run's figures: `{quoted}`"
+    );
 }
 
 /// Encoder noise in the data and in the noise model (2 arcsec and 5 um, weighted, 50 Monte
