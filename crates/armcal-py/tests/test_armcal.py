@@ -543,8 +543,11 @@ def test_standards_tests_agree_with_the_cli_to_the_bit(cli, tmp_path, suite):
     spec.write_text("".join(f"{k} = {v}\n" for k, v in SPEC.items()))
     out = tmp_path / "figures.json"
     mpath = MACHINES / "arm7-2.5m.toml"
-    run(cli, "test", suite, "--machine", mpath, "--log", log, "--artefacts", art,
-        "--spec", spec, "--json", out)
+    # exit 0: every limited figure passes, 3: one fails, 4: one is not decidable (the
+    # nominal model of an arm with errors fails some): the figures are written in each case
+    p = run(cli, "test", suite, "--machine", mpath, "--log", log, "--artefacts", art,
+            "--spec", spec, "--json", out, ok=False)
+    assert p.returncode in (0, 3, 4), p.stderr
     want = json.loads(out.read_text())
     m = armcal.Machine.from_toml(mpath)
     got = armcal.standards_test(m, log, art, suite, spec=spec)
