@@ -1039,32 +1039,45 @@ impl<'a> Problem<'a> {
         let (r, _) = self.instrument_rotation(&s.inst_w);
         let s_enc = arcsec_to_rad(encoder_arcsec);
         let mut w = Vec::with_capacity(self.layout.sizes.len());
-        for o in self.data {
-            let s2 = probe_mm[kind_index(&o.kind)].powi(2);
-            let (p, j) = chain.joint_jacobian(&o.joints_rad);
-            let jr = match o.kind {
-                ObsKind::Point { .. } if self.has_instrument => r * &j,
-                _ => j,
-            };
-            let cov = Matrix3::identity() * s2 + &jr * jr.transpose() * (s_enc * s_enc);
-            match o.kind {
-                ObsKind::Sphere { target } => {
-                    let u = (Vector3::from(p) - s.centres_mm[target]).normalize();
-                    let var = (u.transpose() * cov * u)[0];
-                    w.push(Whiten::S(1.0 / var.sqrt()));
-                }
-                _ => {
-                    let l = cov
+        if s_enc == 0.0 {
+            // no encoder noise: every row's covariance is its kind's sigma^2 times the identity,
+            // whatever the posture (a sphere row's too, along any direction), so each row is
+            // whitened by 1 / sigma with no Jacobian to evaluate
+            w.extend(
+                self.data
+                    .iter()
+                    .map(|o| Whiten::S(1.0 / probe_mm[kind_index(&o.kind)])),
+            );
+        } else {
+            // each row's covariance through its joint Jacobian, the rows on rayon's threads
+            // (each row's weight is its own: the same bits on any number of threads)
+            let has_instrument = self.has_instrument;
+            let row_weight = |o: &Observation| -> Option<Whiten> {
+                let s2 = probe_mm[kind_index(&o.kind)].powi(2);
+                let (p, j) = chain.joint_jacobian(&o.joints_rad);
+                let jr = match o.kind {
+                    ObsKind::Point { .. } if has_instrument => r * &j,
+                    _ => j,
+                };
+                let cov = Matrix3::identity() * s2 + &jr * jr.transpose() * (s_enc * s_enc);
+                match o.kind {
+                    ObsKind::Sphere { target } => {
+                        let u = (Vector3::from(p) - s.centres_mm[target]).normalize();
+                        let var = (u.transpose() * cov * u)[0];
+                        Some(Whiten::S(1.0 / var.sqrt()))
+                    }
+                    _ => cov
                         .cholesky()
                         .and_then(|c| c.l().try_inverse())
-                        .ok_or_else(|| {
-                            IdentifyError::InvalidOption(
-                                "the noise model gives a singular row covariance".into(),
-                            )
-                        })?;
-                    w.push(Whiten::M(l));
+                        .map(Whiten::M),
                 }
-            }
+            };
+            let rows: Option<Vec<Whiten>> = self.data.par_iter().map(row_weight).collect();
+            w.extend(rows.ok_or_else(|| {
+                IdentifyError::InvalidOption(
+                    "the noise model gives a singular row covariance".into(),
+                )
+            })?);
         }
         for l in &self.artefacts.lengths {
             if !(l.std_mm.is_finite() && l.std_mm > 0.0) {

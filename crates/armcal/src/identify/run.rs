@@ -762,11 +762,13 @@ fn kept_singular_values(r: &DMatrix<Real>, kept: &[usize]) -> Vec<Real> {
 /// The most rounds of the noise estimation (each a solution from the last one).
 const NOISE_ROUNDS: usize = 12;
 /// The solver stops when its next Gauss-Newton step would move the unknowns by less than
-/// this many standard deviations (the residuals' own): a step of 0.03 sigma changes no
-/// figure that is reported (it adds 0.1 % to a variance), and the iterations after it (the
-/// solutions converge linearly at about 1e-3 per step near a small sphere, whose radial
-/// residuals are curved) cost a pass over every row each. See `LmOptions::step_sigma`.
-const STEP_SIGMA: Real = 0.03;
+/// this many standard deviations (the residuals' own; in the posterior's metric, so in no
+/// direction by more): a point that close to the mode differs from it by a twentieth of its
+/// uncertainty, which changes no reported figure beyond its rounding (the combined
+/// uncertainty by 0.13 %), while each step after it (the solutions converge linearly, at
+/// about 1e-3 per step, near a small sphere whose radial residuals are curved) costs a pass
+/// over every row. See `LmOptions::step_sigma`.
+const STEP_SIGMA: Real = 0.05;
 
 /// The solver's options in identification.
 fn lm_options() -> LmOptions {

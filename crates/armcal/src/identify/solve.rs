@@ -1118,6 +1118,88 @@ mod tests {
         );
     }
 
+    /// The statistical stopping rule (`step_sigma`) on a problem whose Gauss-Newton iteration
+    /// converges linearly (an exponential decay fitted to noisy samples: the residuals times
+    /// the model's curvature do not cancel): it stops at most `k` standard deviations from
+    /// the exact minimum in the posterior's metric (what it promises), with fewer
+    /// evaluations; on noise-free samples it asks for round-off, as the numerical tolerances
+    /// do (the residuals are then all error still to remove).
+    #[test]
+    fn the_statistical_stop_is_within_its_sigmas_and_exact_without_noise() {
+        let m = 40;
+        let (amp, rate) = (2.0, 0.7);
+        let t = |i: usize| 4.0 * i as Real / (m - 1) as Real;
+        let samples = |noise: Real| -> Vec<Real> {
+            (0..m)
+                .map(|i| {
+                    amp * (-rate * t(i)).exp() + noise * ((((i * 37) % 11) as Real - 5.0) / 3.0)
+                })
+                .collect()
+        };
+        // the rows whitened by the noise they were made with (as identification whitens
+        // them: the statistical rule applies where cost / dof is about 1)
+        let sigma = 0.15;
+        let solve = |y: &[Real], k: Option<Real>| {
+            let res = |x: &DVector<Real>| {
+                DVector::from_fn(m, |i, _| (x[0] * (-x[1] * t(i)).exp() - y[i]) / sigma)
+            };
+            let jac = |x: &DVector<Real>| {
+                DMatrix::from_fn(m, 2, |i, c| {
+                    let e = (-x[1] * t(i)).exp();
+                    if c == 0 {
+                        e / sigma
+                    } else {
+                        -x[0] * t(i) * e / sigma
+                    }
+                })
+            };
+            let calls = std::cell::Cell::new(0);
+            let opts = LmOptions {
+                step_sigma: k,
+                ..LmOptions::default()
+            };
+            let s = levenberg_marquardt_normal(
+                |x| {
+                    calls.set(calls.get() + 1);
+                    let r = res(x);
+                    Some((r.clone(), NormalEquations::from_dense(&jac(x), &r)))
+                },
+                |x| Some(res(x)),
+                DVector::from_vec(vec![1.0, 0.3]),
+                &opts,
+            )
+            .unwrap();
+            let j = jac(&s.x);
+            (s, calls.get(), j)
+        };
+        let k = 0.05;
+        let noisy = samples(sigma);
+        let (exact, n_exact, j) = solve(&noisy, None);
+        let (quick, n_quick, _) = solve(&noisy, Some(k));
+        assert!(exact.converged && quick.converged);
+        // the distance to the minimum in the posterior's metric, in the residuals' own sigmas
+        let s2 = exact.residuals.norm_squared() / (m - 2) as Real;
+        let d = &quick.x - &exact.x;
+        let sigmas = (d.dot(&(j.transpose() * &j * &d)) / s2).sqrt();
+        assert!(
+            sigmas <= k,
+            "{sigmas} sigma from the minimum (the rule: {k})"
+        );
+        assert!(
+            n_quick < n_exact,
+            "{n_quick} evaluations against {n_exact}: {} / {}",
+            quick.reason,
+            exact.reason
+        );
+        // noise-free: the rule does not apply, the minimum is found to round-off
+        let (a, _, _) = solve(&samples(0.0), Some(k));
+        assert!(
+            (a.x[0] - amp).abs() < 1e-12 && (a.x[1] - rate).abs() < 1e-12,
+            "{}",
+            a.x
+        );
+    }
+
     /// The normal-matrix factor equals the QR factor up to signs of its rows, and gives a zero
     /// row for a dependent column.
     #[test]
