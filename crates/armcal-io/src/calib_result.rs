@@ -115,7 +115,7 @@ impl CalibrationResult {
         m: &Machine,
         any_machine: bool,
     ) -> Result<(), FormatError> {
-        let at = |key: &str| Location::file(path).at_column(key);
+        let at = |key: &str| crate::error::json_key_location(path, key);
         if !METHODS.contains(&self.method.as_str()) {
             return Err(FormatError::invalid(
                 at("method"),

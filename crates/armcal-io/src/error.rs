@@ -2,7 +2,7 @@
 //! can, which line and column.
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// Where in a file something went wrong. Lines are 1-based (the header of a CSV file is
@@ -82,6 +82,37 @@ pub fn escape(s: &str) -> String {
 /// A path for a message: [`escape`]d (a file name may hold any character but `/`).
 pub fn escape_path(p: &std::path::Path) -> String {
     escape(&p.to_string_lossy())
+}
+
+/// Where key `key` of a JSON file is: its line (the first `"key":` in the text, at any
+/// depth) and the key as the column, as a CSV error names its column. For checks made after
+/// a JSON file is parsed (a result's method, machine, covariance): the file is read again,
+/// only then. Without the file or the key: the file and the key alone.
+///
+/// ```
+/// use armcal_io::error::json_key_location;
+/// let dir = tempfile::tempdir().unwrap();
+/// let p = dir.path().join("r.json");
+/// std::fs::write(&p, "{\n  \"name\": \"machine\",\n  \"machine\": \"x\"\n}\n").unwrap();
+/// assert!(json_key_location(&p, "machine").to_string().ends_with("r.json, line 3, column machine"));
+/// ```
+pub fn json_key_location(path: &Path, key: &str) -> Location {
+    let at = Location::file(path);
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return at.at_column(key);
+    };
+    let quoted = format!("\"{key}\"");
+    let mut from = 0;
+    while let Some(k) = text[from..].find(&quoted) {
+        let start = from + k;
+        let after = &text[start + quoted.len()..];
+        if after.trim_start().starts_with(':') {
+            let (line, _) = LineIndex::new(&text).line_col(&text, start);
+            return at.at_line(line).at_column(key);
+        }
+        from = start + quoted.len();
+    }
+    at.at_column(key)
 }
 
 /// A number as a message echoes it: its shortest round-trip form when that is short (at most

@@ -708,10 +708,11 @@ impl IdentResult {
         let Some(c) = &self.covariance else {
             return Ok(None);
         };
-        let loc = || Location::file(path);
+        let loc = || crate::error::json_key_location(path, "covariance");
+        let dof_at = || crate::error::json_key_location(path, "dof");
         if self.dof != dof {
             return Err(FormatError::invalid(
-                loc(),
+                dof_at(),
                 format!(
                     "the result is of a {}-joint machine, the machine judged has {dof} joints",
                     self.dof
@@ -759,7 +760,7 @@ impl IdentResult {
     /// # Errors
     /// [`FormatError::Invalid`] (exit code 2) naming the rule and the entry.
     pub fn check_covariance(&self, path: &Path) -> Result<(), FormatError> {
-        self.check_covariance_at(&Location::file(path))
+        self.check_covariance_at(&crate::error::json_key_location(path, "covariance"))
     }
 
     fn check_covariance_at(&self, loc: &Location) -> Result<(), FormatError> {

@@ -1166,11 +1166,22 @@ fn verify_checks_the_calibrations_machine_method_and_errors() {
     let a = args(&other);
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
     let err = fails(2, &a);
+    // the key's line in the file, found as the error must find it (issue 19, class 1: a key
+    // checked after the JSON is parsed is named with its line too)
+    let line_of = |p: &Path, key: &str| {
+        fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .position(|l| l.trim_start().starts_with(&format!("\"{key}\":")))
+            .unwrap()
+            + 1
+    };
     assert!(
-        err.contains(
-            "edited.json, column machine: the calibration was made for machine \
-                      `demo 2.5 m-class arm`, not `ROMER Infinite 2.0 (paper geometry)`"
-        ) && err.contains("--force"),
+        err.contains(&format!(
+            "edited.json, line {}, column machine: the calibration was made for machine \
+             `demo 2.5 m-class arm`, not `ROMER Infinite 2.0 (paper geometry)`",
+            line_of(&other, "machine")
+        )) && err.contains("--force"),
         "{err}"
     );
     let mut forced = a.clone();
@@ -1181,7 +1192,10 @@ fn verify_checks_the_calibrations_machine_method_and_errors() {
     let a = args(&magic);
     let err = fails(2, &a.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(
-        err.contains("column method: unknown method `magic`"),
+        err.contains(&format!(
+            "line {}, column method: unknown method `magic`",
+            line_of(&magic, "method")
+        )),
         "{err}"
     );
 
@@ -1191,7 +1205,10 @@ fn verify_checks_the_calibrations_machine_method_and_errors() {
     let a = args(&huge);
     let err = fails(2, &a.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(
-        err.contains("column delta_alpha_rad: da1 = 1.0 rad is beyond the plausible"),
+        err.contains(&format!(
+            "line {}, column delta_alpha_rad: da1 = 1.0 rad is beyond the plausible",
+            line_of(&huge, "delta_alpha_rad")
+        )),
         "{err}"
     );
 
