@@ -107,6 +107,7 @@ class FitResult:
     std_diameter_mm: Optional[float]
     std_offset_mm: Union[None, float, F64Array]
     std_tilt_rad: Optional[F64Array]
+    std_tilt_deg: Optional[F64Array]
     def as_dict(self) -> dict[str, Any]: ...
 
 def fit_sphere(points: ArrayLike) -> FitResult:
@@ -116,10 +117,10 @@ def fit_sphere(points: ArrayLike) -> FitResult:
     column."""
 
 def fit_plane(points: ArrayLike) -> FitResult:
-    """Plane: point_mm, normal, std_offset_mm (float), std_tilt_rad (2)."""
+    """Plane: point_mm, normal, std_offset_mm (float), std_tilt_rad (2), std_tilt_deg (2)."""
 
 def fit_line(points: ArrayLike) -> FitResult:
-    """Line: point_mm, direction, std_offset_mm (2), std_tilt_rad (2)."""
+    """Line: point_mm, direction, std_offset_mm (2), std_tilt_rad (2), std_tilt_deg (2)."""
 
 def fit_circle(points: ArrayLike) -> FitResult:
     """Circle (plane first, then the circle in it): centre_mm, normal, diameter_mm,

@@ -629,7 +629,7 @@ fn fit_sphere(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<PyFit> {
 }
 
 /// Least-squares plane through `points` ((n, 3) array, mm): point_mm, normal,
-/// std_offset_mm, std_tilt_rad, rms_mm, form_mm, residuals_mm.
+/// std_offset_mm, std_tilt_rad (and std_tilt_deg), rms_mm, form_mm, residuals_mm.
 #[pyfunction]
 fn fit_plane(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<PyFit> {
     let p = points_of(points)?;
@@ -641,13 +641,17 @@ fn fit_plane(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<PyFit> {
             ("normal", FieldValue::V3(f.normal)),
             ("std_offset_mm", FieldValue::OptF(f.std_offset_mm)),
             ("std_tilt_rad", FieldValue::OptV2(f.std_tilt_rad)),
+            (
+                "std_tilt_deg",
+                FieldValue::OptV2(f.std_tilt_rad.map(|t| t.map(f64::to_degrees))),
+            ),
         ],
         stats: f.stats,
     })
 }
 
 /// Least-squares line through `points` ((n, 3) array, mm): point_mm, direction,
-/// std_offset_mm, std_tilt_rad, rms_mm, form_mm, residuals_mm (distances).
+/// std_offset_mm, std_tilt_rad (and std_tilt_deg), rms_mm, form_mm, residuals_mm (distances).
 #[pyfunction]
 fn fit_line(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<PyFit> {
     let p = points_of(points)?;
@@ -659,6 +663,10 @@ fn fit_line(py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<PyFit> {
             ("direction", FieldValue::V3(f.direction)),
             ("std_offset_mm", FieldValue::OptV2(f.std_offset_mm)),
             ("std_tilt_rad", FieldValue::OptV2(f.std_tilt_rad)),
+            (
+                "std_tilt_deg",
+                FieldValue::OptV2(f.std_tilt_rad.map(|t| t.map(f64::to_degrees))),
+            ),
         ],
         stats: f.stats,
     })

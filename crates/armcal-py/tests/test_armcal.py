@@ -170,6 +170,17 @@ def test_circle_plane_line_fits_reproduce_nist():
     ln = armcal.fit_line(read_ds(NIST / "Line3d" / "lin8.ds"))
     want = read_fit(NIST / "Line3d" / "lin8.fit")
     assert abs(abs(np.dot(ln.direction, want[3:6])) - 1) < 1e-12
+    # the tilts' uncertainty in degrees too, as every interface speaks degrees (issue 19)
+    for f in (p, ln):
+        assert np.allclose(f.std_tilt_deg, np.degrees(f.std_tilt_rad), rtol=1e-15, atol=0)
+
+
+def test_plane_fit_json_keys_agree_with_the_cli(cli):
+    cli_json = json.loads(run(cli, "fit", "plane", "--points", NIST / "Plane" / "pla26.ds",
+                              "--json").stdout)
+    p = armcal.fit_plane(read_ds(NIST / "Plane" / "pla26.ds"))
+    assert cli_json["std_tilt_deg"] == list(p.std_tilt_deg)
+    assert cli_json["std_tilt_rad"] == list(p.std_tilt_rad)
 
 
 # --- errors ---------------------------------------------------------------------------------

@@ -104,6 +104,7 @@ pub fn run(a: FitArgs, t: &mut Term) -> anyhow::Result<()> {
                     "normal": p.normal,
                     "std_offset_mm": opt(p.std_offset_mm),
                     "std_tilt_rad": p.std_tilt_rad,
+                    "std_tilt_deg": p.std_tilt_rad.map(|t| t.map(f64::to_degrees)),
                     "rms_mm": p.stats.rms_mm,
                     "form_mm": p.stats.form_mm,
                     "n_points": p.stats.n_points,
@@ -119,7 +120,11 @@ pub fn run(a: FitArgs, t: &mut Term) -> anyhow::Result<()> {
                         "normal".into(),
                         v3(&p.normal, 9),
                         p.std_tilt_rad.map_or("-".into(), |t| {
-                            format!("tilt [{}, {}] rad", e(t[0], 2), e(t[1], 2))
+                            format!(
+                                "tilt [{}, {}] deg",
+                                e(t[0].to_degrees(), 2),
+                                e(t[1].to_degrees(), 2)
+                            )
                         }),
                     ),
                     ("rms_mm".into(), e(p.stats.rms_mm, 3), String::new()),
@@ -170,6 +175,7 @@ pub fn run(a: FitArgs, t: &mut Term) -> anyhow::Result<()> {
                     "direction": l.direction,
                     "std_offset_mm": l.std_offset_mm,
                     "std_tilt_rad": l.std_tilt_rad,
+                    "std_tilt_deg": l.std_tilt_rad.map(|t| t.map(f64::to_degrees)),
                     "rms_mm": l.stats.rms_mm,
                     "form_mm": l.stats.form_mm,
                     "n_points": l.stats.n_points,
@@ -186,7 +192,11 @@ pub fn run(a: FitArgs, t: &mut Term) -> anyhow::Result<()> {
                         "direction".into(),
                         v3(&l.direction, 9),
                         l.std_tilt_rad.map_or("-".into(), |t| {
-                            format!("tilt [{}, {}] rad", e(t[0], 2), e(t[1], 2))
+                            format!(
+                                "tilt [{}, {}] deg",
+                                e(t[0].to_degrees(), 2),
+                                e(t[1].to_degrees(), 2)
+                            )
                         }),
                     ),
                     ("rms_mm".into(), e(l.stats.rms_mm, 3), String::new()),
