@@ -78,10 +78,10 @@ step "identify every parameter, with covariance and a 200-trial Monte Carlo"
   --artefacts "$A7" --instrument-noise-mm 0.005 --encoder-noise-arcsec 2 --monte-carlo 200 \
   --output "$out/arm7-identify.json" --write-machine "$out/arm7-identified.toml"
 
-printf 'p_size_mm = 0.02\np_form_mm = 0.03\nl_dia_mm = 0.03\ne_uni_mm = 0.05\nspat_max_mm = 0.03\nspat_2sigma_mm = 0.04\nspat_per_coordinate_mm = 0.03\nspat_2sigma_per_coordinate_mm = 0.03\neffective_diameter_mm = 0.02\nvolumetric_max_mm = 0.05\nvolumetric_2sigma_mm = 0.05\n' \
+printf 'p_size_mm = 0.02\np_form_mm = 0.04\nl_dia_mm = 0.03\ne_uni_mm = 0.05\nspat_max_mm = 0.03\nspat_2sigma_mm = 0.04\nspat_per_coordinate_mm = 0.03\nspat_2sigma_per_coordinate_mm = 0.03\neffective_diameter_mm = 0.02\nvolumetric_max_mm = 0.05\nvolumetric_2sigma_mm = 0.05\n' \
   > "$out/arm7-spec.toml"
 # the certificate's fields (a demonstration: simulated data, said on the report)
-printf '\n[certificate]\nlaboratory = "armcal demonstration lab"\ncertificate_number = "DEMO-0001"\ncustomer = "(demonstration)"\narm_model = "7-axis arm CMM, 2.5 m class (virtual)"\narm_serial = "SIM-7"\nprobe = "6 mm ball, 150 mm"\noperator = "examples/demo.sh"\ndate = "(simulated)"\nplace = "virtual"\ntemperature_c = "20.0 (simulated)"\nartefacts = "sphere_25 (25 mm), bars 600 mm and 500 mm, u = 1 um (simulated)"\napproved_by = "(not approved: demonstration)"\nsimulated = true\n' \
+printf '\n[certificate]\nlaboratory = "armcal demonstration lab"\ncertificate_number = "DEMO-0001"\ncustomer = "(demonstration)"\narm_model = "7-axis arm CMM, 2.5 m class (virtual)"\narm_serial = "SIM-7"\nprobe = "6 mm ball, 150 mm"\noperator = "examples/demo.sh"\ndate = "(simulated)"\nplace = "virtual"\ntemperature_c = "20.0 (simulated)"\nartefacts = "sphere_25 (25 mm), bars 600 mm and 500 mm, u = 1 um (simulated)"\napproved_by = "(not approved: demonstration)"\nsimulated = true\n\n[uncertainty]\nprobing_mm = 0.002\nencoder_arcsec = 1\n' \
   >> "$out/arm7-spec.toml"
 # armcal test exits 3 when a figure fails its limit, 4 when one is not decidable: expected here
 # for the nominal model

@@ -2,8 +2,9 @@
 //! plots (the `plotters` crate's SVG backend), no scripts, no network. The document is
 //! well-formed XML (XHTML), so tests can parse it.
 //!
-//! Sections: what was calibrated and from which data; the parameters (nominal, identified,
-//! change, uncertainty) with plots of the changes and their 2-sigma bars; what the data cannot
+//! Sections: what was calibrated and from which data; the parameters grouped (links, probe,
+//! base; the targets' fitted positions apart) with plots of the changes, named on the axis,
+//! and their 2-sigma bars, small changes in um or arcsec; what the data cannot
 //! see, in words; the singular values on a log scale; residuals per target (table and bars),
 //! every row's residual in order with the worst marked, and the worst rows by file and line;
 //! the standards' figures of every `armcal test` JSON given, side by side, with the spec's
@@ -260,7 +261,19 @@ pub fn implausible_in_result(r: &IdentResult) -> Option<String> {
     None
 }
 
-/// Changes with +-2 sigma bars, one point per parameter.
+/// A group's changes shown in a unit that suits their size: lengths in um below 1 mm,
+/// angles in arcsec below 0.1 deg (`(unit, factor from mm or deg)`).
+fn change_unit(is_angle: bool, largest: f64) -> (&'static str, f64) {
+    match (is_angle, largest) {
+        (false, l) if l < 1.0 => ("um", 1e3),
+        (false, _) => ("mm", 1.0),
+        (true, l) if l < 0.1 => ("arcsec", 3600.0),
+        (true, _) => ("deg", 1.0),
+    }
+}
+
+/// Changes with +-2 sigma bars, one row per parameter named on the axis; `items` are
+/// `(name, change, std)` already in `unit`.
 fn changes_svg(
     title: &str,
     unit: &str,
@@ -274,38 +287,61 @@ fn changes_svg(
             .map(|(_, c, sd)| c.abs() + 2.0 * sd.unwrap_or(0.0))
             .fold(0.0, f64::max)
             .max(1e-12)
-            * 1.1;
+            * 1.15;
         let lim = bounded_axis(lim);
-        let root = SVGBackend::with_string(&mut s, (1000, 320)).into_drawing_area();
+        let height = (90 + 24 * n as u32).max(170);
+        let root = SVGBackend::with_string(&mut s, (1000, height)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
+        let names: Vec<String> = items.iter().map(|i| i.0.clone()).collect();
         let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(70)
-            .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), -lim..lim)
+            .caption(title, ("sans-serif", 17))
+            .margin(12)
+            .margin_right(30)
+            .x_label_area_size(45)
+            .y_label_area_size(190)
+            .build_cartesian_2d(-lim..lim, (0..n).into_segmented())
             .map_err(plot_err)?;
         chart
             .configure_mesh()
-            .y_desc(format!("change, {unit}"))
-            .x_desc("parameter (index in the table below)")
-            .x_labels(n.min(25))
-            .x_label_formatter(&|x| format!("{}", x.round() as i64))
+            .x_desc(format!("identified - nominal, {unit}"))
+            .x_label_formatter(&|v| tick(*v))
+            .y_labels(n)
+            .y_label_formatter(&|v| match v {
+                SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
+                _ => String::new(),
+            })
+            .label_style(("sans-serif", 13))
             .draw()
             .map_err(plot_err)?;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, SegmentValue::Exact(0)), (0.0, SegmentValue::Last)],
+                BLACK.stroke_width(1),
+            )))
+            .map_err(plot_err)?;
         for (i, (_, c, sd)) in items.iter().enumerate() {
-            let x = i as f64;
+            let y = || SegmentValue::CenterOf(i);
+            chart
+                .draw_series(std::iter::once(Circle::new((*c, y()), 5, RED.filled())))
+                .map_err(plot_err)?;
             if let Some(sd) = sd {
+                let (lo, hi) = (c - 2.0 * sd, c + 2.0 * sd);
                 chart
                     .draw_series(std::iter::once(PathElement::new(
-                        vec![(x, c - 2.0 * sd), (x, c + 2.0 * sd)],
-                        BLUE.stroke_width(2),
+                        vec![(lo, y()), (hi, y())],
+                        BLUE.stroke_width(3),
                     )))
                     .map_err(plot_err)?;
+                // whiskers at both ends, so a bar shorter than the dot still shows
+                for x in [lo, hi] {
+                    chart
+                        .draw_series(std::iter::once(
+                            EmptyElement::at((x, y()))
+                                + PathElement::new(vec![(0, -8), (0, 8)], BLUE.stroke_width(3)),
+                        ))
+                        .map_err(plot_err)?;
+                }
             }
-            chart
-                .draw_series(std::iter::once(Circle::new((x, *c), 4, RED.filled())))
-                .map_err(plot_err)?;
         }
         root.present().map_err(plot_err)?;
     }
@@ -386,14 +422,17 @@ fn coverage_svg(joint: usize, range_deg: (f64, f64), angles_deg: &[f64]) -> Resu
                 ("sans-serif", 15),
             )
             .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(40)
+            .margin_right(22)
+            .x_label_area_size(40)
+            .y_label_area_size(52)
             .build_cartesian_2d(lo..hi, 0.0..top as f64 * 1.1)
             .map_err(plot_err)?;
         chart
             .configure_mesh()
             .x_desc("angle, deg")
             .y_desc("rows")
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(plot_err)?;
         chart
@@ -494,7 +533,7 @@ fn tick(v: f64) -> String {
     } else if a >= 0.01 {
         format!("{v:.3}")
     } else {
-        format!("{v:.1e}")
+        format!("{v:.5}")
     }
 }
 
@@ -542,7 +581,7 @@ fn bars_svg(
                     String::new()
                 }
             })
-            .y_label_formatter(&|v| format!("{v:.2e}"))
+            .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(plot_err)?;
         let w = 0.8 / k as f64;
@@ -681,14 +720,163 @@ fn strip_xml_decl(svg: &str) -> &str {
     }
 }
 
-fn num(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if v.abs() >= 1e-3 && v.abs() < 1e4 {
-        format!("{v:.6}")
+/// The report's parameter groups, in order: `(key, title)`.
+const PARAM_GROUPS: [(&str, &str); 4] = [
+    ("machine", "The arm's links"),
+    ("probe", "The probe"),
+    ("base", "The base (the arm's mounting)"),
+    (
+        "targets",
+        "Targets and the instrument's frame (fitted positions)",
+    ),
+];
+
+/// Which of [`PARAM_GROUPS`] a parameter belongs to.
+fn param_group(p: &crate::ident_result::ParamJson) -> &'static str {
+    if p.group == "target" || p.group == "instrument" {
+        "targets"
+    } else if p.name.starts_with("tip_") {
+        "probe"
+    } else if p.name.starts_with("base_") {
+        "base"
     } else {
-        format!("{v:.4e}")
+        "machine"
     }
+}
+
+/// A change or a standard uncertainty with its unit: `+12.3 um`, `4.1 arcsec`.
+fn with_unit(v: f64, unit: &str, signed: bool) -> String {
+    let t = fixed(v);
+    if signed && v > 0.0 {
+        format!("+{t} {unit}")
+    } else {
+        format!("{t} {unit}")
+    }
+}
+
+/// Fixed notation with 4 significant digits (at most 6 decimals): one format for every
+/// number of the report's tables.
+fn fixed(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = 3 - v.abs().log10().floor() as i32;
+    format!("{v:.*}", digits.clamp(0, 6) as usize)
+}
+
+/// The parameters section: per group plots of the changes (lengths and angles apart) and a
+/// table; the targets as fitted positions.
+fn params_section(params: &[crate::ident_result::ParamJson]) -> Result<String, String> {
+    let mut h = String::new();
+    for (key, title) in PARAM_GROUPS {
+        let members: Vec<&crate::ident_result::ParamJson> =
+            params.iter().filter(|p| param_group(p) == key).collect();
+        if members.is_empty() {
+            continue;
+        }
+        h.push_str(&format!("<h3 id=\"params-{key}\">{}</h3>", esc(title)));
+        if key == "targets" {
+            h.push_str(
+                "<table id=\"params-targets\"><tr><th>coordinate</th><th>fitted</th>\
+                 <th>std</th></tr>",
+            );
+            for p in &members {
+                let (val, sd) = match p.value_deg {
+                    Some(v) => (
+                        with_unit(v, "deg", false),
+                        p.std_deg.map_or_else(
+                            || "held".into(),
+                            |s| with_unit(s * 3600.0, "arcsec", false),
+                        ),
+                    ),
+                    None => (
+                        with_unit(p.value, "mm", false),
+                        p.std
+                            .map_or_else(|| "held".into(), |s| with_unit(s * 1e3, "um", false)),
+                    ),
+                };
+                h.push_str(&format!(
+                    "<tr{}><td>{}</td><td>{val}</td><td>{sd}</td></tr>",
+                    if p.held { " class=\"held\"" } else { "" },
+                    esc(&display_name(&p.name, p.value_deg.is_some()))
+                ));
+            }
+            h.push_str("</table>");
+            continue;
+        }
+        for is_angle in [false, true] {
+            let free: Vec<&&crate::ident_result::ParamJson> = members
+                .iter()
+                .filter(|p| !p.held && p.change_deg.is_some() == is_angle)
+                .collect();
+            if free.is_empty() {
+                continue;
+            }
+            let raw: Vec<(String, f64, Option<f64>)> = free
+                .iter()
+                .map(|p| {
+                    let name = p
+                        .name
+                        .strip_suffix("_rad")
+                        .or_else(|| p.name.strip_suffix("_mm"))
+                        .unwrap_or(&p.name)
+                        .to_string();
+                    if is_angle {
+                        (name, p.change_deg.unwrap_or(0.0), p.std_deg)
+                    } else {
+                        (name, p.change, p.std)
+                    }
+                })
+                .collect();
+            let largest = raw
+                .iter()
+                .map(|(_, c, sd)| c.abs() + 2.0 * sd.unwrap_or(0.0))
+                .fold(0.0, f64::max);
+            let (unit, k) = change_unit(is_angle, largest);
+            let items: Vec<(String, f64, Option<f64>)> = raw
+                .into_iter()
+                .map(|(n, c, sd)| (n, c * k, sd.map(|s| s * k)))
+                .collect();
+            h.push_str(strip_xml_decl(&changes_svg(
+                &format!(
+                    "{}: {} (bars: +-2 standard uncertainties)",
+                    title.to_lowercase(),
+                    if is_angle { "angles" } else { "lengths" }
+                ),
+                unit,
+                &items,
+            )?));
+        }
+        h.push_str(&format!(
+            "<table id=\"params-{key}-table\" class=\"params\"><tr><th>parameter</th>\
+             <th>nominal</th><th>identified</th><th>change</th><th>std</th></tr>"
+        ));
+        for p in &members {
+            let (nom, val, ch, sd) = match p.change_deg {
+                Some(c) => (
+                    with_unit(p.nominal_deg.unwrap_or(0.0), "deg", false),
+                    with_unit(p.value_deg.unwrap_or(0.0), "deg", false),
+                    with_unit(c * 3600.0, "arcsec", true),
+                    p.std_deg
+                        .map_or_else(|| "held".into(), |s| with_unit(s * 3600.0, "arcsec", false)),
+                ),
+                None => (
+                    with_unit(p.nominal, "mm", false),
+                    with_unit(p.value, "mm", false),
+                    with_unit(p.change * 1e3, "um", true),
+                    p.std
+                        .map_or_else(|| "held".into(), |s| with_unit(s * 1e3, "um", false)),
+                ),
+            };
+            h.push_str(&format!(
+                "<tr{}><td>{}</td><td>{nom}</td><td>{val}</td><td>{ch}</td><td>{sd}</td></tr>",
+                if p.held { " class=\"held\"" } else { "" },
+                esc(&display_name(&p.name, p.change_deg.is_some())),
+            ));
+        }
+        h.push_str("</table>");
+    }
+    Ok(h)
 }
 
 /// The report as XHTML text.
@@ -760,83 +948,21 @@ pub fn render_report(
     }
     h.push_str("</table>");
     h.push_str(&format!(
-        "<p>Residual RMS {} mm; condition number {}; solver: {} iterations, {}.</p>",
-        num(r.residual_rms_mm),
-        num(r.condition_number),
+        "<p>Residual RMS {} um; condition number {}; solver: {} iterations, {}.</p>",
+        fixed(r.residual_rms_mm * 1e3),
+        fixed(r.condition_number),
         r.solver.iterations,
         esc(&r.solver.reason)
     ));
-    // parameters
-    h.push_str("<h2>Parameters</h2>");
-    let free: Vec<&crate::ident_result::ParamJson> = r.params.iter().filter(|p| !p.held).collect();
-    let lengths: Vec<(String, f64, Option<f64>)> = free
-        .iter()
-        .filter(|p| p.change_deg.is_none())
-        .map(|p| (p.name.clone(), p.change, p.std))
-        .collect();
-    let angles: Vec<(String, f64, Option<f64>)> = free
-        .iter()
-        .filter_map(|p| p.change_deg.map(|c| (p.name.clone(), c, p.std_deg)))
-        .collect();
-    h.push_str(strip_xml_decl(&changes_svg(
-        "identified - nominal, lengths (bars: +-2 standard uncertainties)",
-        "mm",
-        &lengths,
-    )?));
-    h.push_str(strip_xml_decl(&changes_svg(
-        "identified - nominal, angles (bars: +-2 standard uncertainties)",
-        "deg",
-        &angles,
-    )?));
+    // parameters, grouped: the arm's links, the probe, the base; targets apart
     h.push_str(
-        "<table id=\"params\"><tr><th>#</th><th>parameter</th><th>unit</th><th>nominal</th>\
-                <th>identified</th><th>change</th><th>std</th></tr>",
+        "<h2>Parameters</h2><p>The arm's own parameters by group, each change (identified - \
+         nominal) with its +-2 standard uncertainty bar; small changes in um or arcsec. The \
+         targets' and the instrument's positions follow apart: their start values are guesses, \
+         so a change from them says nothing about the arm.</p>",
     );
-    let (mut il, mut ia) = (0, 0);
-    for p in &r.params {
-        let (idx, unit, nom, val, ch, sd) = match p.change_deg {
-            Some(c) => (
-                if p.held {
-                    String::new()
-                } else {
-                    ia += 1;
-                    format!("a{}", ia - 1)
-                },
-                "deg".to_string(),
-                p.nominal_deg.unwrap_or(0.0),
-                p.value_deg.unwrap_or(0.0),
-                c,
-                p.std_deg,
-            ),
-            None => (
-                if p.held {
-                    String::new()
-                } else {
-                    il += 1;
-                    format!("l{}", il - 1)
-                },
-                p.unit.clone(),
-                p.nominal,
-                p.value,
-                p.change,
-                p.std,
-            ),
-        };
-        h.push_str(&format!(
-            "<tr{}><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            if p.held { " class=\"held\"" } else { "" },
-            idx,
-            esc(&display_name(&p.name, p.change_deg.is_some())),
-            esc(&unit),
-            num(nom),
-            num(val),
-            num(ch),
-            sd.map_or_else(|| "held".to_string(), num)
-        ));
-    }
-    h.push_str(
-        "</table><p>Index lN is the N-th point of the lengths plot, aN of the angles plot.</p>",
-    );
+    h.push_str(&params_section(&r.params)?);
+
     h.push_str("<h2>What the data cannot see</h2><ul>");
     for u in &r.unidentifiable {
         h.push_str(&format!("<li>{}</li>", esc(u)));
@@ -847,14 +973,14 @@ pub fn render_report(
     h.push_str("</ul>");
     h.push_str(strip_xml_decl(&singular_svg(&r.singular_values)?));
     // residuals
-    h.push_str("<h2>Residuals</h2><table id=\"residuals\"><tr><th>target</th><th>rows</th><th>rms_mm</th><th>max_mm</th></tr>");
+    h.push_str("<h2>Residuals</h2><table id=\"residuals\"><tr><th>target</th><th>rows</th><th>rms, um</th><th>max, um</th></tr>");
     for g in r.residuals_by_kind.iter().chain(&r.residuals_by_target) {
         h.push_str(&format!(
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             esc(&g.name),
             g.rows,
-            num(g.rms_mm),
-            num(g.max_mm)
+            fixed(g.rms_mm * 1e3),
+            fixed(g.max_mm * 1e3)
         ));
     }
     h.push_str("</table>");
@@ -864,12 +990,20 @@ pub fn render_report(
             .iter()
             .map(|g| g.name.clone())
             .collect();
-        let rms: Vec<f64> = r.residuals_by_target.iter().map(|g| g.rms_mm).collect();
-        let max: Vec<f64> = r.residuals_by_target.iter().map(|g| g.max_mm).collect();
+        let rms: Vec<f64> = r
+            .residuals_by_target
+            .iter()
+            .map(|g| g.rms_mm * 1e3)
+            .collect();
+        let max: Vec<f64> = r
+            .residuals_by_target
+            .iter()
+            .map(|g| g.max_mm * 1e3)
+            .collect();
         h.push_str("<div id=\"target-residuals\">");
         h.push_str(strip_xml_decl(&bars_svg(
             &format!("residuals per target ({})", series_key(&["RMS", "max"])),
-            "residual, mm",
+            "residual, um",
             &labels,
             &[("RMS", rms), ("max", max)],
             &[],
@@ -881,7 +1015,7 @@ pub fn render_report(
         h.push_str(strip_xml_decl(&rows_svg(&r.row_residuals_mm)?));
         h.push_str("</div>");
     }
-    h.push_str("<p>The worst rows:</p><table id=\"worst\"><tr><th>file, line</th><th>kind</th><th>target</th><th>residual_mm</th></tr>");
+    h.push_str("<p>The worst rows:</p><table id=\"worst\"><tr><th>file, line</th><th>kind</th><th>target</th><th>residual, um</th></tr>");
     for w in &r.worst_rows {
         h.push_str(&format!(
             "<tr><td>{}, line {}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -889,7 +1023,7 @@ pub fn render_report(
             w.line,
             esc(&w.kind),
             esc(&w.target),
-            num(w.residual_mm)
+            fixed(w.residual_mm * 1e3)
         ));
     }
     h.push_str("</table>");

@@ -18,6 +18,11 @@
 //! for the report ([`CERTIFICATE_FIELDS`]). Each figure is decided by ISO 14253-1's default
 //! rule with its expanded uncertainty ([`armcal::standards::uncertainty`]): pass, fail or not
 //! decidable.
+//!
+//! An optional `[uncertainty]` table states the arm's noise for logs that cannot measure it
+//! (no repeated seatings in one posture): `probing_mm` (one ball centre, one standard
+//! deviation per axis) and `encoder_arcsec` (per joint), both 0 when absent
+//! ([`UNCERTAINTY_FIELDS`]).
 
 use crate::artefacts::ArtefactsFile;
 use crate::error::{echo, echo_num, escape_path, FormatError, Location};
@@ -28,7 +33,8 @@ use armcal::conventions::{deg_to_rad, rad_to_deg, Real};
 use armcal::identify::Artefacts;
 use armcal::machine::Machine;
 use armcal::standards::uncertainty::{
-    decide, uncertainties, Decision, FigureUncertainty, COVERAGE_K, DECISION_RULE,
+    decide, noise_summary, uncertainties, Decision, FigureUncertainty, StatedNoise, COVERAGE_K,
+    DECISION_RULE,
 };
 use armcal::standards::{
     evaluate, Figures, StandardsError, Suite, TestKind, TestRow, FIGURE_NAMES,
@@ -268,6 +274,9 @@ pub const CERTIFICATE_FIELDS: [&str; 13] = [
     "simulated",
 ];
 
+/// The keys a spec's `[uncertainty]` table may hold: the arm's stated noise.
+pub const UNCERTAINTY_FIELDS: [&str; 2] = ["probing_mm", "encoder_arcsec"];
+
 /// Longest text of a certificate field, characters.
 pub const MAX_CERTIFICATE_TEXT: usize = 200;
 
@@ -278,6 +287,8 @@ pub struct Spec {
     pub limits: BTreeMap<String, Real>,
     /// The `[certificate]` table's fields, by key (as text).
     pub certificate: BTreeMap<String, String>,
+    /// The `[uncertainty]` table: the arm's stated noise (`None`: no table).
+    pub noise: Option<StatedNoise>,
 }
 
 impl Spec {
@@ -316,6 +327,42 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
         })?;
     let mut spec = Spec::default();
     for (k, v) in table {
+        if k.get_ref() == "uncertainty" {
+            let span = v.span();
+            let toml::Value::Table(c) = v.into_inner() else {
+                return Err(src.err(&span, "`uncertainty` must be a table ([uncertainty])"));
+            };
+            let mut n = StatedNoise::default();
+            for (ck, cv) in c {
+                let x = match cv {
+                    toml::Value::Float(f) => f,
+                    toml::Value::Integer(i) => i as Real,
+                    _ => Real::NAN,
+                };
+                let checked = match ck.as_str() {
+                    "probing_mm" => crate::limits::check_instrument_noise_mm(x),
+                    "encoder_arcsec" => crate::limits::check_encoder_noise_arcsec(x),
+                    _ => {
+                        return Err(src.err(
+                            &span,
+                            format!(
+                                "unknown [uncertainty] field `{}` (expected any of {})",
+                                echo(&ck),
+                                UNCERTAINTY_FIELDS.join(", ")
+                            ),
+                        ))
+                    }
+                }
+                .map_err(|m| src.err(&span, format!("[uncertainty] `{ck}`: {m}")))?;
+                if ck == "probing_mm" {
+                    n.probing_mm = checked;
+                } else {
+                    n.encoder_arcsec = checked;
+                }
+            }
+            spec.noise = Some(n);
+            continue;
+        }
         if k.get_ref() == "certificate" {
             let span = v.span();
             let toml::Value::Table(c) = v.into_inner() else {
@@ -456,13 +503,25 @@ pub fn figures_to_json(
 }
 
 /// Each headline figure's standard uncertainty (`sphere_diameter_std_mm`: per target, the
-/// artefacts file's [`ArtefactsFile::diameter_std_mm`]).
+/// artefacts file's [`ArtefactsFile::diameter_std_mm`]; the spec's stated noise, if any).
 pub fn figure_uncertainties(
     f: &Figures,
     a: &Artefacts,
     sphere_diameter_std_mm: &[Option<Real>],
+    spec: Option<&Spec>,
 ) -> BTreeMap<&'static str, FigureUncertainty> {
-    uncertainties(f, a, sphere_diameter_std_mm)
+    uncertainties(
+        f,
+        a,
+        sphere_diameter_std_mm,
+        spec.and_then(|s| s.noise.as_ref()),
+    )
+}
+
+/// How the arm's noise in the uncertainties was found, in words (the log's repeated
+/// seatings, the spec's `[uncertainty]`, or neither).
+pub fn figure_noise_summary(f: &Figures, spec: Option<&Spec>) -> String {
+    noise_summary(f, spec.and_then(|s| s.noise.as_ref()))
 }
 
 /// As [`figures_to_json`], with the spheres' calibration uncertainties: besides the figures,
@@ -560,7 +619,7 @@ pub fn figures_to_json_u(
         per.insert("volumetric".into(), lengths(&r.measurements));
     }
     out.insert("per_position".into(), Value::Object(per));
-    let us = uncertainties(f, a, sphere_diameter_std_mm);
+    let us = figure_uncertainties(f, a, sphere_diameter_std_mm, spec);
     let mut uj = serde_json::Map::new();
     for (k, u) in &us {
         uj.insert(
@@ -570,6 +629,7 @@ pub fn figures_to_json_u(
         );
     }
     out.insert("uncertainty".into(), Value::Object(uj));
+    out.insert("noise_basis".into(), json!(figure_noise_summary(f, spec)));
     out.insert("decision_rule".into(), json!(DECISION_RULE));
     if let Some(s) = spec {
         let mut sp = serde_json::Map::new();
@@ -744,5 +804,36 @@ mod tests {
         assert!(e.contains("unknown figure `p_forn_mm`"), "{e}");
         assert!(parse_spec(Path::new("s.toml"), "p_form_mm = -1").is_err());
         assert!(parse_spec(Path::new("s.toml"), "p_form_mm = \"x\"").is_err());
+        // the arm's stated noise (issue 21)
+        let s = parse_spec(
+            Path::new("s.toml"),
+            "p_form_mm = 0.02\n[uncertainty]\nprobing_mm = 0.002\nencoder_arcsec = 1\n",
+        )
+        .expect("spec");
+        assert_eq!(
+            s.noise,
+            Some(StatedNoise {
+                probing_mm: 0.002,
+                encoder_arcsec: 1.0
+            })
+        );
+        assert_eq!(parse_spec(Path::new("s.toml"), "").unwrap().noise, None);
+        let e = parse_spec(Path::new("s.toml"), "[uncertainty]\nprobing = 0.002\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unknown [uncertainty] field `probing`") && e.contains("probing_mm"),
+            "{e}"
+        );
+        let e = parse_spec(
+            Path::new("s.toml"),
+            "\n[uncertainty]\nencoder_arcsec = -1\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("s.toml, line 2") && e.contains("`encoder_arcsec`") && e.contains(">= 0"),
+            "{e}"
+        );
     }
 }

@@ -31,7 +31,7 @@ use armcal_io::output::ensure_finite;
 use armcal_io::poses::{angle_columns, parse_poses, read_poses, JointRangeCheck};
 use armcal_io::table::{CsvOut, Table};
 use armcal_io::test_log::{
-    evaluate_log, figure_values, figures_to_json, parse_spec, parse_test_log, read_spec,
+    evaluate_log, figure_values, figures_to_json_u, parse_spec, parse_test_log, read_spec,
     read_test_log, suite_rows,
 };
 use armcal_io::verify_report::{check_verify_report, verify_to_json, verify_values};
@@ -1357,7 +1357,9 @@ fn verify<'py>(
 /// of limits (`{"p_form_mm": 0.02}`). Returns the CLI's JSON as a dict: `machine`, `suite`,
 /// one key per figure with data (`p_size_mm`, `p_form_mm`, `l_dia_mm`, `e_uni_mm`,
 /// `spat_max_mm`, `spat_2sigma_mm`, `effective_diameter_mm`, `volumetric_max_mm`,
-/// `volumetric_2sigma_mm`), `per_position`, and `spec` when limits are given.
+/// `volumetric_2sigma_mm`), `per_position`, `uncertainty` (per figure; the spheres'
+/// `diameter_std_mm` and the spec's `[uncertainty]` noise counted as the CLI counts them),
+/// `noise_basis`, `decision_rule`, and `spec` when limits are given.
 #[pyfunction]
 #[pyo3(signature = (machine, log, artefacts, suite, spec = None))]
 fn standards_test<'py>(
@@ -1400,7 +1402,15 @@ fn standards_test<'py>(
         .detach(|| evaluate_log(m, &art, &log, &path, suite))
         .map_err(err)?;
     ensure_finite(&path, "a test figure", figure_values(&f)).map_err(err)?;
-    let v = figures_to_json(&f, &art.artefacts, m.name(), suite.code(), spec.as_ref());
+    // the spheres' calibration uncertainties (`diameter_std_mm`) as `armcal test` passes them
+    let v = figures_to_json_u(
+        &f,
+        &art.artefacts,
+        &art.diameter_std_mm,
+        m.name(),
+        suite.code(),
+        spec.as_ref(),
+    );
     json_to_py(py, &v)
 }
 

@@ -834,3 +834,36 @@ def test_identify_gives_angles_in_degrees_as_the_cli(cli, arm7_data, tmp_path):
             assert p["value_deg"] == pytest.approx(math.degrees(p["value"]), rel=1e-15)
         else:
             assert p["value_deg"] is None
+
+
+def test_standards_test_counts_the_spheres_calibration_as_the_cli_does(cli, tmp_path):
+    """Issue 21: the spheres' `diameter_std_mm` and the spec's stated noise enter each
+    figure's uncertainty in Python exactly as in `armcal test` (side by side, to the bit)."""
+    art_text = (REPO / "examples/artefacts/arm7-nests.toml").read_text().replace(
+        'diameter_mm = 25.0', 'diameter_mm = 25.0\ndiameter_std_mm = 0.0008')
+    assert "diameter_std_mm" in art_text
+    art = tmp_path / "art.toml"
+    art.write_text(art_text)
+    log = tmp_path / "iso.csv"
+    run(cli, "simulate-test", "iso10360-12", "--truth", REPO / "examples/truth/arm7-errors.toml",
+        "--artefacts", art, "--seed", 3, "--encoder-noise-arcsec", 1,
+        "--probing-noise-mm", 0.002, "--output", log)
+    spec = tmp_path / "spec.toml"
+    spec.write_text("p_size_mm = 0.02\n[uncertainty]\nprobing_mm = 0.002\nencoder_arcsec = 1\n")
+    out = tmp_path / "figures.json"
+    truth = REPO / "examples/truth/arm7-errors.toml"
+    p = run(cli, "test", "iso10360-12", "--machine", truth, "--log", log, "--artefacts", art,
+            "--spec", spec, "--json", out, ok=False)
+    assert p.returncode in (0, 4), p.stderr
+    want = json.loads(out.read_text())
+    m = armcal.Machine.from_toml(truth)
+    got = armcal.standards_test(m, log, art, "iso10360-12", spec=spec)
+    assert got == want  # the uncertainties and their bases too, to the bit
+    basis = got["uncertainty"]["p_size_mm"]["basis"]
+    assert "the sphere's calibration 0.80 um" in basis, basis
+    assert "as the spec states it" in got["noise_basis"], got["noise_basis"]
+    # without the calibration uncertainty the sphere's figure has a smaller u: it is counted
+    plain = armcal.standards_test(m, log, REPO / "examples/artefacts/arm7-nests.toml",
+                                  "iso10360-12", spec=spec)
+    assert plain["uncertainty"]["p_size_mm"]["u_mm"] < got["uncertainty"]["p_size_mm"]["u_mm"]
+    assert "not given" in plain["uncertainty"]["p_size_mm"]["basis"]

@@ -13,8 +13,8 @@ use armcal_io::artefacts::read_artefacts;
 use armcal_io::machine_toml::read_machine;
 use armcal_io::output::{ensure_finite, Outputs};
 use armcal_io::test_log::{
-    evaluate_log, figure_uncertainties, figure_values, figures_to_json_u, limits_not_measured,
-    read_spec, read_test_log, suite_rows, test_log_to_csv,
+    evaluate_log, figure_noise_summary, figure_uncertainties, figure_values, figures_to_json_u,
+    limits_not_measured, read_spec, read_test_log, suite_rows, test_log_to_csv,
 };
 
 /// `armcal test`'s exit code when a figure fails its limit (ISO 14253-1: non-conformance
@@ -69,7 +69,7 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
         suite.code(),
         spec.as_ref(),
     );
-    let us = figure_uncertainties(&f, &art.artefacts, &art.diameter_std_mm);
+    let us = figure_uncertainties(&f, &art.artefacts, &art.diameter_std_mm, spec.as_ref());
     outs.set_optional(slot, || {
         let mut b = serde_json::to_vec_pretty(&v).unwrap_or_default();
         b.push(b'\n');
@@ -129,6 +129,10 @@ pub fn run(a: TestArgs, t: &mut Term) -> anyhow::Result<()> {
             suite.code()
         ));
     }
+    t.line(format!(
+        "uncertainty U = {COVERAGE_K} u: {}",
+        figure_noise_summary(&f, spec.as_ref())
+    ));
     if spec.is_some() {
         t.line(format!("decision: {DECISION_RULE}"));
         for k in &unmeasured {

@@ -80,7 +80,11 @@ fn the_report_holds_the_figures_tables_and_plots() {
         s(&log),
     ]);
     let spec = d.join("spec.toml");
-    std::fs::write(&spec, "e_uni_mm = 0.05\n").expect("spec");
+    std::fs::write(
+        &spec,
+        "e_uni_mm = 0.05\n[uncertainty]\nprobing_mm = 0.002\nencoder_arcsec = 1\n",
+    )
+    .expect("spec");
     for (m, out) in [("machines/arm7-2.5m.toml", &nom), (s(&machine), &idf)] {
         // the nominal model fails the limit: exit 3, the figures written all the same
         let o = armcal(&[
@@ -97,9 +101,11 @@ fn the_report_holds_the_figures_tables_and_plots() {
             "--json",
             s(out),
         ]);
-        assert!(
-            matches!(o.status.code(), Some(0 | 3 | 4)),
-            "{}",
+        let want = if m == "machines/arm7-2.5m.toml" { 3 } else { 0 };
+        assert_eq!(
+            o.status.code(),
+            Some(want),
+            "{m}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
     }
@@ -151,7 +157,13 @@ fn the_report_holds_the_figures_tables_and_plots() {
             .find(|n| n.tag_name().name() == "table" && n.attribute("id") == Some(id))
             .unwrap_or_else(|| panic!("table {id}"))
     };
-    for id in ["data", "params", "residuals", "worst"] {
+    for id in [
+        "data",
+        "params-machine-table",
+        "params-targets",
+        "residuals",
+        "worst",
+    ] {
         assert!(table(id).children().count() > 1, "{id} has rows");
     }
     // the standards table: one row per figure, the nominal E_Uni failing, the identified passing
@@ -178,12 +190,9 @@ fn the_report_holds_the_figures_tables_and_plots() {
         .iter()
         .find(|r| r.starts_with("E_Uni:Tact.AArm"))
         .expect("e_uni row");
-    // the nominal model is not proven conforming (its uncertainty, estimated from its own
-    // scatter, is large: fail or not decidable), the identified one passes
-    assert!(
-        (e.contains("FAIL") || e.contains("not decidable")) && e.contains("pass"),
-        "{e}"
-    );
+    // the nominal model's millimetres FAIL (its uncertainty is the measurement's, not its
+    // own scatter), the identified one passes
+    assert!(e.contains("FAIL") && e.contains("pass"), "{e}");
     assert!(text.contains("as found") && text.contains("as left"));
     // the words of what cannot be seen
     assert!(text.contains("What the data cannot see") && text.contains("held at nominal"));
@@ -246,7 +255,7 @@ fn the_report_holds_the_figures_tables_and_plots() {
     );
     assert_eq!(inputs.iter().filter(|r| r.starts_with("--test")).count(), 2);
     // angle parameters in degrees with their names, lengths in mm
-    let params: Vec<String> = table("params")
+    let params: Vec<String> = table("params-machine-table")
         .children()
         .filter(|n| n.tag_name().name() == "tr")
         .map(|r| {
@@ -263,6 +272,41 @@ fn the_report_holds_the_figures_tables_and_plots() {
         "{params:?}"
     );
     assert!(params.iter().any(|r| r.contains("a_2 (mm)")), "{params:?}");
+    // grouped: the links, the probe, the base, the targets apart (fitted positions, no
+    // change plotted); small changes in um and arcsec, named on the plots' axes
+    for id in ["params-machine", "params-probe", "params-targets"] {
+        assert!(
+            doc.descendants().any(|n| n.attribute("id") == Some(id)),
+            "{id}"
+        );
+    }
+    assert!(
+        !params.iter().any(|r| r.contains("hole_")),
+        "no target in the links' table: {params:?}"
+    );
+    assert!(
+        params
+            .iter()
+            .any(|r| r.contains(" um ") || r.ends_with(" um")),
+        "{params:?}"
+    );
+    assert!(
+        text.contains(">dalpha_3<"),
+        "the links plot names its parameters"
+    );
+    // one number format: no plot label in scientific notation (`4.50e0`, `1.0e-3`)
+    let sci = |t: &str| {
+        let c: Vec<char> = t.chars().collect();
+        c.windows(3)
+            .any(|w| w[0].is_ascii_digit() && w[1] == 'e' && (w[2].is_ascii_digit() || w[2] == '-'))
+    };
+    let labels: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.tag_name().name() == "text")
+        .filter_map(|n| n.text())
+        .filter(|t| sci(t))
+        .collect();
+    assert!(labels.is_empty(), "scientific labels: {labels:?}");
 }
 
 /// Issue 19, class 2: numbers that break the report. Each refused with its file and exit 2

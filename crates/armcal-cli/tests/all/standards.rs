@@ -126,16 +126,23 @@ fn a_perfect_arm_passes_every_figure_and_the_json_has_them() {
             assert!(x.abs() < ROUND_OFF_MM, "{suite} {k} = {x}");
             assert_eq!(v["spec"][*k]["pass"], serde_json::Value::Bool(true), "{k}");
             assert_eq!(v["spec"][*k]["decision"], "pass", "{k}");
-            // noise-free: the uncertainty from the log's scatter is round-off, plus a
-            // length's 1 um calibration uncertainty (the artefacts file's std_mm) for the
-            // length figures
+            // no noise stated and no repeated seatings: the arm's noise is not counted (and
+            // said); the length figures carry the lengths' 1 um calibration (std_mm),
+            // propagated through the figure (a common offset of a length's measurements)
             let u = v["uncertainty"][*k]["u_mm"].as_f64().unwrap_or(f64::NAN);
-            let cal_mm = match *k {
-                "e_uni_mm" | "volumetric_max_mm" => 0.001,
-                "volumetric_2sigma_mm" => 0.002,
-                _ => 0.0,
-            };
-            assert!((u - cal_mm).abs() < 1e-6, "{k}: u = {u}");
+            match *k {
+                "e_uni_mm" | "volumetric_max_mm" | "volumetric_2sigma_mm" => {
+                    assert!((0.0005..0.0015).contains(&u), "{k}: u = {u}")
+                }
+                _ => assert_eq!(u, 0.0, "{k}"),
+            }
+            assert!(
+                v["noise_basis"]
+                    .as_str()
+                    .is_some_and(|b| b.contains("NOT counted")),
+                "{}",
+                v["noise_basis"]
+            );
             assert!(out.contains(*k), "{out}");
         }
         assert!(v["per_position"].as_object().is_some_and(|o| !o.is_empty()));
@@ -238,7 +245,11 @@ fn degenerate_logs_and_specs_are_said_not_passed() {
         out.contains("NOT MEASURED: the spec limits `l_dia_mm` but the log has no l_dia rows"),
         "{out}"
     );
-    // a limit inside the figure's uncertainty: not decidable, exit 4
+    // a limit inside the figure's uncertainty: not decidable, exit 4 (the noise the log was
+    // made with stated in the spec: the log has no repeated seatings to measure it)
+    const NOISE: &str = "[uncertainty]\nprobing_mm = 0.002\nencoder_arcsec = 1\n";
+    let sp = d.join("loose.toml");
+    std::fs::write(&sp, format!("p_form_mm = 1.0\n{NOISE}")).expect("spec");
     let o = armcal(&[
         "test",
         "iso10360-12",
@@ -248,10 +259,16 @@ fn degenerate_logs_and_specs_are_said_not_passed() {
         s(&log),
         "--artefacts",
         ART,
+        "--spec",
+        s(&sp),
         "--json",
         s(&d.join("f.json")),
     ]);
-    assert!(o.status.success());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("as the spec states it"),
+        "the noise's source said"
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("f.json")).expect("json"))
             .expect("valid");
@@ -260,7 +277,10 @@ fn degenerate_logs_and_specs_are_said_not_passed() {
         .as_f64()
         .expect("U");
     assert!(big_u > 0.0, "the noise gives P_Form an uncertainty");
-    let (code, out, _) = run(&log, &format!("p_form_mm = {}\n", form + 0.5 * big_u));
+    let (code, out, _) = run(
+        &log,
+        &format!("p_form_mm = {}\n{NOISE}", form + 0.5 * big_u),
+    );
     assert_eq!(code, 4, "{out}");
     assert!(out.contains("not decidable"), "{out}");
     // 4 points per P_Size position: refused, not P_Form 0

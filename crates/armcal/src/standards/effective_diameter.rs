@@ -34,6 +34,9 @@ pub struct EffectiveDiameterPosition {
     pub form_mm: Real,
     /// Standard uncertainty of the fitted diameter from the residuals' scatter, mm.
     pub std_diameter_mm: Real,
+    /// Standard deviation of the fitted diameter per unit of point noise (mm per mm), from
+    /// the points' geometry alone (the uncertainty's propagation).
+    pub diameter_noise_gain: Real,
 }
 
 /// Fewest points per position: a free sphere has 4 unknowns, and 4 points fit it exactly.
@@ -84,6 +87,8 @@ pub fn evaluate(
             deviation_mm: eff - calibrated,
             form_mm: f.stats.form_mm,
             std_diameter_mm: f.std_diameter_mm.unwrap_or(0.0),
+            diameter_noise_gain: super::uncertainty::sphere_gains(&pts, f.centre_mm, true)
+                .map_or(0.0, |g| g.1),
         });
     }
     let deviation_mm = largest_magnitude(positions.iter().map(|p| p.deviation_mm))

@@ -40,6 +40,9 @@ pub struct LDiaPosition {
     /// The largest over articulations of a fitted centre's RMS coordinate standard
     /// uncertainty, mm (from the residuals' scatter; 0 without redundancy).
     pub std_centre_mm: Real,
+    /// Per articulation, the RMS coordinate standard deviation of the fitted centre per unit
+    /// of point noise (mm per mm), from the points' geometry alone.
+    pub centre_noise_gain: Vec<Real>,
 }
 
 /// L_Dia.
@@ -79,6 +82,7 @@ pub fn evaluate(
         }
         let mut fitted = Vec::with_capacity(arts.len());
         let mut std_centre_mm: Real = 0.0;
+        let mut centre_noise_gain = Vec::with_capacity(arts.len());
         for (k, pts) in &arts {
             let f = crate::fit::sphere_fixed_diameter(pts, d_centres).map_err(|source| {
                 StandardsError::Fit {
@@ -90,6 +94,10 @@ pub fn evaluate(
                 std_centre_mm =
                     std_centre_mm.max((s.iter().map(|v| v * v).sum::<Real>() / 3.0).sqrt());
             }
+            centre_noise_gain.push(
+                super::uncertainty::sphere_gains(pts, f.centre_mm, false)
+                    .map_or(0.0, |(c, _)| (c.trace().max(0.0) / 3.0).sqrt()),
+            );
             fitted.push(f.centre_mm);
         }
         let mut l = 0.0;
@@ -116,6 +124,7 @@ pub fn evaluate(
             l_dia_mm: l,
             xyz_range_mm: xyz,
             std_centre_mm,
+            centre_noise_gain,
         });
     }
     let l_dia_mm = positions.iter().map(|p| p.l_dia_mm).fold(0.0, Real::max);

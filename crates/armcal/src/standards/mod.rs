@@ -258,6 +258,9 @@ pub struct LengthMeasurement {
     pub calibrated_mm: Real,
     /// `measured - calibrated`, mm.
     pub error_mm: Real,
+    /// Standard deviation of the measured length per unit of point noise (mm per mm), from
+    /// the ends' geometry alone (a nest end of `m` seatings: `1 / m` in variance).
+    pub noise_gain: Real,
 }
 
 /// Measure lengths: the rows of one test grouped by (position, articulation); each group
@@ -304,9 +307,15 @@ pub(crate) fn measure_lengths(
                         target_name(artefacts, b)
                     ))
                 })?;
-            let ca = end_centre(machine, artefacts, a, &ends[&a], &what)?;
-            let cb = end_centre(machine, artefacts, b, &ends[&b], &what)?;
+            let (ca, va) = end_centre(machine, artefacts, a, &ends[&a], &what)?;
+            let (cb, vb) = end_centre(machine, artefacts, b, &ends[&b], &what)?;
             let measured_mm = (ca - cb).norm();
+            let dir = if measured_mm > 0.0 {
+                (ca - cb) / measured_mm
+            } else {
+                Vector3::x()
+            };
+            let noise_gain = (dir.transpose() * (va + vb) * dir)[(0, 0)].max(0.0).sqrt();
             let calibrated_mm = artefacts.lengths[l].length_mm;
             out.push(LengthMeasurement {
                 position,
@@ -315,6 +324,7 @@ pub(crate) fn measure_lengths(
                 measured_mm,
                 calibrated_mm,
                 error_mm: measured_mm - calibrated_mm,
+                noise_gain,
             });
         }
     }
@@ -327,13 +337,14 @@ pub(crate) fn target_name(a: &Artefacts, t: usize) -> String {
         .map_or_else(|| format!("#{t}"), |t| t.name.clone())
 }
 
+/// An end's centre and its covariance per unit of point noise (dimensionless).
 fn end_centre(
     machine: &Machine,
     artefacts: &Artefacts,
     t: usize,
     pts: &[[Real; 3]],
     what: &str,
-) -> Result<Vector3<Real>, StandardsError> {
+) -> Result<(Vector3<Real>, nalgebra::Matrix3<Real>), StandardsError> {
     let tg = artefacts
         .targets
         .get(t)
@@ -341,10 +352,12 @@ fn end_centre(
     match tg.kind {
         TargetKind::Nest => {
             let n = pts.len() as Real;
-            Ok(pts
-                .iter()
-                .fold(Vector3::zeros(), |s, p| s + Vector3::from(*p))
-                / n)
+            Ok((
+                pts.iter()
+                    .fold(Vector3::zeros(), |s, p| s + Vector3::from(*p))
+                    / n,
+                nalgebra::Matrix3::identity() / n,
+            ))
         }
         TargetKind::Sphere { diameter_mm } => {
             let d = diameter_mm + machine.probe().ball_diameter_mm;
@@ -354,7 +367,9 @@ fn end_centre(
                     source,
                 }
             })?;
-            Ok(Vector3::from(f.centre_mm))
+            let v = uncertainty::sphere_gains(pts, f.centre_mm, false)
+                .map_or_else(nalgebra::Matrix3::zeros, |g| g.0);
+            Ok((Vector3::from(f.centre_mm), v))
         }
     }
 }
@@ -374,6 +389,8 @@ pub struct Figures {
     pub effective_diameter: Option<effective_diameter::EffectiveDiameterResult>,
     /// Volumetric ball-bar performance.
     pub volumetric: Option<volumetric::VolumetricResult>,
+    /// What the rows tell of the arm's noise (for the uncertainties).
+    pub noise: uncertainty::NoiseGeometry,
 }
 
 impl Figures {
@@ -472,6 +489,7 @@ pub fn evaluate(
     if has(TestKind::Volumetric) {
         f.volumetric = Some(volumetric::evaluate(machine, artefacts, rows)?);
     }
+    f.noise = uncertainty::noise_geometry(machine, artefacts, rows, tests);
     Ok(f)
 }
 

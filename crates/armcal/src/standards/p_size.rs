@@ -37,6 +37,9 @@ pub struct PSizePosition {
     pub std_diameter_mm: Real,
     /// RMS of the radial residuals, mm.
     pub rms_mm: Real,
+    /// Standard deviation of the fitted diameter per unit of point noise (mm per mm), from
+    /// the points' geometry alone (the uncertainty's propagation).
+    pub diameter_noise_gain: Real,
 }
 
 /// Points per position the test's name fixes (`P_Size.Sph.1x25`).
@@ -90,6 +93,8 @@ pub fn evaluate(
             form_mm: f.stats.form_mm,
             std_diameter_mm: f.std_diameter_mm.unwrap_or(0.0),
             rms_mm: f.stats.rms_mm,
+            diameter_noise_gain: super::uncertainty::sphere_gains(&pts, f.centre_mm, true)
+                .map_or(0.0, |g| g.1),
         });
     }
     let p_size_mm = largest_magnitude(positions.iter().map(|p| p.size_error_mm))

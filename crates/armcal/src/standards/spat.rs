@@ -49,6 +49,61 @@ pub struct SpatPosition {
     pub two_sigma_per_coordinate_mm: [Real; 3],
     /// Index (into the location's rows, in log order) of the seating farthest from the mean.
     pub worst_row: usize,
+    /// The ball centres, mm, in log order.
+    pub centres_mm: Vec<[Real; 3]>,
+}
+
+/// One location's figures from its ball centres (at least 2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocationFigures {
+    /// The largest deviation from the mean, mm.
+    pub max_mm: Real,
+    /// `2 sqrt(sum d^2 / (n - 1))`, mm.
+    pub two_sigma_mm: Real,
+    /// `(max - min) / 2` per coordinate, mm.
+    pub per_coordinate_mm: [Real; 3],
+    /// 2 sigma per coordinate, mm.
+    pub two_sigma_per_coordinate_mm: [Real; 3],
+    /// Index of the centre farthest from the mean.
+    pub worst_row: usize,
+}
+
+/// The figures of one location's ball centres (mm).
+pub fn location_figures(pts: &[[Real; 3]]) -> LocationFigures {
+    let n = pts.len().max(1) as Real;
+    let m = pts
+        .iter()
+        .fold(Vector3::zeros(), |s, p| s + Vector3::from(*p))
+        / n;
+    let d: Vec<Real> = pts.iter().map(|p| (Vector3::from(*p) - m).norm()).collect();
+    let mut half = [0.0; 3];
+    let mut two = [0.0; 3];
+    for (k, t2) in two.iter_mut().enumerate() {
+        let dev: Vec<Real> = pts.iter().map(|p| p[k] - m[k]).collect();
+        *t2 = two_sigma(&dev);
+    }
+    for (k, h) in half.iter_mut().enumerate() {
+        let (lo, hi) = pts
+            .iter()
+            .fold((Real::INFINITY, Real::NEG_INFINITY), |(a, b), p| {
+                (a.min(p[k]), b.max(p[k]))
+            });
+        *h = 0.5 * (hi - lo);
+    }
+    LocationFigures {
+        max_mm: d.iter().copied().fold(0.0, Real::max),
+        two_sigma_mm: two_sigma(&d),
+        per_coordinate_mm: half,
+        two_sigma_per_coordinate_mm: two,
+        worst_row: d
+            .iter()
+            .enumerate()
+            .fold(
+                (0, Real::NEG_INFINITY),
+                |b, (i, v)| if *v > b.1 { (i, *v) } else { b },
+            )
+            .0,
+    }
 }
 
 /// SPAT.
@@ -135,45 +190,18 @@ pub fn evaluate(
                 centres.len()
             )));
         }
-        let n = centres.len() as Real;
-        let m = centres
-            .iter()
-            .fold(Vector3::zeros(), |s, c| s + Vector3::from(c.p))
-            / n;
-        let d: Vec<Real> = centres
-            .iter()
-            .map(|c| (Vector3::from(c.p) - m).norm())
-            .collect();
-        let mut half = [0.0; 3];
-        let mut two = [0.0; 3];
-        for (k, t2) in two.iter_mut().enumerate() {
-            let dev: Vec<Real> = centres.iter().map(|c| c.p[k] - m[k]).collect();
-            *t2 = two_sigma(&dev);
-        }
-        for (k, h) in half.iter_mut().enumerate() {
-            let (lo, hi) = centres
-                .iter()
-                .fold((Real::INFINITY, Real::NEG_INFINITY), |(a, b), c| {
-                    (a.min(c.p[k]), b.max(c.p[k]))
-                });
-            *h = 0.5 * (hi - lo);
-        }
+        let pts: Vec<[Real; 3]> = centres.iter().map(|c| c.p).collect();
+        let l = location_figures(&pts);
         positions.push(SpatPosition {
             position,
             target: t,
             points: centres.len(),
-            max_mm: d.iter().copied().fold(0.0, Real::max),
-            two_sigma_mm: two_sigma(&d),
-            per_coordinate_mm: half,
-            two_sigma_per_coordinate_mm: two,
-            worst_row: d
-                .iter()
-                .enumerate()
-                .fold(
-                    (0, Real::NEG_INFINITY),
-                    |b, (i, v)| if *v > b.1 { (i, *v) } else { b },
-                )
-                .0,
+            max_mm: l.max_mm,
+            two_sigma_mm: l.two_sigma_mm,
+            per_coordinate_mm: l.per_coordinate_mm,
+            two_sigma_per_coordinate_mm: l.two_sigma_per_coordinate_mm,
+            worst_row: l.worst_row,
+            centres_mm: pts,
         });
     }
     Ok(SpatResult {

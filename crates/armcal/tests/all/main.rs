@@ -7,5 +7,6 @@ mod properties;
 mod realdata;
 mod sphere_statistics;
 mod standards;
+mod standards_uncertainty;
 mod virtual_arm;
 mod volume;
