@@ -374,7 +374,8 @@ fn singular_svg(sv: &[f64]) -> Result<String, String> {
             .configure_mesh()
             .x_desc("index, largest first")
             .y_desc("singular value")
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(plot_err)?;
         chart
@@ -521,19 +522,25 @@ fn rows_svg(residuals_mm: &[f64]) -> Result<String, String> {
     Ok(s)
 }
 
-/// A tick label: plain decimals, as few as the value needs (no `4.50e0`).
+/// A tick label: plain decimals, as few as the value needs, trailing zeros off (`0.5`,
+/// `1`, `-150`; never `4.50e0`).
 fn tick(v: f64) -> String {
     let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if a >= 100.0 {
+    if a < 1e-9 {
+        return "0".into();
+    }
+    let t = if a >= 100.0 {
         format!("{v:.0}")
     } else if a >= 1.0 {
-        format!("{v:.1}")
-    } else if a >= 0.01 {
-        format!("{v:.3}")
+        format!("{v:.2}")
     } else {
-        format!("{v:.5}")
+        let dp = (3 - a.log10().floor() as i32).clamp(1, 9) as usize;
+        format!("{v:.dp$}")
+    };
+    if t.contains('.') {
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        t
     }
 }
 
@@ -754,6 +761,16 @@ fn with_unit(v: f64, unit: &str, signed: bool) -> String {
     }
 }
 
+/// A value with a fixed number of decimals (mm: 4, 0.1 um; deg: 5) and its unit.
+fn value_with_unit(v: f64, unit: &str) -> String {
+    let dp = if unit == "deg" { 5 } else { 4 };
+    if v == 0.0 {
+        format!("0 {unit}")
+    } else {
+        format!("{v:.dp$} {unit}")
+    }
+}
+
 /// Fixed notation with 4 significant digits (at most 6 decimals): one format for every
 /// number of the report's tables.
 fn fixed(v: f64) -> String {
@@ -783,14 +800,14 @@ fn params_section(params: &[crate::ident_result::ParamJson]) -> Result<String, S
             for p in &members {
                 let (val, sd) = match p.value_deg {
                     Some(v) => (
-                        with_unit(v, "deg", false),
+                        value_with_unit(v, "deg"),
                         p.std_deg.map_or_else(
                             || "held".into(),
                             |s| with_unit(s * 3600.0, "arcsec", false),
                         ),
                     ),
                     None => (
-                        with_unit(p.value, "mm", false),
+                        value_with_unit(p.value, "mm"),
                         p.std
                             .map_or_else(|| "held".into(), |s| with_unit(s * 1e3, "um", false)),
                     ),
@@ -854,15 +871,15 @@ fn params_section(params: &[crate::ident_result::ParamJson]) -> Result<String, S
         for p in &members {
             let (nom, val, ch, sd) = match p.change_deg {
                 Some(c) => (
-                    with_unit(p.nominal_deg.unwrap_or(0.0), "deg", false),
-                    with_unit(p.value_deg.unwrap_or(0.0), "deg", false),
+                    value_with_unit(p.nominal_deg.unwrap_or(0.0), "deg"),
+                    value_with_unit(p.value_deg.unwrap_or(0.0), "deg"),
                     with_unit(c * 3600.0, "arcsec", true),
                     p.std_deg
                         .map_or_else(|| "held".into(), |s| with_unit(s * 3600.0, "arcsec", false)),
                 ),
                 None => (
-                    with_unit(p.nominal, "mm", false),
-                    with_unit(p.value, "mm", false),
+                    value_with_unit(p.nominal, "mm"),
+                    value_with_unit(p.value, "mm"),
                     with_unit(p.change * 1e3, "um", true),
                     p.std
                         .map_or_else(|| "held".into(), |s| with_unit(s * 1e3, "um", false)),
@@ -1269,14 +1286,19 @@ pub fn render_report(
             }
         }
         h.push_str("</table>");
-        if let Some(u) = tests.iter().find_map(|t| t.json["uncertainty"].as_object()) {
+        // every figure's basis, from the first file that has it (both suites)
+        let mut bases: Vec<(String, String)> = Vec::new();
+        for t in tests {
+            for (k, v) in t.json["uncertainty"].as_object().into_iter().flatten() {
+                if !bases.iter().any(|b| &b.0 == k) {
+                    bases.push((k.clone(), v["basis"].as_str().unwrap_or("").to_string()));
+                }
+            }
+        }
+        if !bases.is_empty() {
             h.push_str("<h3>Uncertainty basis</h3><ul id=\"uncertainty-basis\">");
-            for (k, v) in u {
-                h.push_str(&format!(
-                    "<li>{}: {}</li>",
-                    esc(figure_label(k)),
-                    esc(v["basis"].as_str().unwrap_or(""))
-                ));
+            for (k, b) in &bases {
+                h.push_str(&format!("<li>{}: {}</li>", esc(figure_label(k)), esc(b)));
             }
             h.push_str("</ul>");
         }

@@ -291,7 +291,8 @@ fn the_report_holds_the_figures_tables_and_plots() {
         "{params:?}"
     );
     assert!(
-        text.contains(">dalpha_3<"),
+        doc.descendants()
+            .any(|n| n.tag_name().name() == "text" && n.text().map(str::trim) == Some("dalpha_3")),
         "the links plot names its parameters"
     );
     // one number format: no plot label in scientific notation (`4.50e0`, `1.0e-3`)
