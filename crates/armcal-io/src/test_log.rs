@@ -305,6 +305,30 @@ impl Spec {
     }
 }
 
+/// The byte range of key `key` inside a table of the spec (`table`: the table's span), for
+/// an error at the key's own line and column (the `toml` crate keeps no spans inside a table
+/// read as a value); the table's span where the key is not found as written.
+fn key_in(text: &str, table: &std::ops::Range<usize>, key: &str) -> std::ops::Range<usize> {
+    let Some(body) = text.get(table.clone()) else {
+        return table.clone();
+    };
+    let mut at = 0;
+    for line in body.split_inclusive('\n') {
+        let lead = line.len() - line.trim_start().len();
+        let rest = &line[lead..];
+        for quoted in [key.to_string(), format!("\"{key}\"")] {
+            if let Some(after) = rest.strip_prefix(&quoted) {
+                if after.trim_start().starts_with('=') {
+                    let start = table.start + at + lead;
+                    return start..start + quoted.len();
+                }
+            }
+        }
+        at += line.len();
+    }
+    table.clone()
+}
+
 /// Parse a specification.
 ///
 /// # Errors
@@ -344,7 +368,7 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
                     "encoder_arcsec" => crate::limits::check_encoder_noise_arcsec(x),
                     _ => {
                         return Err(src.err(
-                            &span,
+                            &key_in(text, &span, &ck),
                             format!(
                                 "unknown [uncertainty] field `{}` (expected any of {})",
                                 echo(&ck),
@@ -353,7 +377,12 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
                         ))
                     }
                 }
-                .map_err(|m| src.err(&span, format!("[uncertainty] `{ck}`: {m}")))?;
+                .map_err(|m| {
+                    src.err(
+                        &key_in(text, &span, &ck),
+                        format!("[uncertainty] `{}`: {m}", echo(&ck)),
+                    )
+                })?;
                 if ck == "probing_mm" {
                     n.probing_mm = checked;
                 } else {
@@ -368,10 +397,12 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
             let toml::Value::Table(c) = v.into_inner() else {
                 return Err(src.err(&span, "`certificate` must be a table ([certificate])"));
             };
+            let spec_text = text;
             for (ck, cv) in c {
+                let at = key_in(spec_text, &span, &ck);
                 if !CERTIFICATE_FIELDS.contains(&ck.as_str()) {
                     return Err(src.err(
-                        &span,
+                        &at,
                         format!(
                             "unknown [certificate] field `{}` (expected any of {})",
                             echo(&ck),
@@ -386,14 +417,14 @@ pub fn parse_spec(path: &Path, text: &str) -> Result<Spec, FormatError> {
                     toml::Value::Float(f) if f.is_finite() && f.abs() < 1e6 => f.to_string(),
                     _ => {
                         return Err(
-                            src.err(&span, format!("[certificate] `{}` must be text", echo(&ck)))
+                            src.err(&at, format!("[certificate] `{}` must be text", echo(&ck)))
                         )
                     }
                 };
                 if text.chars().count() > MAX_CERTIFICATE_TEXT || text.chars().any(char::is_control)
                 {
                     return Err(src.err(
-                        &span,
+                        &at,
                         format!(
                             "[certificate] `{}` must be one line of at most \
                              {MAX_CERTIFICATE_TEXT} characters",
@@ -790,6 +821,23 @@ mod tests {
                 .starts_with("cannot evaluate the b89.4.22 tests of log.csv"),
             "{e}"
         );
+    }
+
+    /// A field of `[certificate]` or `[uncertainty]` is named at its own line and column,
+    /// not at its table's (issue 19, class 1).
+    #[test]
+    fn table_fields_are_named_at_their_own_line() {
+        let text = "p_form_mm = 0.02\n\n[certificate]\ncustomer = \"ACME\"\n  colour = \"red\"\n";
+        let e = parse_spec(Path::new("s.toml"), text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("s.toml, line 5, column 3: "), "{e}");
+        assert!(e.contains("unknown [certificate] field `colour`"), "{e}");
+        let text = "[uncertainty]\nencoder_arcsec = 1\nprobing_mm = -1\n";
+        let e = parse_spec(Path::new("s.toml"), text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("s.toml, line 3, column 1: "), "{e}");
     }
 
     #[test]
