@@ -54,6 +54,10 @@ pub enum Command {
     /// Simulate identification data: a virtual arm seats its probe in nests, touches
     /// spheres and shows its probe to a reference instrument.
     SimulateArtefacts(SimulateArtefactsArgs),
+    /// What to measure: the postures per nest and sphere that identify the arm best for a
+    /// task (a point, a length), the predicted uncertainty after each block, what stays
+    /// unseen (Markdown procedure, SVG curve, poses CSV).
+    Design(DesignArgs),
     /// ISO 10360-12 or ASME B89.4.22 figures from a test log (joint angles), with pass/fail
     /// against a specification.
     Test(TestArgs),
@@ -830,8 +834,13 @@ pub struct SimulateArtefactsArgs {
     #[arg(long)]
     pub artefacts: PathBuf,
     /// Postures per nest and points per sphere, 1 to 10000.
-    #[arg(long, value_parser = parse_postures)]
-    pub postures: usize,
+    #[arg(long, value_parser = parse_postures, required_unless_present = "poses", conflicts_with = "poses")]
+    pub postures: Option<usize>,
+    /// Simulate at exactly these postures instead (identification data rows, e.g. `armcal
+    /// design --poses`): each nest and sphere row re-seated on the true arm by inverse
+    /// kinematics from its posture.
+    #[arg(long)]
+    pub poses: Option<PathBuf>,
     /// Random seed; the same seed gives the same file.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -851,6 +860,95 @@ pub struct SimulateArtefactsArgs {
     /// Output identification data (CSV).
     #[arg(long)]
     pub output: PathBuf,
+    /// Output options.
+    #[command(flatten)]
+    pub out: OutputFlags,
+}
+
+/// `armcal design --task`: `point` or `length:L_MM`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DesignTask {
+    /// A measured point.
+    Point,
+    /// A measured length, mm.
+    Length(f64),
+}
+
+/// `point` or `length:L_MM` (L in mm, positive, at most the length limit).
+pub fn parse_design_task(s: &str) -> Result<DesignTask, String> {
+    let form = "expected `point` or `length:L_MM` (e.g. length:500)";
+    match s.trim() {
+        "point" => Ok(DesignTask::Point),
+        t => match t.strip_prefix("length:") {
+            Some(l) => Ok(DesignTask::Length(
+                parse_length_mm(l.trim()).map_err(|e| format!("{e}; {form}"))?,
+            )),
+            None => Err(format!("`{}`: {form}", armcal_io::error::echo(s))),
+        },
+    }
+}
+
+/// `armcal design --candidates`: 4 to 50000 per target.
+pub fn parse_candidates(s: &str) -> Result<usize, String> {
+    count(s, 4, 50_000)
+}
+
+/// `armcal design --postures` and `--max-postures`: 1 to 5000.
+pub fn parse_design_postures(s: &str) -> Result<usize, String> {
+    count(s, 1, 5_000)
+}
+
+/// `armcal design`.
+#[derive(Debug, Args)]
+pub struct DesignArgs {
+    /// The nominal machine file (TOML): its inverse kinematics reaches the targets, its
+    /// Jacobian and [prior] give the information.
+    #[arg(long)]
+    pub machine: PathBuf,
+    /// Artefacts file: nests, spheres (each with the position_mm where it will stand, in the
+    /// arm's frame) and calibrated lengths.
+    #[arg(long)]
+    pub artefacts: PathBuf,
+    /// Postures to choose (default 60 without --target-std-mm).
+    #[arg(long, value_parser = parse_design_postures, conflicts_with = "target_std_mm")]
+    pub postures: Option<usize>,
+    /// Choose until the task's predicted standard uncertainty is this, mm ...
+    #[arg(long, value_parser = parse_pos)]
+    pub target_std_mm: Option<f64>,
+    /// ... within this many postures (exit 1 if not reached).
+    #[arg(long, default_value_t = 300, value_parser = parse_design_postures)]
+    pub max_postures: usize,
+    /// The task: `point` (a measured point over the working volume) or `length:L_MM` (a
+    /// measured length of L mm).
+    #[arg(long, default_value = "point", value_parser = parse_design_task)]
+    pub task: DesignTask,
+    /// Data already measured (identification CSV): the next postures that help most are
+    /// proposed (sequential design); give --data once per file.
+    #[arg(long)]
+    pub data: Vec<PathBuf>,
+    /// Candidate postures per target.
+    #[arg(long, default_value_t = 2000, value_parser = parse_candidates)]
+    pub candidates: usize,
+    /// The noise the identification will weight by: seating and probing per axis, mm ...
+    #[arg(long, default_value_t = 0.005, value_parser = parse_instrument_noise_mm)]
+    pub instrument_noise_mm: f64,
+    /// ... and the encoders, arcsec.
+    #[arg(long, default_value_t = 2.0, value_parser = parse_encoder_noise_arcsec)]
+    pub encoder_noise_arcsec: f64,
+    /// The identification will hold the positions of the artefacts file known (default: it
+    /// solves for them, the artefacts file for `identify` without positions).
+    #[arg(long)]
+    pub positions_known: bool,
+    /// Seed of the candidates and of the random comparison.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The procedure to write (Markdown); the curve goes beside it as `<stem>-curve.svg`.
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Also write the postures as identification data rows (`simulate-artefacts --poses`
+    /// turns them into a virtual arm's data).
+    #[arg(long)]
+    pub poses: Option<PathBuf>,
     /// Output options.
     #[command(flatten)]
     pub out: OutputFlags,

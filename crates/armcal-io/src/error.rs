@@ -319,6 +319,14 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
     if let Some(f) = cause.downcast_ref::<armcal::fit::FitError>() {
         return Some(fit_exit_code(f));
     }
+    if let Some(d) = cause.downcast_ref::<armcal::identify::design::DesignError>() {
+        use armcal::identify::design::DesignError as D;
+        return match d {
+            D::InvalidOption(_) | D::BadArtefacts(_) => Some(2),
+            D::NotReached { .. } | D::Singular(_) => Some(1),
+            D::Identify(i) => exit_code_of(i),
+        };
+    }
     if let Some(i) = cause.downcast_ref::<IdentifyError>() {
         return Some(match i {
             IdentifyError::BadData(_)

@@ -25,6 +25,7 @@
 
 pub mod artefacts;
 pub mod calib_result;
+pub mod design_plot;
 pub mod dh_table;
 pub mod error;
 pub mod ident_data;

@@ -6,13 +6,13 @@ use crate::args::{IdentifyArgs, SimulateArtefactsArgs, UsageError};
 use crate::report::{e, f, v3, TextTable};
 use crate::term::Term;
 use armcal::conventions::rad_to_deg;
-use armcal::identify::simulate::{simulate_artefacts, ArtefactSimOptions};
+use armcal::identify::simulate::{simulate_artefacts, simulate_at_postures, ArtefactSimOptions};
 use armcal::identify::{
     identify, IdentifyError, IdentifyOptions, NoiseModel, ObsKind, ParamSelection, PriorOptions,
 };
 use armcal::kinematics::Param;
 use armcal_io::artefacts::read_artefacts;
-use armcal_io::ident_data::ident_data_to_csv;
+use armcal_io::ident_data::{ident_data_to_csv, read_ident_data};
 use armcal_io::ident_result::{IdentInputs, IdentResult, ParamJson};
 use armcal_io::machine_toml::{machine_to_toml, read_machine, read_prior};
 use armcal_io::output::{ensure_finite, Outputs};
@@ -532,6 +532,9 @@ pub fn simulate(a: SimulateArtefactsArgs, t: &mut Term) -> anyhow::Result<()> {
     let mut outs = Outputs::new(a.out.overwrite);
     outs.input("--truth", &a.truth);
     outs.input("--artefacts", &a.artefacts);
+    if let Some(p) = &a.poses {
+        outs.input("--poses", p);
+    }
     let slot = outs.output("--output", &a.output)?;
     let truth = read_machine(&a.truth)?;
     let art = read_artefacts(&a.artefacts)?;
@@ -553,14 +556,22 @@ pub fn simulate(a: SimulateArtefactsArgs, t: &mut Term) -> anyhow::Result<()> {
         .into());
     }
     let opts = ArtefactSimOptions {
-        postures: a.postures,
+        postures: a.postures.unwrap_or(0),
         reference_points: a.reference_points,
         instrument_pose: pose,
         encoder_noise_arcsec: a.encoder_noise_arcsec,
         probing_noise_mm: a.probing_noise_mm,
         seed: a.seed,
     };
-    let data = simulate_artefacts(&truth, &art.artefacts, &opts).map_err(|err| {
+    let designed = match &a.poses {
+        Some(p) => Some(read_ident_data(std::slice::from_ref(p), &truth, &art)?.observations),
+        None => None,
+    };
+    let data = match &designed {
+        Some(rows) => simulate_at_postures(&truth, &art.artefacts, rows, &opts),
+        None => simulate_artefacts(&truth, &art.artefacts, &opts),
+    }
+    .map_err(|err| {
         anyhow::Error::new(err).context(format!(
             "cannot simulate {} with the virtual arm `{}`",
             shown(&a.artefacts),
@@ -584,14 +595,17 @@ pub fn simulate(a: SimulateArtefactsArgs, t: &mut Term) -> anyhow::Result<()> {
     let [tx, ty, tz] = pose.translation_mm;
     let comment = format!(
         "armcal simulate-artefacts: virtual arm `{}` (truth {}), artefacts {}\n\
-         seed {}, {} postures per nest and sphere, {} reference points, encoder noise {} \
+         seed {}, {}, {} reference points, encoder noise {} \
          arcsec, probing and instrument noise {} mm\n\
          instrument pose t_mm = [{tx}, {ty}, {tz}] r_deg = [{rx}, {ry}, {rz}]",
         name(truth.name()),
         shown(&a.truth),
         shown(&a.artefacts),
         a.seed,
-        a.postures,
+        match (&a.poses, a.postures) {
+            (Some(p), _) => format!("at the postures of {}", shown(p)),
+            (None, n) => format!("{} postures per nest and sphere", n.unwrap_or(0)),
+        },
         a.reference_points,
         a.encoder_noise_arcsec,
         a.probing_noise_mm,

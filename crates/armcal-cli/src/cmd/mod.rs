@@ -3,6 +3,7 @@
 //! through it, and puts its report into the [`Term`] that `main` prints last.
 
 mod calibrate;
+mod design;
 mod export;
 mod fit;
 mod fk;
@@ -34,6 +35,7 @@ pub fn run(cli: Cli, t: &mut Term) -> anyhow::Result<()> {
         Command::Identify(a) => identify::run(a, t),
         Command::SimulateArtefacts(a) => identify::simulate(a, t),
         Command::Validate(a) => validate::run(a, t),
+        Command::Design(a) => design::run(a, t),
         Command::Test(a) => standards::run(a, t),
         Command::SimulateTest(a) => standards::simulate(a, t),
         Command::PlanTest(a) => plan_test::run(a, t),

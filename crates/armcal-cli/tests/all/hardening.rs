@@ -1407,7 +1407,8 @@ fn the_paper_commands_refuse_a_seven_axis_machine_as_bad_input() {
         assert!(
             err.contains("defined for 6-axis arms")
                 && err.contains("7 joints")
-                && err.contains("armcal identify"),
+                && err.contains("armcal identify")
+                && err.contains("armcal design"),
             "{args:?}: {err}"
         );
         assert!(!out.exists(), "{args:?}");

@@ -224,8 +224,9 @@ pub enum CalibError {
     /// The paper's procedure is defined for 6-axis arms only.
     #[error(
         "the paper's two-point procedure is defined for 6-axis arms; this machine has {dof} \
-         joints (for any arm: `armcal simulate-artefacts` for a virtual arm's data, `armcal \
-         identify` for full identification, `armcal plan-test` for the standards' tests)"
+         joints (for any arm: `armcal design` for what to measure, `armcal simulate-artefacts` \
+         for a virtual arm's data, `armcal identify` for full identification, `armcal \
+         plan-test` for the standards' tests)"
     )]
     NotSixAxis {
         /// The machine's joint count.

@@ -25,6 +25,7 @@
 //!
 //! Files are the business of `armcal-io`; everything here takes and returns values.
 
+pub mod design;
 pub mod model;
 pub mod observe;
 pub mod prior;

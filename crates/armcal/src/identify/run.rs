@@ -1377,35 +1377,8 @@ fn words_and_warnings(
     for w in words.iter_mut() {
         *w = w.replace("held at nominal", "kept near nominal by its prior");
     }
-    if !setup.rigid.is_empty() {
-        let names: Vec<String> = setup.rigid.iter().map(|u| u.name(artefacts)).collect();
-        words.insert(
-            0,
-            format!(
-                "The arm's placement is not seen: no row refers to a known place (a nest or \
-                 sphere of given position, or instrument readings in the arm's own frame), so \
-                 every rigid motion of the arm is taken up by the unknown {}. {} are held at \
-                 nominal.",
-                if setup.n_points > 0 && !artefacts.instrument_is_base {
-                    "target centres and instrument pose"
-                } else {
-                    "target centres"
-                },
-                names.join(", ")
-            ),
-        );
-    }
-    if let Some(g) = setup.scale_gauge {
-        words.insert(
-            0,
-            format!(
-                "The overall scale is not seen: the data hold no calibrated length, sphere, \
-                 known nest position or instrument reading, so every length could grow in \
-                 proportion; {} is held at nominal to fix it. Add a calibrated length \
-                 ([[length]] in the artefacts file).",
-                g.name(artefacts)
-            ),
-        );
+    for (k, w) in gauge_words(setup).into_iter().enumerate() {
+        words.insert(k, w);
     }
     // parameters the data barely narrowed: their value and uncertainty are the prior's
     let prior_only: Vec<String> = stats
@@ -2090,4 +2063,66 @@ fn residual_groups(
     }
     rows.sort_by(order);
     (kinds, targets, rows, every)
+}
+
+/// What the exact gauge holds, in words: the overall scale (when nothing fixes it) and the
+/// arm's placement (when no row refers to a known place).
+fn gauge_words(setup: &Setup<'_>) -> Vec<String> {
+    let artefacts = setup.artefacts;
+    let mut words = Vec::new();
+    if let Some(g) = setup.scale_gauge {
+        words.push(format!(
+            "The overall scale is not seen: the data hold no calibrated length, sphere, \
+             known nest position or instrument reading, so every length could grow in \
+             proportion; {} is held at nominal to fix it. Add a calibrated length \
+             ([[length]] in the artefacts file).",
+            g.name(artefacts)
+        ));
+    }
+    if !setup.rigid.is_empty() {
+        let names: Vec<String> = setup.rigid.iter().map(|u| u.name(artefacts)).collect();
+        words.push(format!(
+            "The arm's placement is not seen: no row refers to a known place (a nest or \
+             sphere of given position, or instrument readings in the arm's own frame), so \
+             every rigid motion of the arm is taken up by the unknown {}. {} are held at \
+             nominal.",
+            if setup.n_points > 0 && !artefacts.instrument_is_base {
+                "target centres and instrument pose"
+            } else {
+                "target centres"
+            },
+            names.join(", ")
+        ));
+    }
+    words
+}
+
+/// What a design needs of an identification's first stage ([`setup`]) over the rows it may
+/// end with: the unknowns the solver may free (the exact gauge left out), the start state
+/// (the prior's centre) and the instrument's start rotation, and the gauge in words.
+pub(crate) struct DesignSetup {
+    pub candidates: Vec<Unknown>,
+    pub start: State,
+    pub r0: Matrix3<Real>,
+    pub has_instrument: bool,
+    pub gauge_words: Vec<String>,
+}
+
+/// [`setup`] for a design: the same checks, start values, candidates and exact gauge that
+/// `identify` would find for these rows.
+pub(crate) fn design_setup(
+    nominal: &Machine,
+    artefacts: &Artefacts,
+    data: &[Observation],
+    opts: &IdentifyOptions<'_>,
+) -> Result<DesignSetup, IdentifyError> {
+    check_options(opts)?;
+    let s = setup(nominal, artefacts, data, opts)?;
+    Ok(DesignSetup {
+        gauge_words: gauge_words(&s),
+        candidates: s.candidates.clone(),
+        start: s.start.clone(),
+        r0: s.r0,
+        has_instrument: s.has_instrument,
+    })
 }

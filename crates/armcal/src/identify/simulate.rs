@@ -176,3 +176,105 @@ pub fn simulate_artefacts(
     }
     Ok(out)
 }
+
+/// Simulate identification data at given postures (a design's, `armcal design --poses`):
+/// each nest row is seated in the true nest by inverse kinematics on `truth` started from
+/// the row's posture (a design's postures reach the nominal nest with the nominal machine;
+/// the true arm needs a slightly different posture to seat the ball, and the operator holds
+/// it the way the procedure says), each sphere row touches the true sphere in the direction
+/// the posture points to from its centre, and a point row is the truth's centre at the
+/// posture read by the instrument. Noise as in [`simulate_artefacts`]; `opts.postures` and
+/// `opts.reference_points` are not used. When the solution from the row's posture does not
+/// converge, random starts are tried (as [`simulate_artefacts`] does).
+pub fn simulate_at_postures(
+    truth: &Machine,
+    artefacts: &Artefacts,
+    postures: &[Observation],
+    opts: &ArtefactSimOptions,
+) -> Result<Vec<Observation>, IdentifyError> {
+    if postures.is_empty() || postures.len() > MAX_ROWS {
+        return Err(IdentifyError::InvalidOption(format!(
+            "a simulation at given postures needs 1 to {MAX_ROWS} of them"
+        )));
+    }
+    let ok = |v: Real| v.is_finite() && v >= 0.0;
+    if !ok(opts.encoder_noise_arcsec) || !ok(opts.probing_noise_mm) {
+        return Err(IdentifyError::InvalidOption(
+            "noise levels must be finite numbers >= 0".into(),
+        ));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let mut noise = Noise::new(opts.seed ^ 0xA57E, opts.encoder_noise_arcsec, 0.0);
+    let s = opts.probing_noise_mm;
+    let chain = Chain::new(truth);
+    let ik = IkOptions::default();
+    let mut out = Vec::with_capacity(postures.len());
+    for (i, o) in postures.iter().enumerate() {
+        super::check_row(i, o, truth.dof(), artefacts)?;
+        let centre = |t: usize| {
+            let tg = &artefacts.targets[t];
+            tg.position_mm.map(Vector3::from).ok_or_else(|| {
+                IdentifyError::BadData(format!(
+                    "target `{}` needs a position_mm to be simulated (the true centre)",
+                    tg.name
+                ))
+            })
+        };
+        let target_point = match o.kind {
+            ObsKind::Point { .. } => None,
+            ObsKind::Nest { target } => {
+                let off = Vector3::new(noise.normal(s), noise.normal(s), noise.normal(s));
+                Some((target, centre(target)? + off))
+            }
+            ObsKind::Sphere { target } => {
+                let c = centre(target)?;
+                let TargetKind::Sphere { diameter_mm } = artefacts.targets[target].kind else {
+                    return Err(IdentifyError::BadData(format!(
+                        "row {}: not a sphere",
+                        i + 1
+                    )));
+                };
+                let rho = 0.5 * (diameter_mm + truth.probe().ball_diameter_mm);
+                let d = Vector3::from(chain.fk(&o.joints_rad)) - c;
+                let u = if d.norm() > 0.0 {
+                    d.normalize()
+                } else {
+                    Vector3::z()
+                };
+                Some((target, c + u * (rho + noise.normal(s))))
+            }
+        };
+        let row = match target_point {
+            None => {
+                let p = transform_point(&opts.instrument_pose, chain.fk(&o.joints_rad));
+                Observation {
+                    kind: ObsKind::Point {
+                        point_mm: [
+                            p[0] + noise.normal(s),
+                            p[1] + noise.normal(s),
+                            p[2] + noise.normal(s),
+                        ],
+                    },
+                    joints_rad: noise.encoders(&o.joints_rad),
+                }
+            }
+            Some((t, p)) => {
+                let q = match solve_position(truth, [p.x, p.y, p.z], &o.joints_rad, &ik) {
+                    Ok(sol) => sol.joints_rad,
+                    Err(_) => reach(
+                        truth,
+                        p,
+                        &mut rng,
+                        &format!("target `{}`", artefacts.targets[t].name),
+                    )?,
+                };
+                Observation {
+                    kind: o.kind.clone(),
+                    joints_rad: noise.encoders(&q),
+                }
+            }
+        };
+        out.push(row);
+    }
+    Ok(out)
+}

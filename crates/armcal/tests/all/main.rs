@@ -1,6 +1,7 @@
 //! The one integration-test binary of `armcal` (one binary per crate: each extra one costs
 //! minutes of a cold build). Each module is one former test file.
 
+mod design;
 mod identify;
 mod nist;
 mod properties;

@@ -1,0 +1,432 @@
+//! `armcal design`: what to measure. The library chooses the postures
+//! (`armcal::identify::design`); this writes the operator's procedure (Markdown), the curve
+//! (SVG, beside the procedure) and the postures as identification rows (`--poses`).
+
+use super::{name, shown};
+use crate::args::{DesignArgs, DesignTask};
+use crate::term::Term;
+use armcal::conventions::{rad_to_deg, Real};
+use armcal::identify::design::{design, Design, DesignOptions, Stop, Task};
+use armcal::identify::{Artefacts, NoiseModel, ObsKind, Observation, PriorOptions, TargetKind};
+use armcal_io::artefacts::read_artefacts;
+use armcal_io::design_plot::curve_svg;
+use armcal_io::ident_data::{ident_data_to_csv, read_ident_data};
+use armcal_io::machine_toml::{read_machine, read_prior};
+use armcal_io::output::{ensure_finite, Outputs};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Postures per block of the procedure: the operator checks the predicted uncertainty after
+/// each (and may stop).
+const BLOCK: usize = 10;
+
+/// A joint move smaller than this is not worth saying, deg.
+const SAY_MOVE_DEG: Real = 15.0;
+
+/// The curve's path: `<stem>-curve.svg` beside the procedure.
+pub fn curve_path(output: &Path) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "design".into());
+    output.with_file_name(format!("{stem}-curve.svg"))
+}
+
+fn target_of(o: &Observation) -> Option<usize> {
+    match o.kind {
+        ObsKind::Nest { target } | ObsKind::Sphere { target } => Some(target),
+        ObsKind::Point { .. } => None,
+    }
+}
+
+fn task_words(t: Task) -> String {
+    match t {
+        Task::Point => {
+            "a measured point: the RMS over the working volume (random postures clear of the \
+             end stops) of its per-axis standard uncertainty"
+                .into()
+        }
+        Task::Length { length_mm } => format!(
+            "a measured length of {length_mm} mm: the RMS over the working volume of its \
+             standard uncertainty"
+        ),
+    }
+}
+
+/// Which joints to turn, in words, from the previous posture (or from zero).
+fn plain(prev: Option<&[Real]>, q: &[Real]) -> String {
+    let deg: Vec<Real> = q.iter().map(|v| rad_to_deg(*v)).collect();
+    let from: Vec<Real> = match prev {
+        Some(p) => p.iter().map(|v| rad_to_deg(*v)).collect(),
+        None => vec![0.0; q.len()],
+    };
+    let mut moves: Vec<(usize, Real)> = deg
+        .iter()
+        .zip(&from)
+        .enumerate()
+        .map(|(k, (a, b))| (k, a - b))
+        .filter(|(_, d)| d.abs() >= SAY_MOVE_DEG)
+        .collect();
+    moves.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    if moves.is_empty() {
+        return "hold the arm as in the step before, seat again".into();
+    }
+    let said: Vec<String> = moves
+        .iter()
+        .take(4)
+        .map(|(k, d)| {
+            let flip = prev.is_some()
+                && from[*k].abs() > 10.0
+                && deg[*k].abs() > 10.0
+                && from[*k].signum() != deg[*k].signum();
+            format!(
+                "joint {} {} by {:.0} deg{}",
+                k + 1,
+                if *d > 0.0 {
+                    "counter-clockwise"
+                } else {
+                    "clockwise"
+                },
+                d.abs(),
+                if flip {
+                    " (past zero: that joint the other way up)"
+                } else {
+                    ""
+                }
+            )
+        })
+        .collect();
+    format!(
+        "{}: turn {}",
+        if prev.is_some() {
+            "from the step before"
+        } else {
+            "from the zero posture"
+        },
+        said.join(", ")
+    )
+}
+
+fn target_line(a: &Artefacts, t: usize) -> String {
+    let tg = &a.targets[t];
+    let at = tg
+        .position_mm
+        .map(|p| format!(" at [{:.1}, {:.1}, {:.1}] mm", p[0], p[1], p[2]))
+        .unwrap_or_default();
+    match tg.kind {
+        TargetKind::Nest => format!("nest `{}`{at}", name(&tg.name)),
+        TargetKind::Sphere { diameter_mm } => {
+            format!("sphere `{}` ({diameter_mm} mm){at}", name(&tg.name))
+        }
+    }
+}
+
+/// The designed postures in the procedure's order: blocks of [`BLOCK`] in the order chosen,
+/// each block's steps grouped by target (artefact order), the order chosen within a target.
+pub fn procedure_order(d: &Design) -> Vec<(usize, Observation)> {
+    let mut out = Vec::with_capacity(d.postures.len());
+    for (b, block) in d.postures.chunks(BLOCK).enumerate() {
+        let mut rows: Vec<(usize, &Observation)> = block.iter().enumerate().collect();
+        rows.sort_by_key(|(k, o)| (target_of(o), *k));
+        out.extend(rows.into_iter().map(|(_, o)| (b, o.clone())));
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn procedure(
+    a: &DesignArgs,
+    machine_name: &str,
+    art: &Artefacts,
+    d: &Design,
+    measured: usize,
+    opts: &DesignOptions,
+    curve: &Path,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# What to measure: `{}`\n", name(machine_name));
+    let _ = writeln!(
+        s,
+        "Written by `armcal design` from {} and {} (seed {}). The postures were chosen from \
+         {} candidate postures per target (reached by inverse kinematics on the nominal \
+         machine, every joint at least 2 deg from its end stops) to minimise the predicted \
+         uncertainty of the task, {}. The prediction assumes {} mm seating and probing noise \
+         per axis and {} arcsec encoder noise, the machine's prior at its stated tolerances, \
+         and the targets' centres {} by the identification.\n",
+        shown(&a.machine),
+        shown(&a.artefacts),
+        a.seed,
+        a.candidates,
+        task_words(opts.task),
+        opts.noise.instrument_mm,
+        opts.noise.encoder_arcsec,
+        if opts.positions_known {
+            "known (the positions of the artefacts file)"
+        } else {
+            "solved for"
+        },
+    );
+    let n = d.postures.len();
+    let end = d.curve_mm.last().copied().unwrap_or(Real::NAN);
+    let _ = writeln!(s, "## Summary\n");
+    if measured > 0 {
+        let _ = writeln!(
+            s,
+            "* {measured} rows already measured (`--data`): the task's predicted standard \
+             uncertainty with them is {:.4e} mm; the postures below are the next that help \
+             most.",
+            d.curve_mm[0]
+        );
+    }
+    let _ = writeln!(
+        s,
+        "* {n} postures: the task's predicted standard uncertainty {end:.4e} mm."
+    );
+    let rnd_at = |k: usize| d.random_curve_mm.get(k).copied();
+    if let Some(r) = rnd_at(n) {
+        let _ = writeln!(
+            s,
+            "* The same number of random operator-like postures (the targets in turn): \
+             {r:.4e} mm."
+        );
+    }
+    let reach = d.random_curve_mm.iter().position(|v| *v <= end);
+    let _ = writeln!(
+        s,
+        "* Random operator-like postures reach the design's figure {}.",
+        match reach {
+            Some(k) => format!("after {k} postures"),
+            None => format!("not within {}", d.random_curve_mm.len() - 1),
+        }
+    );
+    if let Some(r) = rnd_at(120) {
+        let k = d.curve_mm.iter().position(|v| *v <= r);
+        let _ = writeln!(
+            s,
+            "* 120 random postures give {r:.4e} mm; the design reaches that {}.",
+            match k {
+                Some(k) => format!("with {k} postures"),
+                None => "not within this design".into(),
+            }
+        );
+    }
+    let _ = writeln!(
+        s,
+        "* As `armcal identify` reports it: the largest standard uncertainty of a point over \
+         postures spread across the joint ranges {:.4e} mm, of a 500 mm length {:.4e} mm.",
+        d.point_std_max_mm, d.length_500_std_max_mm
+    );
+    let _ = writeln!(
+        s,
+        "* The curve (designed and random against the number of postures): `{}`.\n",
+        curve
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    );
+    let _ = writeln!(s, "## Where the artefacts stand\n");
+    for t in 0..art.targets.len() {
+        let k = d
+            .postures
+            .iter()
+            .filter(|o| target_of(o) == Some(t))
+            .count();
+        let _ = writeln!(
+            s,
+            "* {}: {k} postures ({} candidates were in reach)",
+            target_line(art, t),
+            d.pool_sizes[t]
+        );
+    }
+    for l in &art.lengths {
+        let _ = writeln!(
+            s,
+            "* calibrated length {} mm between `{}` and `{}`",
+            l.length_mm,
+            name(&art.targets[l.between[0]].name),
+            name(&art.targets[l.between[1]].name)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n## The procedure\n\nSeat the probe ball in the nest (touch the sphere) in each \
+         posture in turn and record one row; the joint angles are those of the nominal \
+         machine, so hold the arm close to them, not exactly. Positive turns are \
+         counter-clockwise about the joint's axis (right-hand rule). After each block the \
+         predicted uncertainty is what the rows so far give: stop when it is small enough.\n"
+    );
+    let ordered = procedure_order(d);
+    let mut step = 0;
+    let mut prev: Option<Vec<Real>> = None;
+    let mut current_block = usize::MAX;
+    for (b, o) in &ordered {
+        if *b != current_block {
+            current_block = *b;
+            let last = ((b + 1) * BLOCK).min(n);
+            let _ = writeln!(
+                s,
+                "\n### Block {} (postures {}-{last}): predicted task uncertainty after it \
+                 {:.4e} mm\n",
+                b + 1,
+                b * BLOCK + 1,
+                d.curve_mm[last]
+            );
+        }
+        step += 1;
+        let t = target_of(o).unwrap_or(0);
+        let deg: Vec<String> = o
+            .joints_rad
+            .iter()
+            .map(|v| format!("{:.1}", rad_to_deg(*v)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "{step}. {}: joints [{}] deg; {}",
+            target_line(art, t),
+            deg.join(", "),
+            plain(prev.as_deref(), &o.joints_rad)
+        );
+        prev = Some(o.joints_rad.clone());
+    }
+    let _ = writeln!(s, "\n## What stays unseen with these artefacts\n");
+    if d.unseen.is_empty() {
+        let _ = writeln!(s, "Nothing: the design sees every free parameter.");
+    }
+    for w in &d.unseen {
+        let _ = writeln!(s, "* {w}");
+    }
+    s
+}
+
+pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
+    let mut outs = Outputs::new(a.out.overwrite);
+    outs.input("--machine", &a.machine);
+    outs.input("--artefacts", &a.artefacts);
+    for d in &a.data {
+        outs.input("--data", d);
+    }
+    let text_slot = outs.output("--output", &a.output)?;
+    let curve = curve_path(&a.output);
+    let curve_slot = outs.output("--output (its curve)", &curve)?;
+    let poses_slot = outs.optional("--poses", a.poses.as_deref())?;
+    let m = read_machine(&a.machine)?;
+    let prior = PriorOptions {
+        estimate_scale: false,
+        ..read_prior(&a.machine, m.dof())?.unwrap_or_default()
+    };
+    let art = read_artefacts(&a.artefacts)?;
+    for (tg, line) in art.artefacts.targets.iter().zip(&art.target_lines) {
+        if tg.position_mm.is_none() {
+            return Err(armcal_io::FormatError::invalid(
+                armcal_io::error::Location::file(&a.artefacts).at_line(*line),
+                format!(
+                    "{} `{}` has no position_mm: a design reaches every nest and sphere by                      inverse kinematics, so give where it will stand (position_mm = [x, y, z]                      in the arm's reference frame, within reach; `identify` may still solve                      for it)",
+                    armcal_io::artefacts::kind_word(&tg.kind),
+                    name(&tg.name)
+                ),
+            )
+            .into());
+        }
+    }
+    let measured = if a.data.is_empty() {
+        Vec::new()
+    } else {
+        let d = read_ident_data(&a.data, &m, &art)?;
+        super::ident_input::range_warnings(t, &d.range_notes);
+        d.observations
+    };
+    let stop = match (a.postures, a.target_std_mm) {
+        (_, Some(s)) => Stop::TargetStd {
+            std_mm: s,
+            max_postures: a.max_postures,
+        },
+        (n, None) => Stop::Postures(n.unwrap_or(60)),
+    };
+    let task = match a.task {
+        DesignTask::Point => Task::Point,
+        DesignTask::Length(l) => Task::Length { length_mm: l },
+    };
+    let n_max = match stop {
+        Stop::Postures(n) => n,
+        Stop::TargetStd { max_postures, .. } => max_postures,
+    };
+    let opts = DesignOptions {
+        stop,
+        task,
+        noise: NoiseModel {
+            instrument_mm: a.instrument_noise_mm,
+            encoder_arcsec: a.encoder_noise_arcsec,
+        },
+        prior,
+        pool_per_target: a.candidates,
+        random_postures: 120.max(n_max.min(600)),
+        positions_known: a.positions_known,
+        seed: a.seed,
+        ..DesignOptions::default()
+    };
+    if opts.noise.instrument_mm == 0.0 {
+        return Err(crate::args::UsageError(
+            "--instrument-noise-mm must be > 0: a design weighs every posture by it".into(),
+        )
+        .into());
+    }
+    let d = design(&m, &art.artefacts, &measured, &opts).map_err(|e| {
+        anyhow::Error::new(e).context(format!(
+            "cannot design the measurements of `{}` with {}",
+            name(m.name()),
+            shown(&a.artefacts)
+        ))
+    })?;
+    ensure_finite(
+        &a.output,
+        "a predicted uncertainty",
+        d.curve_mm.iter().chain(&d.random_curve_mm).copied(),
+    )?;
+    let text = procedure(
+        &a,
+        m.name(),
+        &art.artefacts,
+        &d,
+        measured.len(),
+        &opts,
+        &curve,
+    );
+    outs.set(text_slot, text.into_bytes());
+    let axis = match task {
+        Task::Point => "point std per axis, mm (RMS over the volume)".to_string(),
+        Task::Length { length_mm } => format!("{length_mm} mm length std, mm (RMS)"),
+    };
+    let svg = curve_svg(&d.curve_mm, &d.random_curve_mm, &axis).map_err(anyhow::Error::msg)?;
+    outs.set(curve_slot, svg.into_bytes());
+    if let (Some(p), Some(slot)) = (&a.poses, poses_slot) {
+        let rows: Vec<Observation> = procedure_order(&d).into_iter().map(|(_, o)| o).collect();
+        let comment = format!(
+            "armcal design: the nominal machine `{}`'s postures of {} in the procedure's step \
+             order (noise-free; seed {}); `armcal simulate-artefacts --poses` turns them into a \
+             virtual arm's data",
+            name(m.name()),
+            shown(&a.artefacts),
+            a.seed
+        );
+        outs.set(
+            slot,
+            ident_data_to_csv(p, &rows, &art.artefacts, &[], &comment)?,
+        );
+    }
+    outs.commit()?;
+    let end = d.curve_mm.last().copied().unwrap_or(Real::NAN);
+    t.line(format!(
+        "armcal design: {} postures, predicted task uncertainty {end:.4e} mm (random \
+         operator-like: {}) -> {}",
+        d.postures.len(),
+        d.random_curve_mm
+            .get(d.postures.len())
+            .map_or("-".into(), |v| format!("{v:.4e} mm")),
+        shown(&a.output)
+    ));
+    t.line(format!("curve -> {}", shown(&curve)));
+    if let Some(p) = &a.poses {
+        t.line(format!("postures -> {}", shown(p)));
+    }
+    Ok(())
+}

@@ -1,0 +1,229 @@
+//! `armcal design` end to end (issue 22): the procedure, its curve and its postures are
+//! written together; `simulate-artefacts --poses` turns the postures into a virtual arm's
+//! data, which `identify` takes; a sequential design proposes the next postures from data
+//! already measured; bad input exits 2 with a message, a target uncertainty out of reach 1.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn armcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_armcal"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("the armcal binary runs")
+}
+
+fn tmp() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("armcal-design-")
+        .tempdir()
+        .unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn ok(o: &Output, what: &str) -> String {
+    assert!(
+        o.status.success(),
+        "{what}: exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+const ROMER: &str = "machines/romer-infinite-2.0.toml";
+const ROMER_TRUTH: &str = "examples/truth/romer-paper-errors.toml";
+const ROMER_ART: &str = "examples/artefacts/romer-nests.toml";
+const ROMER_ART_TRUTH: &str = "examples/artefacts/romer-nests-truth.toml";
+const ARM7: &str = "machines/arm7-2.5m.toml";
+const ARM7_ART_TRUTH: &str = "examples/artefacts/arm7-nests-truth.toml";
+
+/// The design of 30 postures on the ROMER: the procedure (steps numbered, blocks with their
+/// predicted uncertainty, what stays unseen), the SVG curve beside it and the postures as
+/// identification rows; the postures simulated on the true arm and identified.
+#[test]
+fn design_simulate_identify() {
+    let d = tmp();
+    let proc_ = d.path().join("procedure.md");
+    let poses = d.path().join("poses.csv");
+    let out = ok(
+        &armcal(&[
+            "design",
+            "--machine",
+            ROMER,
+            "--artefacts",
+            ROMER_ART_TRUTH,
+            "--postures",
+            "30",
+            "--candidates",
+            "300",
+            "--output",
+            s(&proc_),
+            "--poses",
+            s(&poses),
+        ]),
+        "design",
+    );
+    assert!(out.contains("30 postures"), "{out}");
+    let text = std::fs::read_to_string(&proc_).unwrap();
+    for want in [
+        "# What to measure",
+        "### Block 1 (postures 1-10)",
+        "### Block 3 (postures 21-30)",
+        "30. ",
+        "## What stays unseen",
+        "The arm's placement is not seen",
+        "nest `hole_0`",
+        "sphere `sphere_25`",
+        "counter-clockwise",
+    ] {
+        assert!(text.contains(want), "{want}:\n{text}");
+    }
+    let svg = std::fs::read_to_string(d.path().join("procedure-curve.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("designed"));
+    let csv = std::fs::read_to_string(&poses).unwrap();
+    let rows = csv
+        .lines()
+        .filter(|l| l.starts_with("nest,") || l.starts_with("sphere,"))
+        .count();
+    assert_eq!(rows, 30);
+    let data = d.path().join("data.csv");
+    ok(
+        &armcal(&[
+            "simulate-artefacts",
+            "--truth",
+            ROMER_TRUTH,
+            "--artefacts",
+            ROMER_ART_TRUTH,
+            "--poses",
+            s(&poses),
+            "--instrument-noise-mm",
+            "0.005",
+            "--encoder-noise-arcsec",
+            "2",
+            "--output",
+            s(&data),
+        ]),
+        "simulate-artefacts --poses",
+    );
+    let text = std::fs::read_to_string(&data).unwrap();
+    assert!(text.contains("at the postures of"), "{text}");
+    ok(
+        &armcal(&[
+            "identify",
+            "--machine",
+            ROMER,
+            "--data",
+            s(&data),
+            "--artefacts",
+            ROMER_ART,
+        ]),
+        "identify the designed data",
+    );
+}
+
+/// Sequential: `--data` with measured rows proposes the next postures and says so.
+#[test]
+fn sequential_design_from_measured_rows() {
+    let d = tmp();
+    let data = d.path().join("first.csv");
+    ok(
+        &armcal(&[
+            "simulate-artefacts",
+            "--truth",
+            ARM7,
+            "--artefacts",
+            ARM7_ART_TRUTH,
+            "--postures",
+            "4",
+            "--output",
+            s(&data),
+        ]),
+        "simulate",
+    );
+    let proc_ = d.path().join("next.md");
+    ok(
+        &armcal(&[
+            "design",
+            "--machine",
+            ARM7,
+            "--artefacts",
+            ARM7_ART_TRUTH,
+            "--data",
+            s(&data),
+            "--postures",
+            "10",
+            "--candidates",
+            "200",
+            "--task",
+            "length:500",
+            "--output",
+            s(&proc_),
+        ]),
+        "design --data",
+    );
+    let text = std::fs::read_to_string(&proc_).unwrap();
+    assert!(text.contains("20 rows already measured"), "{text}");
+    assert!(text.contains("a measured length of 500 mm"), "{text}");
+}
+
+/// Bad input exits 2 with a message and writes nothing: a target without a position, a bad
+/// task; a target uncertainty the artefacts cannot reach exits 1, nothing written.
+#[test]
+fn bad_input_and_unreachable_targets() {
+    let d = tmp();
+    let proc_ = d.path().join("p.md");
+    let o = armcal(&[
+        "design",
+        "--machine",
+        ROMER,
+        "--artefacts",
+        ROMER_ART,
+        "--output",
+        s(&proc_),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("position_mm"), "{err}");
+    let o = armcal(&[
+        "design",
+        "--machine",
+        ROMER,
+        "--artefacts",
+        ROMER_ART_TRUTH,
+        "--task",
+        "area:5",
+        "--output",
+        s(&proc_),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("length:L_MM"));
+    let o = armcal(&[
+        "design",
+        "--machine",
+        ROMER,
+        "--artefacts",
+        ROMER_ART_TRUTH,
+        "--target-std-mm",
+        "1e-9",
+        "--max-postures",
+        "20",
+        "--candidates",
+        "100",
+        "--output",
+        s(&proc_),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("above the target"), "{err}");
+    assert!(!proc_.exists());
+    assert!(!d.path().join("p-curve.svg").exists());
+}
