@@ -8,6 +8,7 @@ use crate::term::Term;
 use armcal::conventions::{rad_to_deg, Real};
 use armcal::identify::design::{design, Design, DesignOptions, Stop, Task};
 use armcal::identify::{Artefacts, NoiseModel, ObsKind, Observation, PriorOptions, TargetKind};
+use armcal::kinematics::Chain;
 use armcal_io::artefacts::read_artefacts;
 use armcal_io::design_plot::curve_svg;
 use armcal_io::ident_data::{ident_data_to_csv, read_ident_data};
@@ -73,26 +74,17 @@ fn plain(prev: Option<&[Real]>, q: &[Real]) -> String {
     }
     let said: Vec<String> = moves
         .iter()
-        .take(4)
+        .take(3)
         .map(|(k, d)| {
-            let flip = prev.is_some()
-                && from[*k].abs() > 10.0
-                && deg[*k].abs() > 10.0
-                && from[*k].signum() != deg[*k].signum();
             format!(
-                "joint {} {} by {:.0} deg{}",
+                "joint {} {} by {:.0} deg",
                 k + 1,
                 if *d > 0.0 {
                     "counter-clockwise"
                 } else {
                     "clockwise"
                 },
-                d.abs(),
-                if flip {
-                    " (past zero: that joint the other way up)"
-                } else {
-                    ""
-                }
+                d.abs()
             )
         })
         .collect();
@@ -142,6 +134,7 @@ fn procedure(
     measured: usize,
     opts: &DesignOptions,
     curve: &Path,
+    chain: &Chain,
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# What to measure: `{}`\n", name(machine_name));
@@ -249,7 +242,9 @@ fn procedure(
     }
     let _ = writeln!(
         s,
-        "\n## The procedure\n\nSeat the probe ball in the nest (touch the sphere) in each \
+        "\n## The procedure\n\nThe first steps give every target the rows the identification \
+         needs of it (two per nest, four per sphere) before any figure means much. Seat the \
+         probe ball in the nest (touch the sphere) in each \
          posture in turn and record one row; the joint angles are those of the nominal \
          machine, so hold the arm close to them, not exactly. Positive turns are \
          counter-clockwise about the joint's axis (right-hand rule). After each block the \
@@ -279,9 +274,23 @@ fn procedure(
             .iter()
             .map(|v| format!("{:.1}", rad_to_deg(*v)))
             .collect();
+        // a sphere's contact: where on it the ball touches (azimuth and elevation of the
+        // ball centre from the sphere's centre)
+        let from_where = match (&o.kind, art.targets[t].position_mm) {
+            (ObsKind::Sphere { .. }, Some(c)) => {
+                let p = chain.fk(&o.joints_rad);
+                let u = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+                format!(
+                    ", touching at azimuth {:.0} deg, elevation {:.0} deg",
+                    rad_to_deg(u[1].atan2(u[0])),
+                    rad_to_deg(u[2].atan2(u[0].hypot(u[1])))
+                )
+            }
+            _ => String::new(),
+        };
         let _ = writeln!(
             s,
-            "{step}. {}: joints [{}] deg; {}",
+            "{step}. {}{from_where}: joints [{}] deg; {}",
             target_line(art, t),
             deg.join(", "),
             plain(prev.as_deref(), &o.joints_rad)
@@ -382,6 +391,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         "a predicted uncertainty",
         d.curve_mm.iter().chain(&d.random_curve_mm).copied(),
     )?;
+    let chain = Chain::new(&m);
     let text = procedure(
         &a,
         m.name(),
@@ -390,6 +400,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         measured.len(),
         &opts,
         &curve,
+        &chain,
     );
     outs.set(text_slot, text.into_bytes());
     let axis = match task {

@@ -48,7 +48,11 @@
 //! its centre, a sphere's first three only its centre. So every target without rows first
 //! gets one (nest) or three (sphere) of its candidates, then the one that helps most among
 //! its own, which also gives every target the rows `identify` needs of it (2 and 4); then
-//! the greedy runs over all candidates until `postures` or the target uncertainty.
+//! the greedy runs over all candidates until `postures` or the target uncertainty. An
+//! exchange pass after it (Fedorov's: each chosen posture taken out and replaced by the
+//! candidate that helps most then) was tried and improved the figure by less than 1 % on
+//! both virtual arms: greedy is near the optimum of this criterion, and the exchange is not
+//! run.
 //!
 //! The same reductions drawn for random operator-like postures (the pool in random order,
 //! the targets in turn, as `simulate-artefacts` seats its nests) give the comparison curve.
@@ -644,7 +648,8 @@ pub fn design(
         }
     };
     // take candidate i: update every candidate's P and Q, and C
-    let take = |i: usize, pt: &mut DMatrix<Real>, qt: &mut DMatrix<Real>| {
+    // sign +1: add candidate i's rows to the information (-1 would take them out again)
+    let take = |i: usize, pt: &mut DMatrix<Real>, qt: &mut DMatrix<Real>, sign: Real| {
         let (r0, s) = slot(i);
         let u: Vec<Vec<Real>> = (0..s)
             .map(|r| pt.column(r0 + r).iter().copied().collect())
@@ -658,7 +663,7 @@ pub fn design(
         let mut sm = DMatrix::<Real>::identity(s, s);
         for a in 0..s {
             for b in 0..s {
-                sm[(a, b)] += dot(&u[a], &js[b]);
+                sm[(a, b)] += sign * dot(&u[a], &js[b]);
             }
         }
         let Some(si) = sm.try_inverse() else { return };
@@ -674,7 +679,7 @@ pub fn design(
                 let mut a = [0.0; 3];
                 for b in 0..s {
                     for k in 0..s {
-                        a[b] += pj[k] * si[(k, b)];
+                        a[b] += sign * pj[k] * si[(k, b)];
                     }
                 }
                 for b in 0..s {
@@ -720,7 +725,7 @@ pub fn design(
                 curve: &mut Vec<Real>,
                 refresh: bool|
      -> Result<(), DesignError> {
-        take(i, pt, qt);
+        take(i, pt, qt, 1.0);
         used[i] = true;
         chosen.push(i);
         let (r0, s) = rows.at[i];
