@@ -225,7 +225,8 @@ fn designed_postures_are_reseated_on_the_true_arm() {
 /// the design's noise), identified with that noise stated and the prior at its stated
 /// scale (as the design assumes), over 20 seeds; the observed RMS error of a 500 mm length
 /// over fresh working-volume pairs (held out: not the design's task postures) over the
-/// predicted RMS standard uncertainty.
+/// predicted RMS standard uncertainty; the same for the 120 random operator-like postures
+/// of the comparison.
 #[test]
 fn the_prediction_agrees_with_identifications_over_seeds() {
     const SEEDS: u64 = 20;
@@ -280,33 +281,44 @@ fn the_prediction_agrees_with_identifications_over_seeds() {
                 pairs.push((qa, s.joints_rad));
             }
         }
-        let mut ss = 0.0;
-        let mut count = 0usize;
-        for seed in 0..SEEDS {
-            let sim_opts = ArtefactSimOptions {
-                encoder_noise_arcsec: 2.0,
-                probing_noise_mm: 0.005,
-                seed: 1000 + seed,
-                ..ArtefactSimOptions::default()
-            };
-            let data = simulate_at_postures(&truth, &a, &d.postures, &sim_opts).expect("sim");
-            let r = identify(&m, &id_art, &data, &opts).expect("identify");
-            let ic = Chain::new(&r.machine);
-            for (qa, qb) in &pairs {
-                let li = (Vector3::from(ic.fk(qa)) - Vector3::from(ic.fk(qb))).norm();
-                let lt = (Vector3::from(tc.fk(qa)) - Vector3::from(tc.fk(qb))).norm();
-                ss += (li - lt).powi(2);
-                count += 1;
+        // the designed 60 and the 120 random operator-like postures of the same design run
+        let sets = [
+            ("designed 60", &d.postures[..], predicted),
+            (
+                "random 120",
+                &d.random_postures[..120],
+                d.random_curve_mm[120],
+            ),
+        ];
+        for (what, postures, predicted) in sets {
+            let mut ss = 0.0;
+            let mut count = 0usize;
+            for seed in 0..SEEDS {
+                let sim_opts = ArtefactSimOptions {
+                    encoder_noise_arcsec: 2.0,
+                    probing_noise_mm: 0.005,
+                    seed: 1000 + seed,
+                    ..ArtefactSimOptions::default()
+                };
+                let data = simulate_at_postures(&truth, &a, postures, &sim_opts).expect("sim");
+                let r = identify(&m, &id_art, &data, &opts).expect("identify");
+                let ic = Chain::new(&r.machine);
+                for (qa, qb) in &pairs {
+                    let li = (Vector3::from(ic.fk(qa)) - Vector3::from(ic.fk(qb))).norm();
+                    let lt = (Vector3::from(tc.fk(qa)) - Vector3::from(tc.fk(qb))).norm();
+                    ss += (li - lt).powi(2);
+                    count += 1;
+                }
             }
+            let observed = (ss / count as f64).sqrt();
+            let ratio = observed / predicted;
+            println!(
+                "{} {what}: 500 mm length, predicted {predicted:.4e} mm, observed \
+                 {observed:.4e} mm over {SEEDS} seeds: ratio {ratio:.3}",
+                c.name
+            );
+            assert!((0.8..=1.25).contains(&ratio), "{} {what}: {ratio}", c.name);
         }
-        let observed = (ss / count as f64).sqrt();
-        let ratio = observed / predicted;
-        println!(
-            "{}: 500 mm length, predicted {predicted:.4e} mm, observed {observed:.4e} mm over \
-             {SEEDS} seeds: ratio {ratio:.3}",
-            c.name
-        );
-        assert!((0.8..=1.25).contains(&ratio), "{}: {ratio}", c.name);
     }
 }
 
