@@ -880,7 +880,10 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(
-            e.starts_with("s.toml, line 2") && e.contains("`encoder_arcsec`") && e.contains(">= 0"),
+            // the key's own line (3), not its table's (2)
+            e.starts_with("s.toml, line 3, column 1")
+                && e.contains("`encoder_arcsec`")
+                && e.contains(">= 0"),
             "{e}"
         );
     }
