@@ -2,20 +2,8 @@
 //! JSON keys other tools rely on, and what bad input gets (message, location, exit code, no
 //! damage to existing outputs).
 
+use super::common::{armcal, root, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the armcal binary runs")
-}
 
 fn ok(args: &[&str]) -> String {
     let o = armcal(args);
@@ -41,10 +29,6 @@ fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("armcal-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn json(text: &str) -> serde_json::Value {

@@ -3,30 +3,14 @@
 //! data, which `identify` takes; a sequential design proposes the next postures from data
 //! already measured; bad input exits 2 with a message, a target uncertainty out of reach 1.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the armcal binary runs")
-}
+use super::common::{armcal, s};
+use std::process::Output;
 
 fn tmp() -> tempfile::TempDir {
     tempfile::Builder::new()
         .prefix("armcal-design-")
         .tempdir()
         .unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn ok(o: &Output, what: &str) -> String {

@@ -1,13 +1,10 @@
 //! Issue 6 (hardening), class by class, across the subcommands: each test checks the exit
 //! code, the message and the files left behind. Fixtures: `tests/fixtures/issue6_*`.
 
+use super::common::{root, s};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 const ROMER: &str = "machines/romer-infinite-2.0.toml";
 const TRUTH: &str = "examples/truth/romer-paper-errors.toml";
@@ -60,10 +57,6 @@ fn fails(code: i32, args: &[&str]) -> String {
         r.stderr
     );
     r.stderr
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn dir() -> tempfile::TempDir {

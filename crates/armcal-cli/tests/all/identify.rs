@@ -4,35 +4,20 @@
 //! measures like the truth, writes a result and a machine file that read back, and bad input
 //! gets exit code 2 and a message that names the file, line and column.
 
+use super::common::{armcal, root, s};
 use armcal::conventions::rad_to_deg;
 use armcal::kinematics::Chain;
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::read_machine;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the armcal binary runs")
-}
+use std::process::Output;
 
 fn tmp() -> tempfile::TempDir {
     tempfile::Builder::new()
         .prefix("armcal-identify-")
         .tempdir()
         .unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 const ARM7: &str = "machines/arm7-2.5m.toml";

@@ -2,6 +2,7 @@
 //! minutes of a cold build). Each module is one former test file.
 
 mod cli;
+mod common;
 mod design;
 mod hardening;
 mod identify;

@@ -2,20 +2,7 @@
 //! the nominal and the identified model, write the report; parse it (it is well-formed XHTML)
 //! and check it holds the figures, the tables and the `<svg>` plots (not a byte snapshot).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the armcal binary runs")
-}
+use super::common::{armcal, s};
 
 fn ok(args: &[&str]) -> String {
     let o = armcal(args);
@@ -25,10 +12,6 @@ fn ok(args: &[&str]) -> String {
         String::from_utf8_lossy(&o.stderr)
     );
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
 }
 
 #[test]

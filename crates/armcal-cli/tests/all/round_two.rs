@@ -3,13 +3,10 @@
 //! symbolic or a hard link) is refused by one rule for every command with repeated inputs.
 //! Each test checks the message, the exit code and the files left behind.
 
+use super::common::{root, s};
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 const ARM7: &str = "machines/arm7-2.5m.toml";
 const ARM7_ART: &str = "examples/artefacts/arm7-nests.toml";
@@ -26,10 +23,6 @@ fn fails(code: i32, args: &[&str]) -> String {
     assert_eq!(o.status.code(), Some(code), "armcal {args:?}: {stderr}");
     assert!(stderr.starts_with("armcal: error: "), "{stderr}");
     stderr
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// The names of the files in `d`, sorted.

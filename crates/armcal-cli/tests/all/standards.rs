@@ -2,23 +2,11 @@
 //! round-off, a spec gives pass/fail, the JSON has the figures' keys, and bad input gets a
 //! located message and exit code 2.
 
+use super::common::{armcal, root, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 /// A perfect arm's figures, mm: round-off of IK (1e-9 mm) and of the fits.
 const ROUND_OFF_MM: f64 = 1e-6;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the armcal binary runs")
-}
 
 fn ok(args: &[&str]) -> String {
     let o = armcal(args);
@@ -43,10 +31,6 @@ fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("armcal-std-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).expect("temp dir");
     d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
 }
 
 const ARM7: &str = "machines/arm7-2.5m.toml";

@@ -3,29 +3,14 @@
 //! again: the same forward kinematics on the recorded postures; refusals exit 2 with the
 //! place; an output that is an input is refused and nothing is written.
 
+use super::common::{armcal, root, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the armcal binary runs")
-}
+use std::process::Output;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("armcal-export-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn ok(o: &Output) -> String {

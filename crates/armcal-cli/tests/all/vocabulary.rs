@@ -2,13 +2,9 @@
 //! README's "Options: one vocabulary"), old spellings still read, and numbers in messages
 //! cut short. Each test checks the exit code, what is printed and the files left behind.
 
+use super::common::{root, s};
 use std::fs;
-use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 struct Run {
     code: i32,
@@ -35,10 +31,6 @@ fn ok(args: &[&str]) -> Run {
     let r = run(args);
     assert_eq!(r.code, 0, "armcal {args:?} failed:\n{}", r.stderr);
     r
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("a UTF-8 temporary path")
 }
 
 const NIST: &str = "examples/data/nist-sph16.csv";
