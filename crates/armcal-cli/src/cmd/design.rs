@@ -175,6 +175,16 @@ fn procedure(
         s,
         "* {n} postures: the task's predicted standard uncertainty {end:.4e} mm."
     );
+    if let Some(floor) = d.floor_mm {
+        let _ = writeln!(
+            s,
+            "* No {n} postures from these candidates can do better than {floor:.4e} mm (a \
+             bound on every such set, from the design's continuous relaxation); this design \
+             is {:.1} % above it. Fewer postures for the same figure need other artefacts \
+             (more nests, a second length) or less noise, not another choice.",
+            100.0 * (end / floor - 1.0)
+        );
+    }
     let rnd_at = |k: usize| d.random_curve_mm.get(k).copied();
     if let Some(r) = rnd_at(n) {
         let _ = writeln!(

@@ -3,11 +3,15 @@
 //!
 //! **The pool.** For every nest and sphere (at its nominal position in the artefacts file),
 //! `pool_per_target` candidate postures are reached by inverse kinematics on the nominal
-//! machine from random operator-like starts over the joint ranges (each limited to
-//! +-170 deg, as [`super::simulate`] does), so that elbow up and down and the wrist turned
-//! either way all occur; a posture is kept only when every joint is at least
-//! [`END_STOP_CLEARANCE_DEG`] from its end stops. A sphere's candidates touch it in random
-//! directions that keep the stylus above its stem (`u_z >= -0.5`).
+//! machine from random starts over the joint ranges (each limited to +-170 deg, as
+//! [`super::simulate`] does), so that elbow up and down and the wrist turned either way all
+//! occur; a third of the starts are uniform (an operator's habit), a third follow the
+//! arcsine law (more often near the ends of each range) and a third lie within 15 % of an
+//! end, so that the pool also holds the postures an operator takes only when told to. A
+//! posture is kept only when every joint is at least [`END_STOP_CLEARANCE_DEG`] from its end
+//! stops. A sphere's candidates touch it in random directions that keep the stylus above its
+//! stem (`u_z >= -0.5`). The random comparison has postures of its own, all from uniform
+//! starts (what `simulate-artefacts` seats).
 //!
 //! **The information.** The information of a set of postures is what `identify` would have
 //! at the nominal machine: every row's whitened Jacobian ([`Problem`], the same columns, the
@@ -48,15 +52,28 @@
 //! its centre, a sphere's first three only its centre. So every target without rows first
 //! gets one (nest) or three (sphere) of its candidates, then the one that helps most among
 //! its own, which also gives every target the rows `identify` needs of it (2 and 4); then
-//! the greedy runs over all candidates until `postures` or the target uncertainty. An
-//! exchange pass after it (Fedorov's: each chosen posture taken out and replaced by the
-//! candidate that helps most then) was tried and improved the figure by less than 1 % on
-//! both virtual arms: greedy is near the optimum of this criterion, and the exchange is not
-//! run.
+//! the greedy runs over all candidates until `postures` or the target uncertainty.
+//!
+//! **Refined by the relaxation and by exchange, and bounded** ([`super::design_relax`]).
+//! Greedy is also myopic later: it takes the posture that helps most now and is left with
+//! postures that repeat each other's information. Up to 600 postures, the design then
+//! (1) solves the continuous relaxation (how much of each candidate an optimal design would
+//! measure, by the multiplicative algorithm over the candidates that matter most at the
+//! greedy design, with the pool's others added while any would help more), (2) rounds it
+//! to its heaviest candidates (every target's first rows among its own heaviest) and keeps
+//! that set if it is better than the greedy's, (3) exchanges (Fedorov's: each chosen
+//! posture taken out and replaced by the candidate that helps most then, a target's first
+//! rows only by its own) until a pass changes nothing, and (4) orders the set by the greedy
+//! among its own postures, so the curve is good at every count. On the virtual ROMER and
+//! 7-axis arm this lowers the figure at 60 postures by 2 to 3.5 % against the greedy alone.
+//! The relaxation also proves a **floor** ([`Design::floor_mm`]): no set of as many
+//! postures from the pool does better (every set is one of the relaxation's weightings;
+//! convexity bounds them all from any weighting). The designs come within 3 to 5 % of it.
 //!
 //! The same reductions drawn for random operator-like postures (the pool in random order,
 //! the targets in turn, as `simulate-artefacts` seats its nests) give the comparison curve.
 
+use super::design_relax::{floor_over_pool, relax, Candidates};
 use super::model::{Problem, Unknown};
 use super::observe::{self, describe};
 use super::prior::{Prior, PriorOptions};
@@ -222,6 +239,11 @@ pub struct Design {
     pub reached: bool,
     /// Candidates found per target (artefact order).
     pub pool_sizes: Vec<usize>,
+    /// The floor: no set of as many postures from this pool (with the rows measured) has a
+    /// lower predicted figure than this, mm (the continuous relaxation's bound, see
+    /// [`crate::identify::design`]'s documentation); `None` when the relaxation was not
+    /// run (more than 600 postures) or failed.
+    pub floor_mm: Option<Real>,
     /// What the designed rows (with those measured) leave unseen, in words.
     pub unseen: Vec<String>,
     /// The free unknowns, in the order of `covariance`.
@@ -235,31 +257,69 @@ pub struct Design {
     pub length_500_std_max_mm: Real,
 }
 
-/// Joint-range-limited random start, as an operator holds the arm.
-fn random_start(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
+/// How a candidate's inverse kinematics is started: the pool mixes the three, so that it
+/// holds the postures an operator takes by habit and the ones at the far ends of the joint
+/// ranges that an operator reaches only when told to (which are the informative ones: a
+/// joint seen over its whole range separates its errors from the others').
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StartFamily {
+    /// Every joint uniform over its range (limited to +-170 deg), as `simulate-artefacts`
+    /// seats its nests: the random operator-like postures of the comparison.
+    Operator,
+    /// Every joint by the arcsine law over its range: more often near either end.
+    Spread,
+    /// Every joint within [`EXTREME_FRACTION`] of its range from one end or the other.
+    Extreme,
+}
+
+/// The fraction of a joint's range next to either end that [`StartFamily::Extreme`] starts
+/// in.
+const EXTREME_FRACTION: Real = 0.15;
+
+/// The pool's start families, candidate `i` from `POOL_FAMILIES[i % 3]`.
+const POOL_FAMILIES: [StartFamily; 3] = [
+    StartFamily::Operator,
+    StartFamily::Spread,
+    StartFamily::Extreme,
+];
+
+/// Joint-range-limited random start of a family (each joint within +-170 deg).
+fn random_start(m: &Machine, rng: &mut ChaCha8Rng, family: StartFamily) -> Vec<Real> {
     let lim = deg_to_rad(170.0);
     m.links()
         .iter()
         .map(|l| {
             let lo = l.min_rad.max(-lim);
             let hi = l.max_rad.min(lim);
-            if hi > lo {
-                rng.random_range(lo..=hi)
-            } else {
-                lo
+            if hi <= lo {
+                return lo;
             }
+            let u: Real = rng.random_range(0.0..=1.0);
+            let f = match family {
+                StartFamily::Operator => u,
+                StartFamily::Spread => 0.5 * (1.0 - (std::f64::consts::PI * u).cos()),
+                StartFamily::Extreme => {
+                    let v = EXTREME_FRACTION * u;
+                    if rng.random_bool(0.5) {
+                        v
+                    } else {
+                        1.0 - v
+                    }
+                }
+            };
+            lo + (hi - lo) * f
         })
         .collect()
 }
 
 /// A random start clear of the end stops (the working volume's postures).
 fn clear_start(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
-    let mut q = random_start(m, rng);
+    let mut q = random_start(m, rng, StartFamily::Operator);
     for _ in 0..100 {
         if clear_of_end_stops(m, &q) {
             break;
         }
-        q = random_start(m, rng);
+        q = random_start(m, rng, StartFamily::Operator);
     }
     q
 }
@@ -273,11 +333,16 @@ fn ik_options() -> IkOptions {
     }
 }
 
-/// One candidate posture reaching `p` from operator-like random starts, clear of the stops.
-fn reach(m: &Machine, p: Vector3<Real>, rng: &mut ChaCha8Rng) -> Option<Vec<Real>> {
+/// One candidate posture reaching `p` from random starts of a family, clear of the stops.
+fn reach(
+    m: &Machine,
+    p: Vector3<Real>,
+    rng: &mut ChaCha8Rng,
+    family: StartFamily,
+) -> Option<Vec<Real>> {
     let ik = ik_options();
     for _ in 0..IK_TRIES {
-        let s = random_start(m, rng);
+        let s = random_start(m, rng, family);
         if let Ok(sol) = solve_position(m, [p.x, p.y, p.z], &s, &ik) {
             if clear_of_end_stops(m, &sol.joints_rad) {
                 return Some(sol.joints_rad);
@@ -299,12 +364,50 @@ fn touch_direction(rng: &mut ChaCha8Rng) -> Vector3<Real> {
 }
 
 /// The candidate postures of every target: `per_target` each, in a fixed order (each
-/// candidate from its own random stream, so the pool does not depend on the threads).
+/// candidate from its own random stream, so the pool does not depend on the threads), the
+/// start families of [`POOL_FAMILIES`] in turn.
+///
+/// # Errors
+/// [`DesignError::BadArtefacts`]: a target without a position, or out of reach.
 pub fn candidate_pool(
     m: &Machine,
     artefacts: &Artefacts,
     per_target: usize,
     seed: u64,
+) -> Result<Vec<Vec<Observation>>, DesignError> {
+    pool_of(m, artefacts, per_target, seed, &POOL_FAMILIES, 0)
+}
+
+/// Random operator-like postures of every target (`per_target` each, fewer where some are
+/// not reached): the comparison's, from their own random streams.
+fn operator_postures(
+    m: &Machine,
+    artefacts: &Artefacts,
+    per_target: usize,
+    seed: u64,
+) -> Result<Vec<Vec<Observation>>, DesignError> {
+    pool_of(
+        m,
+        artefacts,
+        per_target,
+        seed,
+        &[StartFamily::Operator],
+        OPERATOR_STREAM,
+    )
+}
+
+/// The random streams of [`operator_postures`] are the pool's with this bit set.
+const OPERATOR_STREAM: u64 = 1 << 31;
+
+/// `per_target` postures per target, candidate `i` started from `families[i % len]` with
+/// the random stream `(t << 32) | stream | i`.
+fn pool_of(
+    m: &Machine,
+    artefacts: &Artefacts,
+    per_target: usize,
+    seed: u64,
+    families: &[StartFamily],
+    stream: u64,
 ) -> Result<Vec<Vec<Observation>>, DesignError> {
     let mut out = Vec::with_capacity(artefacts.targets.len());
     for (t, tg) in artefacts.targets.iter().enumerate() {
@@ -319,7 +422,7 @@ pub fn candidate_pool(
             .into_par_iter()
             .map(|i| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(((t as u64) << 32) | i as u64);
+                rng.set_stream(((t as u64) << 32) | stream | i as u64);
                 let (p, kind) = match tg.kind {
                     TargetKind::Nest => (c, ObsKind::Nest { target: t }),
                     TargetKind::Sphere { diameter_mm } => {
@@ -330,7 +433,7 @@ pub fn candidate_pool(
                         )
                     }
                 };
-                reach(m, p, &mut rng).map(|q| Observation {
+                reach(m, p, &mut rng, families[i % families.len()]).map(|q| Observation {
                     kind,
                     joints_rad: q,
                 })
@@ -450,6 +553,27 @@ impl Rows {
     fn row(&self, r: usize) -> &[Real] {
         &self.jt.as_slice()[r * self.n..(r + 1) * self.n]
     }
+
+    /// Add row `r`'s information `j j^T` to `a`.
+    fn add_info(&self, a: &mut DMatrix<Real>, r: usize) {
+        let row = self.row(r);
+        for p in 0..self.n {
+            if row[p] == 0.0 {
+                continue;
+            }
+            for q in 0..self.n {
+                a[(p, q)] += row[p] * row[q];
+            }
+        }
+    }
+
+    /// Add observation `i`'s rows.
+    fn add_observation(&self, a: &mut DMatrix<Real>, i: usize) {
+        let (r0, s) = self.at[i];
+        for r in r0..r0 + s {
+            self.add_info(a, r);
+        }
+    }
 }
 
 /// `tr(C M)`.
@@ -461,19 +585,18 @@ fn dot(a: &[Real], b: &[Real]) -> Real {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Design the postures: see the module's documentation. `measured` are rows already
-/// measured (sequential design; empty: none).
-///
-/// # Errors
-/// [`DesignError::InvalidOption`], [`DesignError::BadArtefacts`] (a target without position
-/// or out of reach), [`DesignError::NotReached`] (a target uncertainty beyond the most
-/// postures), [`DesignError::Singular`], the identification setup's errors.
-pub fn design(
-    nominal: &Machine,
+fn inverse(h: &DMatrix<Real>, what: &str) -> Result<DMatrix<Real>, DesignError> {
+    Ok(h.clone()
+        .cholesky()
+        .ok_or_else(|| DesignError::Singular(what.into()))?
+        .inverse())
+}
+
+/// The validated stop: the most postures, and the target uncertainty if one was asked.
+fn check_options(
     artefacts: &Artefacts,
-    measured: &[Observation],
     opts: &DesignOptions,
-) -> Result<Design, DesignError> {
+) -> Result<(usize, Option<Real>), DesignError> {
     let bad = |m: String| DesignError::InvalidOption(m);
     let (n_post, target) = match opts.stop {
         Stop::Postures(n) => (n, None),
@@ -517,8 +640,48 @@ pub fn design(
             "the artefacts define no nest or sphere to measure".into(),
         ));
     }
+    Ok((n_post, target))
+}
+
+/// Everything the choice works on: every row (measured, the pool's, the comparison's) at
+/// the nominal machine, the unknowns, and the information before any designed posture.
+struct Stage {
+    /// Measured rows, then the pool's target by target, then the comparison's.
+    all: Vec<Observation>,
+    /// Index in `all` of the first comparison posture.
+    first_operator: usize,
+    /// The comparison's postures per target (counts).
+    operator_sizes: Vec<usize>,
+    /// Candidates found per target.
+    pool_sizes: Vec<usize>,
+    /// The artefacts as the identification sees them (positions left out unless known).
+    model_art: Artefacts,
+    setup: super::run::DesignSetup,
+    free: Vec<Unknown>,
+    prior: Prior,
+    rows: Rows,
+    /// Rows of the calibrated lengths (first row of each).
+    length_rows: Vec<usize>,
+    x0: Vec<Real>,
+    /// The prior's and the centres' information (diagonal).
+    h0: DMatrix<Real>,
+    /// The lengths' and the measured rows' information.
+    a_data: DMatrix<Real>,
+}
+
+fn prepare(
+    nominal: &Machine,
+    artefacts: &Artefacts,
+    measured: &[Observation],
+    opts: &DesignOptions,
+    n_post: usize,
+) -> Result<Stage, DesignError> {
     let pool = candidate_pool(nominal, artefacts, opts.pool_per_target, opts.seed)?;
     let pool_sizes: Vec<usize> = pool.iter().map(Vec::len).collect();
+    // the random operator-like comparison: its own postures, enough for the targets in turn
+    let n_rand = opts.random_postures.max(n_post);
+    let per_target_rand = n_rand.div_ceil(artefacts.targets.len()) + 2;
+    let operator = operator_postures(nominal, artefacts, per_target_rand, opts.seed)?;
     let model_art = if opts.positions_known {
         artefacts.clone()
     } else {
@@ -528,9 +691,12 @@ pub fn design(
         }
         a
     };
-    // every row: the measured ones, then the pool's, target by target
     let mut all: Vec<Observation> = measured.to_vec();
     for p in &pool {
+        all.extend(p.iter().cloned());
+    }
+    let first_operator = all.len();
+    for p in &operator {
         all.extend(p.iter().cloned());
     }
     let id_opts = IdentifyOptions {
@@ -554,16 +720,16 @@ pub fn design(
     let (_, j) = problem
         .eval(&x0)
         .ok_or_else(|| DesignError::Singular("the model cannot be evaluated".into()))?;
-    let jt = j.transpose();
-    let at: Vec<(usize, usize)> = (0..all.len())
-        .map(|i| (problem.layout.offsets[i], problem.layout.sizes[i]))
-        .collect();
+    let rows = Rows {
+        n,
+        jt: j.transpose(),
+        at: (0..all.len())
+            .map(|i| (problem.layout.offsets[i], problem.layout.sizes[i]))
+            .collect(),
+    };
     let length_rows: Vec<usize> = (all.len()..problem.layout.sizes.len())
         .map(|i| problem.layout.offsets[i])
         .collect();
-    let rows = Rows { n, jt, at };
-    // the information before any designed posture: prior, centre regularisation, lengths,
-    // measured rows
     let prior = Prior::new(&free, |u| setup.start.get(u), &opts.prior);
     let mut h0 = DMatrix::<Real>::zeros(n, n);
     for (k, u) in free.iter().enumerate() {
@@ -574,92 +740,139 @@ pub fn design(
         };
     }
     let mut a_data = DMatrix::<Real>::zeros(n, n);
-    let add_info = |a: &mut DMatrix<Real>, r: usize| {
-        let row = rows.row(r);
-        for p in 0..n {
-            if row[p] == 0.0 {
-                continue;
-            }
-            for q in 0..n {
-                a[(p, q)] += row[p] * row[q];
-            }
-        }
-    };
     for &r in &length_rows {
-        add_info(&mut a_data, r);
+        rows.add_info(&mut a_data, r);
     }
     for i in 0..measured.len() {
-        let (r0, s) = rows.at[i];
-        for r in r0..r0 + s {
-            add_info(&mut a_data, r);
+        rows.add_observation(&mut a_data, i);
+    }
+    Ok(Stage {
+        all,
+        first_operator,
+        operator_sizes: operator.iter().map(Vec::len).collect(),
+        pool_sizes,
+        model_art,
+        setup,
+        free,
+        prior,
+        rows,
+        length_rows,
+        x0: x0.as_slice().to_vec(),
+        h0,
+        a_data,
+    })
+}
+
+/// The greedy choice's state: for every candidate row (columns of `jc`), `P^T = C J^T`
+/// and `Q^T = M P^T` at the current covariance `C`, kept by rank updates.
+struct Greedy<'a> {
+    rows: &'a Rows,
+    /// The candidate rows' `J^T` (n x candidate rows).
+    jc: DMatrix<Real>,
+    /// The row of `rows` that is `jc`'s first column.
+    first_row: usize,
+    mm: &'a DMatrix<Real>,
+    pt: DMatrix<Real>,
+    qt: DMatrix<Real>,
+    /// The information before any designed posture.
+    h0: DMatrix<Real>,
+    /// The information of everything chosen so far.
+    h: DMatrix<Real>,
+    used: Vec<bool>,
+    chosen: Vec<usize>,
+    curve: Vec<Real>,
+}
+
+impl<'a> Greedy<'a> {
+    /// The state before any designed posture: information `base`, covariance `c0`;
+    /// candidates are the observations from `first_obs` to the end.
+    fn new(
+        rows: &'a Rows,
+        first_obs: usize,
+        length_rows: usize,
+        mm: &'a DMatrix<Real>,
+        base: &DMatrix<Real>,
+        c0: &DMatrix<Real>,
+    ) -> Self {
+        let first_row = rows.at[first_obs].0;
+        let cand_rows = rows.jt.ncols() - first_row - length_rows;
+        let jc = rows.jt.columns(first_row, cand_rows).into_owned();
+        let pt = c0 * &jc;
+        let qt = mm * &pt;
+        Greedy {
+            rows,
+            jc,
+            first_row,
+            mm,
+            pt,
+            qt,
+            h0: base.clone(),
+            h: base.clone(),
+            used: vec![false; rows.at.len()],
+            chosen: Vec::new(),
+            curve: vec![trace_product(c0, mm).max(0.0).sqrt()],
         }
     }
-    let base_info = &h0 + &a_data;
-    let c0 = base_info
-        .clone()
-        .cholesky()
-        .ok_or_else(|| DesignError::Singular("prior and measured rows".into()))?
-        .inverse();
-    let mm = task_matrix(nominal, &free, opts.task, opts.task_postures, opts.seed);
-    // candidates: index into `all` (after the measured rows)
-    let cands: Vec<usize> = (measured.len()..all.len()).collect();
-    let target_of = |i: usize| match all[i].kind {
-        ObsKind::Nest { target } | ObsKind::Sphere { target } => Some(target),
-        ObsKind::Point { .. } => None,
-    };
-    // the greedy state: P^T = C J^T and Q^T = M P^T per candidate row (n x rows)
-    let first_row = rows.at[measured.len()].0;
-    let cand_rows = rows.jt.ncols() - first_row - length_rows.len();
-    let jc = rows.jt.columns(first_row, cand_rows).into_owned();
-    let mut pt = &c0 * &jc;
-    let mut qt = &mm * &pt;
-    let mut h = base_info.clone();
-    let mut used = vec![false; all.len()];
-    let mut chosen: Vec<usize> = Vec::new();
-    let mut curve = vec![trace_product(&c0, &mm).max(0.0).sqrt()];
-    let inverse = |h: &DMatrix<Real>| -> Result<DMatrix<Real>, DesignError> {
-        Ok(h.clone()
-            .cholesky()
-            .ok_or_else(|| DesignError::Singular("the chosen rows".into()))?
-            .inverse())
-    };
-    let slot = |i: usize| (rows.at[i].0 - first_row, rows.at[i].1);
-    let gain = |pt: &DMatrix<Real>, qt: &DMatrix<Real>, i: usize| -> Real {
-        let (r0, s) = slot(i);
-        let p = |r: usize| &pt.as_slice()[(r0 + r) * n..(r0 + r + 1) * n];
-        let q = |r: usize| &qt.as_slice()[(r0 + r) * n..(r0 + r + 1) * n];
-        let jr = |r: usize| &jc.as_slice()[(r0 + r) * n..(r0 + r + 1) * n];
+
+    fn slot(&self, i: usize) -> (usize, usize) {
+        (self.rows.at[i].0 - self.first_row, self.rows.at[i].1)
+    }
+
+    /// The reduction of `tr(C M)` candidate `i` brings: `tr(S^-1 P M P^T)`.
+    fn gain(&self, i: usize) -> Real {
+        let n = self.rows.n;
+        let (r0, s) = self.slot(i);
+        let p = |r: usize| &self.pt.as_slice()[(r0 + r) * n..(r0 + r + 1) * n];
+        let q = |r: usize| &self.qt.as_slice()[(r0 + r) * n..(r0 + r + 1) * n];
+        let jr = |r: usize| &self.jc.as_slice()[(r0 + r) * n..(r0 + r + 1) * n];
         if s == 1 {
-            let sden = 1.0 + dot(p(0), jr(0));
-            dot(p(0), q(0)) / sden
-        } else {
-            let mut sm: Matrix3<Real> = Matrix3::identity();
-            let mut v: Matrix3<Real> = Matrix3::zeros();
-            for a in 0..3 {
-                for b in 0..3 {
-                    sm[(a, b)] += dot(p(a), jr(b));
-                    v[(a, b)] = dot(p(a), q(b));
-                }
-            }
-            match sm.try_inverse() {
-                Some(si) => (si * v).trace(),
-                None => 0.0,
+            return dot(p(0), q(0)) / (1.0 + dot(p(0), jr(0)));
+        }
+        let mut sm: Matrix3<Real> = Matrix3::identity();
+        let mut v: Matrix3<Real> = Matrix3::zeros();
+        for a in 0..s.min(3) {
+            for b in 0..s.min(3) {
+                sm[(a, b)] += dot(p(a), jr(b));
+                v[(a, b)] = dot(p(a), q(b));
             }
         }
-    };
-    // take candidate i: update every candidate's P and Q, and C
-    // sign +1: add candidate i's rows to the information (-1 would take them out again)
-    let take = |i: usize, pt: &mut DMatrix<Real>, qt: &mut DMatrix<Real>, sign: Real| {
-        let (r0, s) = slot(i);
-        let u: Vec<Vec<Real>> = (0..s)
-            .map(|r| pt.column(r0 + r).iter().copied().collect())
-            .collect();
-        let um: Vec<Vec<Real>> = (0..s)
-            .map(|r| qt.column(r0 + r).iter().copied().collect())
-            .collect();
-        let js: Vec<Vec<Real>> = (0..s)
-            .map(|r| jc.column(r0 + r).iter().copied().collect())
-            .collect();
+        match sm.try_inverse() {
+            Some(si) => (si * v).trace(),
+            None => 0.0,
+        }
+    }
+
+    /// `tr(C M C F_i)`: the derivative of the criterion in candidate `i`'s weight.
+    fn derivative(&self, i: usize) -> Real {
+        let n = self.rows.n;
+        let (r0, s) = self.slot(i);
+        (r0..r0 + s)
+            .map(|r| {
+                dot(
+                    &self.pt.as_slice()[r * n..(r + 1) * n],
+                    &self.qt.as_slice()[r * n..(r + 1) * n],
+                )
+            })
+            .sum()
+    }
+
+    /// Update every candidate's `P` and `Q` for candidate `i`'s rows added to the
+    /// information: `C' = C - U^T S^-1 U`, `U = J_i C`, `S = I + U J_i^T`.
+    fn take(&mut self, i: usize) {
+        self.update(i, 1.0);
+    }
+
+    /// [`Self::take`] with the rows added (`sign` 1) or taken out again (`sign` -1):
+    /// `C' = C - sign U^T S^-1 U`, `S = I + sign U J_i^T`.
+    fn update(&mut self, i: usize, sign: Real) {
+        let n = self.rows.n;
+        let (r0, s) = self.slot(i);
+        let col = |m: &DMatrix<Real>, r: usize| -> Vec<Real> {
+            m.as_slice()[(r0 + r) * n..(r0 + r + 1) * n].to_vec()
+        };
+        let u: Vec<Vec<Real>> = (0..s).map(|r| col(&self.pt, r)).collect();
+        let um: Vec<Vec<Real>> = (0..s).map(|r| col(&self.qt, r)).collect();
+        let js: Vec<Vec<Real>> = (0..s).map(|r| col(&self.jc, r)).collect();
         let mut sm = DMatrix::<Real>::identity(s, s);
         for a in 0..s {
             for b in 0..s {
@@ -667,236 +880,425 @@ pub fn design(
             }
         }
         let Some(si) = sm.try_inverse() else { return };
-        pt.as_mut_slice()
+        self.pt
+            .as_mut_slice()
             .par_chunks_mut(n)
-            .zip(qt.as_mut_slice().par_chunks_mut(n))
+            .zip(self.qt.as_mut_slice().par_chunks_mut(n))
             .for_each(|(p, q)| {
-                // a = (P_row J*^T) S^-1
-                let mut pj = [0.0; 3];
+                // a = (P_row J_i^T) S^-1
+                let pj: Vec<Real> = js.iter().map(|j| dot(p, j)).collect();
                 for b in 0..s {
-                    pj[b] = dot(p, &js[b]);
-                }
-                let mut a = [0.0; 3];
-                for b in 0..s {
-                    for k in 0..s {
-                        a[b] += sign * pj[k] * si[(k, b)];
-                    }
-                }
-                for b in 0..s {
-                    if a[b] == 0.0 {
+                    let a: Real = sign * (0..s).map(|k| pj[k] * si[(k, b)]).sum::<Real>();
+                    if a == 0.0 {
                         continue;
                     }
                     for (x, y) in p.iter_mut().zip(&u[b]) {
-                        *x -= a[b] * y;
+                        *x -= a * y;
                     }
                     for (x, y) in q.iter_mut().zip(&um[b]) {
-                        *x -= a[b] * y;
+                        *x -= a * y;
                     }
                 }
             });
-    };
-    let needs = |t: usize| -> usize {
-        if opts.positions_known {
-            return 0;
-        }
-        let have = measured
-            .iter()
-            .filter(|o| matches!(o.kind, ObsKind::Nest { target } | ObsKind::Sphere { target } if target == t))
-            .count();
-        let need: usize = match artefacts.targets[t].kind {
-            TargetKind::Nest => 2,
-            TargetKind::Sphere { .. } => 4,
-        };
-        need.saturating_sub(have)
-    };
-    let seeds_needed: usize = (0..artefacts.targets.len()).map(needs).sum();
-    if seeds_needed > n_post {
-        return Err(bad(format!(
-            "{n_post} postures are too few: every target needs its first rows (2 per nest, 4 per \
-             sphere of unknown position), {seeds_needed} here"
-        )));
     }
-    let pick = |i: usize,
-                pt: &mut DMatrix<Real>,
-                qt: &mut DMatrix<Real>,
-                h: &mut DMatrix<Real>,
-                used: &mut Vec<bool>,
-                chosen: &mut Vec<usize>,
-                curve: &mut Vec<Real>,
-                refresh: bool|
-     -> Result<(), DesignError> {
-        take(i, pt, qt, 1.0);
-        used[i] = true;
-        chosen.push(i);
-        let (r0, s) = rows.at[i];
-        for r in r0..r0 + s {
-            add_info(h, r);
-        }
-        let c = inverse(h)?;
-        curve.push(trace_product(&c, &mm).max(0.0).sqrt());
-        if refresh || chosen.len() % REFRESH_EVERY == 0 {
-            *pt = &c * &jc;
-            *qt = &mm * &*pt;
+
+    /// Choose candidate `i`: the rank update, its information, the curve's next figure
+    /// from the exact inverse; `P` and `Q` afresh from it every [`REFRESH_EVERY`] postures
+    /// (or when `refresh`).
+    fn pick(&mut self, i: usize, refresh: bool) -> Result<(), DesignError> {
+        self.take(i);
+        self.used[i] = true;
+        self.chosen.push(i);
+        self.rows.add_observation(&mut self.h, i);
+        let c = inverse(&self.h, "the chosen rows")?;
+        self.curve.push(trace_product(&c, self.mm).max(0.0).sqrt());
+        if refresh || self.chosen.len() % REFRESH_EVERY == 0 {
+            self.pt = &c * &self.jc;
+            self.qt = self.mm * &self.pt;
         }
         Ok(())
-    };
-    let best = |pt: &DMatrix<Real>,
-                qt: &DMatrix<Real>,
-                used: &[bool],
-                only: Option<usize>|
-     -> Option<usize> {
-        let scored: Vec<(usize, Real)> = cands
+    }
+
+    /// Fedorov's exchange: each chosen posture taken out and replaced by the candidate that
+    /// helps most then, when that helps more than the posture itself (the first `fixed`,
+    /// every target's first rows, only by a candidate of the same target, `target_of`);
+    /// passes until one changes nothing (at most `passes`). Whether any changed.
+    fn exchange(
+        &mut self,
+        cands: &[usize],
+        target_of: &[Option<usize>],
+        fixed: usize,
+        passes: usize,
+    ) -> Result<bool, DesignError> {
+        let mut changed = false;
+        for _ in 0..passes {
+            let mut this_pass = false;
+            for at in 0..self.chosen.len() {
+                let i = self.chosen[at];
+                self.update(i, -1.0);
+                self.used[i] = false;
+                let back = self.gain(i);
+                let own = target_of[i];
+                let best = if at < fixed {
+                    self.best(cands, &|j| target_of[j] == own)
+                } else {
+                    self.best(cands, &|_| true)
+                };
+                let (j, g) = match best {
+                    Some(j) => (j, self.gain(j)),
+                    None => (i, back),
+                };
+                let keep = if g > back * (1.0 + 1e-9) { j } else { i };
+                self.update(keep, 1.0);
+                self.used[keep] = true;
+                if keep != i {
+                    self.chosen[at] = keep;
+                    this_pass = true;
+                }
+            }
+            // exact again: the information, the covariance, P and Q
+            self.h = self.h0.clone();
+            for &i in &self.chosen {
+                self.rows.add_observation(&mut self.h, i);
+            }
+            let c = inverse(&self.h, "the exchanged rows")?;
+            self.pt = &c * &self.jc;
+            self.qt = self.mm * &self.pt;
+            changed |= this_pass;
+            if !this_pass {
+                break;
+            }
+        }
+        Ok(changed)
+    }
+
+    /// The unused candidate of `cands` with the largest gain among those `allowed`.
+    fn best(&self, cands: &[usize], allowed: &(dyn Fn(usize) -> bool + Sync)) -> Option<usize> {
+        cands
             .par_iter()
-            .filter(|&&i| !used[i] && only.map_or(true, |t| target_of(i) == Some(t)))
-            .map(|&i| (i, gain(pt, qt, i)))
-            .collect();
-        scored
-            .into_iter()
+            .filter(|&&i| !self.used[i] && allowed(i))
+            .map(|&i| (i, self.gain(i)))
             .filter(|(_, g)| g.is_finite())
-            .fold(None, |b: Option<(usize, Real)>, (i, g)| match b {
-                Some((_, bg)) if bg >= g => b,
-                _ => Some((i, g)),
+            .reduce_with(|a, b| {
+                if b.1 > a.1 || (b.1 == a.1 && b.0 < a.0) {
+                    b
+                } else {
+                    a
+                }
             })
             .map(|(i, _)| i)
-    };
-    // the first rows of each target: the first pool candidates but the last, then the best
-    // of its own
-    for t in 0..artefacts.targets.len() {
-        let k = needs(t);
+    }
+}
+
+/// What the choice needs of the targets and when it stops.
+#[derive(Clone, Copy)]
+struct Plan<'a> {
+    /// Candidates: indices into `all`.
+    cands: &'a [usize],
+    /// The target of each observation of `all`.
+    target_of: &'a [Option<usize>],
+    /// First rows each target still needs.
+    needs: &'a [usize],
+    n_post: usize,
+    target_std_mm: Option<Real>,
+}
+
+impl Plan<'_> {
+    fn done(&self, g: &Greedy<'_>) -> bool {
+        g.chosen.len() >= self.n_post
+            || self
+                .target_std_mm
+                .is_some_and(|s| g.curve.last().is_some_and(|v| *v <= s))
+    }
+}
+
+/// The greedy choice among the candidates `allowed`: every target's first rows (all but
+/// one as they come, then the one that helps most among its own), then the posture that
+/// helps most until the plan stops.
+fn choose(
+    g: &mut Greedy<'_>,
+    plan: &Plan<'_>,
+    allowed: &(dyn Fn(usize) -> bool + Sync),
+) -> Result<(), DesignError> {
+    for (t, &k) in plan.needs.iter().enumerate() {
         if k == 0 {
             continue;
         }
-        let mine: Vec<usize> = cands
+        let mine: Vec<usize> = plan
+            .cands
             .iter()
             .copied()
-            .filter(|&i| target_of(i) == Some(t))
+            .filter(|&i| plan.target_of[i] == Some(t) && allowed(i))
             .take(k - 1)
             .collect();
         for i in mine {
-            pick(
-                i,
-                &mut pt,
-                &mut qt,
-                &mut h,
-                &mut used,
-                &mut chosen,
-                &mut curve,
-                true,
-            )?;
+            g.pick(i, true)?;
         }
-        if let Some(i) = best(&pt, &qt, &used, Some(t)) {
-            pick(
-                i,
-                &mut pt,
-                &mut qt,
-                &mut h,
-                &mut used,
-                &mut chosen,
-                &mut curve,
-                true,
-            )?;
+        let own = |i: usize| plan.target_of[i] == Some(t) && allowed(i);
+        if let Some(i) = g.best(plan.cands, &own) {
+            g.pick(i, true)?;
         }
     }
-    let done = |curve: &[Real], k: usize| match target {
-        Some(s) => curve.last().is_some_and(|v| *v <= s) || k >= n_post,
-        None => k >= n_post,
-    };
-    while !done(&curve, chosen.len()) {
-        let Some(i) = best(&pt, &qt, &used, None) else {
+    while !plan.done(g) {
+        let Some(i) = g.best(plan.cands, allowed) else {
             break;
         };
-        pick(
-            i,
-            &mut pt,
-            &mut qt,
-            &mut h,
-            &mut used,
-            &mut chosen,
-            &mut curve,
-            false,
-        )?;
+        g.pick(i, false)?;
     }
-    let reached = target.is_some_and(|s| curve.last().is_some_and(|v| *v <= s));
-    if let (Some(s), false) = (target, reached) {
-        return Err(DesignError::NotReached {
-            target_mm: s,
-            reached_mm: curve.last().copied().unwrap_or(Real::INFINITY),
-            postures: chosen.len(),
-        });
-    }
-    // the exact posterior of the design (no drift of the rank updates)
-    let mut a_design = a_data.clone();
-    for &i in &chosen {
-        let (r0, s) = rows.at[i];
-        for r in r0..r0 + s {
-            add_info(&mut a_design, r);
-        }
-    }
-    let h = &h0 + &a_design;
-    let cov = h
-        .clone()
-        .cholesky()
-        .ok_or_else(|| DesignError::Singular("the designed rows".into()))?
-        .inverse();
-    if let Some(last) = curve.last_mut() {
-        *last = trace_product(&cov, &mm).max(0.0).sqrt();
-    }
-    // the random operator-like comparison: the pool in random order, the targets in turn
-    let n_rand = opts.random_postures.max(chosen.len());
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x0BE2);
-    let mut orders: Vec<Vec<usize>> = (0..artefacts.targets.len())
-        .map(|t| {
-            let mut v: Vec<usize> = cands
-                .iter()
-                .copied()
-                .filter(|&i| target_of(i) == Some(t))
-                .collect();
-            for k in (1..v.len()).rev() {
-                let j = rng.random_range(0..=k);
-                v.swap(k, j);
-            }
-            v
-        })
+    Ok(())
+}
+
+/// The most postures the relaxation refines (beyond, the greedy choice stands: the
+/// relaxation's cost grows with the screened candidates, and the greedy's loss to the
+/// optimum shrinks as postures outnumber the unknowns).
+const MAX_REFINED_POSTURES: usize = 600;
+
+/// Candidates screened into the relaxation per designed posture (at least
+/// [`MIN_SCREENED`], at most [`MAX_SCREENED`]).
+const SCREENED_PER_POSTURE: usize = 20;
+const MIN_SCREENED: usize = 1_000;
+const MAX_SCREENED: usize = 4_000;
+
+/// Rounds of the relaxation that add the pool's candidates that would help more, and how
+/// many each adds at most.
+const COLUMN_ROUNDS: usize = 4;
+const ADDED_PER_ROUND: usize = 300;
+
+/// The relaxation's steps, and the duality gap (of `tr(C M)`) it may stop at.
+const RELAX_ITERATIONS: usize = 300;
+const RELAX_GAP: Real = 2e-3;
+
+/// The refined choice: the relaxation over the candidates that matter most at the greedy
+/// design, rounded to its `N` heaviest candidates (every target's first rows among its own
+/// heaviest), ordered by the greedy among them. Returns the floor (mm^2) and the
+/// refined candidate set, `None` when the relaxation fails.
+fn relaxed_set(
+    g: &Greedy<'_>,
+    plan: &Plan<'_>,
+    base: &DMatrix<Real>,
+    postures: usize,
+) -> Option<(Real, Vec<bool>)> {
+    // the screening: the candidates that matter most at the greedy design (and its own),
+    // as positions in `plan.cands`
+    let mut scored: Vec<(usize, Real)> = plan
+        .cands
+        .par_iter()
+        .enumerate()
+        .map(|(k, &i)| (k, g.derivative(i)))
         .collect();
-    let mut random_idx = Vec::with_capacity(n_rand);
-    let mut t = 0;
-    while random_idx.len() < n_rand && orders.iter().any(|o| !o.is_empty()) {
-        if let Some(i) = orders[t].pop() {
-            random_idx.push(i);
+    scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let screened = (SCREENED_PER_POSTURE * postures).clamp(MIN_SCREENED, MAX_SCREENED);
+    let mut own: Vec<usize> = scored.iter().take(screened).map(|(k, _)| *k).collect();
+    let position: std::collections::HashMap<usize, usize> = plan
+        .cands
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| (i, k))
+        .collect();
+    for i in &g.chosen {
+        if let Some(&k) = position.get(i) {
+            if !own.contains(&k) {
+                own.push(k);
+            }
         }
-        t = (t + 1) % orders.len();
     }
-    let mut hr = base_info.clone();
-    let mut random_curve = vec![trace_product(&c0, &mm).max(0.0).sqrt()];
-    for &i in &random_idx {
-        let (r0, s) = rows.at[i];
-        for r in r0..r0 + s {
-            add_info(&mut hr, r);
+    let pool_slots: Vec<(usize, usize)> = plan.cands.iter().map(|&i| g.slot(i)).collect();
+    let pool = Candidates::gather(&g.jc, &pool_slots);
+    let nn = postures as Real;
+    // the relaxation, with the pool's candidates that would help more added (column
+    // generation) until none would or the rounds run out; every round's floor holds
+    let mut start: Option<Vec<Real>> = None;
+    let mut floor = Real::NEG_INFINITY;
+    let mut relaxed = None;
+    for round in 0..COLUMN_ROUNDS {
+        let r = relax(
+            base,
+            &pool.subset(&own),
+            g.mm,
+            nn,
+            start.as_deref(),
+            RELAX_ITERATIONS,
+            RELAX_GAP,
+        )?;
+        let (f, d) = floor_over_pool(&r, g.mm, &pool, &own, nn);
+        floor = floor.max(f);
+        let own_max = own.iter().map(|&k| d[k]).fold(0.0, Real::max);
+        let mut more: Vec<(usize, Real)> = d
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v > own_max)
+            .map(|(k, v)| (k, *v))
+            .collect();
+        more.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        more.truncate(ADDED_PER_ROUND);
+        let mut w = r.weights.clone();
+        relaxed = Some(r);
+        if more.is_empty() || round + 1 == COLUMN_ROUNDS {
+            break;
         }
-        random_curve.push(trace_product(&inverse(&hr)?, &mm).max(0.0).sqrt());
+        let fresh_weight = 1.0 / (own.len() + more.len()) as Real;
+        for (k, _) in more {
+            own.push(k);
+            w.push(fresh_weight);
+        }
+        start = Some(w);
     }
-    // what the design leaves unseen: the data's own normal matrix, identify's words
+    let r = relaxed?;
+    let keep: Vec<usize> = own.iter().map(|&k| plan.cands[k]).collect();
+    // rounding: every target's first rows among its heaviest, then the heaviest overall
+    let mut order: Vec<usize> = (0..keep.len()).collect();
+    order.sort_by(|a, b| r.weights[*b].total_cmp(&r.weights[*a]).then(a.cmp(b)));
+    let mut set = vec![false; g.used.len()];
+    let mut count = 0;
+    for (t, &need) in plan.needs.iter().enumerate() {
+        for &o in order
+            .iter()
+            .filter(|&&o| plan.target_of[keep[o]] == Some(t))
+            .take(need)
+        {
+            set[keep[o]] = true;
+            count += 1;
+        }
+    }
+    for &o in &order {
+        if count >= postures {
+            break;
+        }
+        if !set[keep[o]] {
+            set[keep[o]] = true;
+            count += 1;
+        }
+    }
+    Some((floor, set))
+}
+
+/// Exchange passes after the greedy choice or the relaxation's rounding, whichever is
+/// better (at most this many).
+const EXCHANGE_PASSES: usize = 3;
+
+/// The refined choice: the postures (indices into the rows), the curve, the floor (mm).
+struct Refined {
+    chosen: Vec<usize>,
+    curve: Vec<Real>,
+    floor_mm: Option<Real>,
+}
+
+/// The refinement of the greedy choice `greedy` (as many postures): the relaxation's
+/// rounding when it is better, then Fedorov's exchange, then the chosen set in the
+/// greedy's order (so that the curve is the best among these postures at every count).
+fn refine<'a>(
+    greedy: Greedy<'a>,
+    plan: &Plan<'_>,
+    base: &DMatrix<Real>,
+    fresh: &dyn Fn() -> Greedy<'a>,
+) -> Result<Refined, DesignError> {
+    let count = greedy.chosen.len();
+    let fixed: usize = plan.needs.iter().sum();
+    let same_count = Plan {
+        n_post: count,
+        ..*plan
+    };
+    let last = |g: &Greedy<'_>| g.curve.last().copied().unwrap_or(Real::INFINITY);
+    let better = |a: &Greedy<'_>, b: &Greedy<'_>| {
+        a.chosen.len() < b.chosen.len() || (a.chosen.len() == b.chosen.len() && last(a) < last(b))
+    };
+    let mut floor_mm = None;
+    let mut best = greedy;
+    if let Some((floor_mm2, set)) = relaxed_set(&best, plan, base, count) {
+        floor_mm = Some(floor_mm2.max(0.0).sqrt());
+        let mut rounded = fresh();
+        choose(&mut rounded, &same_count, &|i| set[i])?;
+        if better(&rounded, &best) {
+            best = rounded;
+        }
+    }
+    if best.exchange(plan.cands, plan.target_of, fixed, EXCHANGE_PASSES)? {
+        let mut set = vec![false; best.used.len()];
+        for &i in &best.chosen {
+            set[i] = true;
+        }
+        let mut ordered = fresh();
+        choose(&mut ordered, &same_count, &|i| set[i])?;
+        best = ordered;
+    }
+    Ok(Refined {
+        chosen: best.chosen,
+        curve: best.curve,
+        floor_mm,
+    })
+}
+
+/// The random operator-like comparison: the comparison's postures, the targets in turn
+/// (each its postures in order), and the curve they give.
+fn random_comparison(
+    stage: &Stage,
+    base: &DMatrix<Real>,
+    c0: &DMatrix<Real>,
+    mm: &DMatrix<Real>,
+    count: usize,
+) -> Result<(Vec<usize>, Vec<Real>), DesignError> {
+    let mut orders: Vec<std::ops::Range<usize>> = Vec::new();
+    let mut at = stage.first_operator;
+    for &s in &stage.operator_sizes {
+        orders.push(at..at + s);
+        at += s;
+    }
+    let mut idx = Vec::with_capacity(count);
+    while idx.len() < count {
+        let before = idx.len();
+        for o in &mut orders {
+            if idx.len() < count {
+                idx.extend(o.next());
+            }
+        }
+        if idx.len() == before {
+            break;
+        }
+    }
+    let mut h = base.clone();
+    let mut curve = vec![trace_product(c0, mm).max(0.0).sqrt()];
+    for &i in &idx {
+        stage.rows.add_observation(&mut h, i);
+        curve.push(
+            trace_product(&inverse(&h, "the random rows")?, mm)
+                .max(0.0)
+                .sqrt(),
+        );
+    }
+    Ok((idx, curve))
+}
+
+/// What the design leaves unseen, in words: the exact gauge, the data's own normal matrix
+/// (identify's words), and the parameters seen only through the prior.
+fn unseen_words(
+    stage: &Stage,
+    measured: &[Observation],
+    chosen: &[usize],
+    a_design: &DMatrix<Real>,
+    cov: &DMatrix<Real>,
+) -> Vec<String> {
     let design_rows: Vec<Observation> = measured
         .iter()
         .cloned()
-        .chain(chosen.iter().map(|&i| all[i].clone()))
+        .chain(chosen.iter().map(|&i| stage.all[i].clone()))
         .collect();
-    let r = r_from_normal(&a_design);
-    let sel = observe::select(&r, &free, x0.as_slice());
-    let mut unseen = setup.gauge_words.clone();
+    let r = r_from_normal(a_design);
+    let sel = observe::select(&r, &stage.free, &stage.x0);
+    let mut unseen = stage.setup.gauge_words.clone();
     unseen.extend(
-        describe(&sel, &model_art, &design_rows)
+        describe(&sel, &stage.model_art, &design_rows)
             .into_iter()
             .map(|w| w.replace("held at nominal", "kept near nominal by its prior")),
     );
-    let prior_only: Vec<String> = free
+    let prior_only: Vec<String> = stage
+        .free
         .iter()
         .enumerate()
         .filter(|(k, u)| {
-            let w = prior.inv_tol[*k];
+            let w = stage.prior.inv_tol[*k];
             u.is_machine() && w > 0.0 && cov[(*k, *k)].max(0.0).sqrt() * w >= 0.9
         })
-        .map(|(_, u)| u.name(&model_art))
+        .map(|(_, u)| u.name(&stage.model_art))
         .collect();
     if !prior_only.is_empty() {
         unseen.push(format!(
@@ -904,17 +1306,130 @@ pub fn design(
             prior_only.join(", ")
         ));
     }
+    unseen
+}
+
+/// Design the postures: see the module's documentation. `measured` are rows already
+/// measured (sequential design; empty: none).
+///
+/// # Errors
+/// [`DesignError::InvalidOption`], [`DesignError::BadArtefacts`] (a target without position
+/// or out of reach), [`DesignError::NotReached`] (a target uncertainty beyond the most
+/// postures), [`DesignError::Singular`], the identification setup's errors.
+pub fn design(
+    nominal: &Machine,
+    artefacts: &Artefacts,
+    measured: &[Observation],
+    opts: &DesignOptions,
+) -> Result<Design, DesignError> {
+    let (n_post, target_std_mm) = check_options(artefacts, opts)?;
+    let stage = prepare(nominal, artefacts, measured, opts, n_post)?;
+    let base = &stage.h0 + &stage.a_data;
+    let c0 = inverse(&base, "prior and measured rows")?;
+    let mm = task_matrix(
+        nominal,
+        &stage.free,
+        opts.task,
+        opts.task_postures,
+        opts.seed,
+    );
+    let target_of: Vec<Option<usize>> = stage
+        .all
+        .iter()
+        .map(|o| match o.kind {
+            ObsKind::Nest { target } | ObsKind::Sphere { target } => Some(target),
+            ObsKind::Point { .. } => None,
+        })
+        .collect();
+    let needs: Vec<usize> = (0..artefacts.targets.len())
+        .map(|t| {
+            if opts.positions_known {
+                return 0;
+            }
+            let have = measured
+                .iter()
+                .filter(|o| matches!(o.kind, ObsKind::Nest { target } | ObsKind::Sphere { target } if target == t))
+                .count();
+            let need: usize = match artefacts.targets[t].kind {
+                TargetKind::Nest => 2,
+                TargetKind::Sphere { .. } => 4,
+            };
+            need.saturating_sub(have)
+        })
+        .collect();
+    let seeds_needed: usize = needs.iter().sum();
+    if seeds_needed > n_post {
+        return Err(DesignError::InvalidOption(format!(
+            "{n_post} postures are too few: every target needs its first rows (2 per nest, 4 per \
+             sphere of unknown position), {seeds_needed} here"
+        )));
+    }
+    let cands: Vec<usize> = (measured.len()..stage.all.len()).collect();
+    let plan = Plan {
+        cands: &cands,
+        target_of: &target_of,
+        needs: &needs,
+        n_post,
+        target_std_mm,
+    };
+    let fresh = || {
+        Greedy::new(
+            &stage.rows,
+            measured.len(),
+            stage.length_rows.len(),
+            &mm,
+            &base,
+            &c0,
+        )
+    };
+    // the greedy choice over every candidate
+    let mut greedy = fresh();
+    choose(&mut greedy, &plan, &|_| true)?;
+    let Refined {
+        chosen,
+        mut curve,
+        floor_mm,
+    } = if greedy.chosen.len() <= MAX_REFINED_POSTURES {
+        refine(greedy, &plan, &base, &fresh)?
+    } else {
+        Refined {
+            chosen: greedy.chosen,
+            curve: greedy.curve,
+            floor_mm: None,
+        }
+    };
+    let reached = target_std_mm.is_some_and(|s| curve.last().is_some_and(|v| *v <= s));
+    if let (Some(s), false) = (target_std_mm, reached) {
+        return Err(DesignError::NotReached {
+            target_mm: s,
+            reached_mm: curve.last().copied().unwrap_or(Real::INFINITY),
+            postures: chosen.len(),
+        });
+    }
+    // the exact posterior of the design (no drift of the rank updates)
+    let mut a_design = stage.a_data.clone();
+    for &i in &chosen {
+        stage.rows.add_observation(&mut a_design, i);
+    }
+    let cov = inverse(&(&stage.h0 + &a_design), "the designed rows")?;
+    if let Some(last) = curve.last_mut() {
+        *last = trace_product(&cov, &mm).max(0.0).sqrt();
+    }
+    let n_rand = opts.random_postures.max(chosen.len());
+    let (random_idx, random_curve) = random_comparison(&stage, &base, &c0, &mm, n_rand)?;
+    let unseen = unseen_words(&stage, measured, &chosen, &a_design, &cov);
     let (point_std_max_mm, length_500_std_max_mm) =
-        point_and_length_std(nominal, &free, &cov, 500.0, 100, opts.seed);
+        point_and_length_std(nominal, &stage.free, &cov, 500.0, 100, opts.seed);
     Ok(Design {
-        postures: chosen.iter().map(|&i| all[i].clone()).collect(),
+        postures: chosen.iter().map(|&i| stage.all[i].clone()).collect(),
         curve_mm: curve,
         random_curve_mm: random_curve,
-        random_postures: random_idx.iter().map(|&i| all[i].clone()).collect(),
+        random_postures: random_idx.iter().map(|&i| stage.all[i].clone()).collect(),
         reached,
-        pool_sizes,
+        pool_sizes: stage.pool_sizes,
+        floor_mm,
         unseen,
-        free,
+        free: stage.free,
         covariance: cov,
         point_std_max_mm,
         length_500_std_max_mm,

@@ -26,6 +26,7 @@
 //! Files are the business of `armcal-io`; everything here takes and returns values.
 
 pub mod design;
+mod design_relax;
 pub mod model;
 pub mod observe;
 pub mod prior;

@@ -89,15 +89,24 @@ fn run(m: &Machine, a: &Artefacts, task: Task, n: usize, seed: u64) -> Design {
     design(m, a, &[], &opts).expect("design")
 }
 
-/// The issue's comparison: how many designed postures reach the predicted uncertainty of
-/// 120 random operator-like postures (from the same pool, the targets in turn), for a point
-/// and for a 500 mm length, on both arms. The issue asked for at most half as many (60);
-/// what greedy design by the task's variance gives here is about 0.6 to 0.7 of them (at
-/// equal numbers its uncertainty is 1.25 to 1.35 times lower), and an exchange pass gains
-/// less than 1 % more, so this asserts what is shown: at most 90 (three quarters), and at
-/// 60 postures a lower figure than 60 random ones by at least 15 %. The curve falls as
-/// postures are added, and every designed posture is clear of the end stops and reaches
-/// its target on the nominal machine.
+/// The issue's comparison: designed postures against 120 random operator-like ones (their
+/// own postures, the targets in turn), for a point and for a 500 mm length, on both arms.
+/// The issue asked for the random-120 figure with at most half as many (60). What is
+/// shown, and asserted:
+///
+/// - **No 60 postures of the pool reach it**: the relaxation's floor at 60 (a bound on
+///   every set of 60 candidates, `Design::floor_mm`) is above the random-120 figure on
+///   every case (by 3 to 8 %). The pool holds 1,000 candidates per target from three start
+///   families (uniform, arcsine, near the ends); the shortfall is the artefacts' and the
+///   noise's, not the choice's.
+/// - **The design is near that floor**: within 6 % of it at 60 (measured 3.8 to 4.4 %).
+/// - At 60, a figure at least 20 % lower than 60 random postures (measured 24 to 28 %), and
+///   80 designed postures (two thirds of 120) reach the random-120 figure (measured: 69 to
+///   76 are enough).
+///
+/// The curve falls as postures are added, every designed posture is clear of the end stops
+/// and reaches its target on the nominal machine, and every target gets the rows
+/// `identify` needs of it.
 #[test]
 fn the_design_reaches_120_random_postures_with_fewer() {
     for c in &CASES {
@@ -105,19 +114,35 @@ fn the_design_reaches_120_random_postures_with_fewer() {
         let a = artefacts(c.artefacts);
         let chain = Chain::new(&m);
         for task in [Task::Point, Task::Length { length_mm: 500.0 }] {
-            let d = run(&m, &a, task, 120, 1);
-            assert_eq!(d.postures.len(), 120);
+            let d = run(&m, &a, task, 60, 1);
+            assert_eq!(d.postures.len(), 60);
             let designed = d.curve_mm[60];
-            let random = d.random_curve_mm[120];
-            let k = d.curve_mm.iter().position(|v| *v <= random);
+            let random_60 = d.random_curve_mm[60];
+            let random_120 = d.random_curve_mm[120];
+            let floor = d.floor_mm.expect("the relaxation ran");
+            let d80 = run(&m, &a, task, 80, 1);
             println!(
-                "{} {task:?}: designed 60 {designed:.4e} mm, random 60 {:.4e} mm, random 120 \
-                 {random:.4e} mm; the design reaches random-120 with {k:?} postures",
-                c.name, d.random_curve_mm[60]
+                "{} {task:?}: designed 60 {designed:.4e} mm (floor {floor:.4e} mm), random 60 \
+                 {random_60:.4e} mm, random 120 {random_120:.4e} mm, designed 80 {:.4e} mm",
+                c.name, d80.curve_mm[80]
             );
-            let k = k.expect("the design reaches random-120 within 120");
-            assert!(k <= 90, "{}: {k}", c.name);
-            assert!(designed <= 0.85 * d.random_curve_mm[60], "{}", c.name);
+            assert!(
+                floor <= designed * (1.0 + 1e-9),
+                "{}: {floor} > {designed}",
+                c.name
+            );
+            assert!(
+                designed <= 1.06 * floor,
+                "{}: {designed} vs floor {floor}",
+                c.name
+            );
+            assert!(
+                floor > random_120,
+                "{}: the floor {floor} <= {random_120}",
+                c.name
+            );
+            assert!(designed <= 0.80 * random_60, "{}", c.name);
+            assert!(d80.curve_mm[80] <= random_120, "{}", c.name);
             // a posture never adds uncertainty (to the round-off of the rank updates)
             for w in d.curve_mm.windows(2) {
                 assert!(w[1] <= w[0] * (1.0 + 1e-9), "{w:?}");
