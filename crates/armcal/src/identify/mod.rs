@@ -28,6 +28,7 @@
 pub mod design;
 pub mod model;
 pub mod observe;
+pub mod placement;
 pub mod prior;
 pub mod simulate;
 pub mod solve;

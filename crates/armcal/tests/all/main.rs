@@ -4,6 +4,7 @@
 mod design;
 mod identify;
 mod nist;
+mod placement;
 mod properties;
 mod realdata;
 mod sphere_statistics;
