@@ -898,6 +898,16 @@ pub fn parse_design_postures(s: &str) -> Result<usize, String> {
     count(s, 1, 5_000)
 }
 
+/// `armcal design --layouts`: 1 to 64 candidate placements.
+pub fn parse_layouts(s: &str) -> Result<usize, String> {
+    count(s, 1, 64)
+}
+
+/// `armcal design --block`: 1 to 1000 postures per block.
+pub fn parse_block(s: &str) -> Result<usize, String> {
+    count(s, 1, 1_000)
+}
+
 /// `armcal design`.
 #[derive(Debug, Args)]
 pub struct DesignArgs {
@@ -905,10 +915,17 @@ pub struct DesignArgs {
     /// Jacobian and [prior] give the information.
     #[arg(long)]
     pub machine: PathBuf,
-    /// Artefacts file: nests, spheres (each with the position_mm where it will stand, in the
-    /// arm's frame) and calibrated lengths.
+    /// Artefacts file: nests, spheres (with the position_mm where each will stand, in the
+    /// arm's frame) and calibrated lengths. Without positions a placement is proposed
+    /// (written beside the procedure as `<stem>-artefacts.toml`).
     #[arg(long)]
     pub artefacts: PathBuf,
+    /// Candidate placements scored when the artefacts give no positions.
+    #[arg(long, default_value_t = 8, value_parser = parse_layouts)]
+    pub layouts: usize,
+    /// Postures per block of the procedure (the predicted uncertainty is given after each).
+    #[arg(long, default_value_t = 10, value_parser = parse_block)]
+    pub block: usize,
     /// Postures to choose (default 60 without --target-std-mm).
     #[arg(long, value_parser = parse_design_postures, conflicts_with = "target_std_mm")]
     pub postures: Option<usize>,
@@ -942,7 +959,8 @@ pub struct DesignArgs {
     /// Seed of the candidates and of the random comparison.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// The procedure to write (Markdown); the curve goes beside it as `<stem>-curve.svg`.
+    /// The procedure to write (Markdown); the curve goes beside it as `<stem>-curve.svg`,
+    /// the figures for `armcal report --design` as `<stem>-design.json`.
     #[arg(long)]
     pub output: PathBuf,
     /// Also write the postures as identification data rows (`simulate-artefacts --poses`

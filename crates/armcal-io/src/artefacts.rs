@@ -576,6 +576,17 @@ fn vec3(v: &[Real; 3]) -> String {
 /// `#` comments. Reads back with [`parse_artefacts`] to the same artefacts (numbers are
 /// written in their shortest round-trip form).
 pub fn artefacts_to_toml(a: &Artefacts, header_comment: &str) -> String {
+    artefacts_to_toml_with(a, &[], header_comment)
+}
+
+/// [`artefacts_to_toml`] with the spheres' `diameter_std_mm` (in the order of
+/// [`Artefacts::targets`], as [`ArtefactsFile::diameter_std_mm`]; a missing entry or `None`
+/// writes none), so that a file read and written again keeps them.
+pub fn artefacts_to_toml_with(
+    a: &Artefacts,
+    diameter_std_mm: &[Option<Real>],
+    header_comment: &str,
+) -> String {
     let mut s = String::new();
     for line in header_comment.lines() {
         let clean: String = line
@@ -597,7 +608,7 @@ pub fn artefacts_to_toml(a: &Artefacts, header_comment: &str) -> String {
         first = false;
     };
     for kind_nest in [true, false] {
-        for t in &a.targets {
+        for (i, t) in a.targets.iter().enumerate() {
             let is_nest = matches!(t.kind, TargetKind::Nest);
             if is_nest != kind_nest {
                 continue;
@@ -607,6 +618,9 @@ pub fn artefacts_to_toml(a: &Artefacts, header_comment: &str) -> String {
             let _ = writeln!(s, "name = {}", toml_string(&t.name));
             if let TargetKind::Sphere { diameter_mm } = t.kind {
                 let _ = writeln!(s, "diameter_mm = {}", fmt_num(diameter_mm));
+                if let Some(Some(u)) = diameter_std_mm.get(i) {
+                    let _ = writeln!(s, "diameter_std_mm = {}", fmt_num(*u));
+                }
             }
             if let Some(p) = &t.position_mm {
                 let _ = writeln!(s, "position_mm = {}", vec3(p));
@@ -710,6 +724,23 @@ mod tests {
         // a byte-order mark and CRLF
         let crlf = format!("\u{feff}{}", good().replace('\n', "\r\n"));
         assert_eq!(parse(&crlf).unwrap().artefacts, f.artefacts);
+    }
+
+    /// A sphere's `diameter_std_mm` survives a read and a write with
+    /// [`artefacts_to_toml_with`] (the plain writer has none to write).
+    #[test]
+    fn round_trip_keeps_the_diameter_std() {
+        let text = good().replace(
+            "diameter_mm = 25.0\n",
+            "diameter_mm = 25.0\ndiameter_std_mm = 0.0005\n",
+        );
+        let f = parse(&text).unwrap();
+        assert_eq!(f.diameter_std_mm, vec![None, None, Some(0.0005)]);
+        let back = parse(&artefacts_to_toml_with(&f.artefacts, &f.diameter_std_mm, "")).unwrap();
+        assert_eq!(back.artefacts, f.artefacts);
+        assert_eq!(back.diameter_std_mm, f.diameter_std_mm);
+        let plain = parse(&artefacts_to_toml(&f.artefacts, "")).unwrap();
+        assert_eq!(plain.diameter_std_mm, vec![None, None, None]);
     }
 
     #[test]

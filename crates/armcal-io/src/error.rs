@@ -358,6 +358,13 @@ pub fn exit_code_of(cause: &(dyn std::error::Error + 'static)) -> Option<u8> {
             D::Identify(i) => exit_code_of(i),
         };
     }
+    if let Some(p) = cause.downcast_ref::<armcal::identify::placement::PlacementError>() {
+        use armcal::identify::placement::PlacementError as P;
+        return match p {
+            P::InvalidOption(_) | P::Unplaceable(_) => Some(2),
+            P::Design(d) => exit_code_of(d),
+        };
+    }
     if let Some(i) = cause.downcast_ref::<IdentifyError>() {
         return Some(match i {
             IdentifyError::BadData(_)

@@ -14,6 +14,7 @@
 //! * [`artefacts`]: artefacts files (TOML): nests, spheres, calibrated lengths.
 //! * [`ident_data`]: identification data (CSV): point, nest and sphere rows.
 //! * [`ident_result`]: identification results (JSON).
+//! * [`design_summary`]: what `armcal design` predicted (JSON), for `armcal report --design`.
 //! * [`report_html`]: the self-contained HTML report (inline SVG plots by plotters).
 //! * [`test_log`]: ISO 10360-12 / B89.4.22 test logs (CSV), specifications (TOML), figures (JSON).
 //! * [`urdf`]: a serial chain of a URDF robot description imported as a machine.
@@ -26,6 +27,7 @@
 pub mod artefacts;
 pub mod calib_result;
 pub mod design_plot;
+pub mod design_summary;
 pub mod dh_table;
 pub mod error;
 pub mod ident_data;

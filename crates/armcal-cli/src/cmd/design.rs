@@ -1,36 +1,57 @@
 //! `armcal design`: what to measure. The library chooses the postures
-//! (`armcal::identify::design`); this writes the operator's procedure (Markdown), the curve
-//! (SVG, beside the procedure) and the postures as identification rows (`--poses`).
+//! (`armcal::identify::design`) and, where the artefacts file gives no positions, where to
+//! put the artefacts (`armcal::identify::placement`); this writes the operator's procedure
+//! (Markdown), the curve (SVG) and the figures for `armcal report --design` (JSON) beside
+//! it, the proposed artefacts file beside it when a placement was proposed, and the postures
+//! as identification rows (`--poses`).
 
 use super::{name, shown};
 use crate::args::{DesignArgs, DesignTask};
 use crate::term::Term;
 use armcal::conventions::{rad_to_deg, Real};
 use armcal::identify::design::{design, Design, DesignOptions, Stop, Task};
+use armcal::identify::placement::{propose_placement, PlacementOptions, Proposal};
 use armcal::identify::{Artefacts, NoiseModel, ObsKind, Observation, PriorOptions, TargetKind};
 use armcal::kinematics::Chain;
-use armcal_io::artefacts::read_artefacts;
+use armcal_io::artefacts::{artefacts_to_toml_with, read_artefacts};
 use armcal_io::design_plot::curve_svg;
+use armcal_io::design_summary::{DesignSummary, DESIGN_FORMAT, DESIGN_VERSION};
 use armcal_io::ident_data::{ident_data_to_csv, read_ident_data};
 use armcal_io::machine_toml::{read_machine, read_prior};
 use armcal_io::output::{ensure_finite, Outputs};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Postures per block of the procedure: the operator checks the predicted uncertainty after
-/// each (and may stop).
-const BLOCK: usize = 10;
+/// Candidates per target of the design that scores each placement (fewer than the
+/// command's default 2,000: the layouts are compared, not the postures chosen; 300 per
+/// target are more varied than any procedure's postures at one target).
+const PLACEMENT_POOL: usize = 300;
 
 /// A joint move smaller than this is not worth saying, deg.
 const SAY_MOVE_DEG: Real = 15.0;
 
-/// The curve's path: `<stem>-curve.svg` beside the procedure.
-pub fn curve_path(output: &Path) -> PathBuf {
+/// `<stem><suffix>` beside the procedure.
+fn beside(output: &Path, suffix: &str) -> PathBuf {
     let stem = output
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "design".into());
-    output.with_file_name(format!("{stem}-curve.svg"))
+    output.with_file_name(format!("{stem}{suffix}"))
+}
+
+/// The curve's path: `<stem>-curve.svg` beside the procedure.
+pub fn curve_path(output: &Path) -> PathBuf {
+    beside(output, "-curve.svg")
+}
+
+/// The design summary's path (for `armcal report --design`): `<stem>-design.json`.
+pub fn summary_path(output: &Path) -> PathBuf {
+    beside(output, "-design.json")
+}
+
+/// The proposed artefacts file's path: `<stem>-artefacts.toml` beside the procedure.
+pub fn proposed_artefacts_path(output: &Path) -> PathBuf {
+    beside(output, "-artefacts.toml")
 }
 
 fn target_of(o: &Observation) -> Option<usize> {
@@ -113,16 +134,87 @@ fn target_line(a: &Artefacts, t: usize) -> String {
     }
 }
 
-/// The designed postures in the procedure's order: blocks of [`BLOCK`] in the order chosen,
+/// The designed postures in the procedure's order: blocks of `block` in the order chosen,
 /// each block's steps grouped by target (artefact order), the order chosen within a target.
-pub fn procedure_order(d: &Design) -> Vec<(usize, Observation)> {
+pub fn procedure_order(d: &Design, block: usize) -> Vec<(usize, Observation)> {
     let mut out = Vec::with_capacity(d.postures.len());
-    for (b, block) in d.postures.chunks(BLOCK).enumerate() {
+    for (b, block) in d.postures.chunks(block.max(1)).enumerate() {
         let mut rows: Vec<(usize, &Observation)> = block.iter().enumerate().collect();
         rows.sort_by_key(|(k, o)| (target_of(o), *k));
         out.extend(rows.into_iter().map(|(_, o)| (b, o.clone())));
     }
     out
+}
+
+/// The procedure's section on the proposed placement.
+fn placement_section(s: &mut String, a: &DesignArgs, given: &Artefacts, p: &Proposal) {
+    let file = proposed_artefacts_path(&a.output);
+    let file = file
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let _ = writeln!(s, "## Where to put the artefacts\n");
+    let _ = writeln!(
+        s,
+        "{} gives no position for some targets, so `armcal design` proposes where to put \
+         them: {} candidate layouts within the arm's reach were each scored by the design \
+         itself (the task's predicted uncertainty), and the postures below are designed for \
+         the best. Positions are the centres in mm, in the arm's reference frame; `{}` beside \
+         this procedure is the artefacts file with them filled in (for `armcal design` and \
+         `armcal simulate-artefacts`; for `armcal identify` keep the file without positions, \
+         since a position given is held known). The joint angles below reach these centres \
+         on the nominal machine: if a target has to stand elsewhere, write where into the \
+         artefacts file and design again.\n",
+        shown(&a.artefacts),
+        p.layouts.len(),
+        name(&file)
+    );
+    let _ = writeln!(
+        s,
+        "| target | x_mm | y_mm | z_mm | from the shoulder, mm |\n|---|---:|---:|---:|---:|"
+    );
+    let sh = p.shoulder_mm;
+    for (t, tg) in p.artefacts.targets.iter().enumerate() {
+        let Some(c) = tg.position_mm else { continue };
+        let given = given.targets.get(t).is_some_and(|g| g.position_mm.is_some());
+        let r = ((c[0] - sh[0]).powi(2) + (c[1] - sh[1]).powi(2) + (c[2] - sh[2]).powi(2)).sqrt();
+        let _ = writeln!(
+            s,
+            "| {} `{}`{} | {:.1} | {:.1} | {:.1} | {r:.0} |",
+            armcal_io::artefacts::kind_word(&tg.kind),
+            name(&tg.name),
+            if given { " (given)" } else { "" },
+            c[0],
+            c[1],
+            c[2]
+        );
+    }
+    let _ = writeln!(s, "\nWhy this placement:\n");
+    for w in &p.why {
+        let _ = writeln!(s, "* {}", name(w));
+    }
+    let _ = writeln!(
+        s,
+        "\nThe layouts scored (the shoulder at [{:.0}, {:.0}, {:.0}] mm, the arm's size R = \
+         {:.0} mm):\n\n| layout | predicted task uncertainty, mm | note |\n|---|---:|---|",
+        sh[0], sh[1], sh[2], p.reach_mm
+    );
+    for (i, l) in p.layouts.iter().enumerate() {
+        let note = match (&l.refused, i == p.chosen, l.drawn_in) {
+            (Some(why), _, _) => format!("given up: {}", name(why)),
+            (None, true, 0) => "chosen".into(),
+            (None, true, k) => format!("chosen (drawn in towards the middle {k} times)"),
+            (None, false, 0) => String::new(),
+            (None, false, k) => format!("drawn in towards the middle {k} times"),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {note} |",
+            name(&l.name),
+            l.figure_mm.map_or("-".into(), |f| format!("{f:.4e}"))
+        );
+    }
+    let _ = writeln!(s);
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -135,6 +227,7 @@ fn procedure(
     opts: &DesignOptions,
     curve: &Path,
     chain: &Chain,
+    proposal: Option<(&Proposal, &Artefacts)>,
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# What to measure: `{}`\n", name(machine_name));
@@ -217,6 +310,9 @@ fn procedure(
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default()
     );
+    if let Some((p, given)) = proposal {
+        placement_section(&mut s, a, given, p);
+    }
     let _ = writeln!(s, "## Where the artefacts stand\n");
     for t in 0..art.targets.len() {
         let k = d
@@ -250,20 +346,21 @@ fn procedure(
          counter-clockwise about the joint's axis (right-hand rule). After each block the \
          predicted uncertainty is what the rows so far give: stop when it is small enough.\n"
     );
-    let ordered = procedure_order(d);
+    let block = a.block.max(1);
+    let ordered = procedure_order(d, block);
     let mut step = 0;
     let mut prev: Option<Vec<Real>> = None;
     let mut current_block = usize::MAX;
     for (b, o) in &ordered {
         if *b != current_block {
             current_block = *b;
-            let last = ((b + 1) * BLOCK).min(n);
+            let last = ((b + 1) * block).min(n);
             let _ = writeln!(
                 s,
                 "\n### Block {} (postures {}-{last}): predicted task uncertainty after it \
                  {:.4e} mm\n",
                 b + 1,
-                b * BLOCK + 1,
+                b * block + 1,
                 d.curve_mm[last]
             );
         }
@@ -317,6 +414,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     let text_slot = outs.output("--output", &a.output)?;
     let curve = curve_path(&a.output);
     let curve_slot = outs.output("--output (its curve)", &curve)?;
+    let summary_slot = outs.output("--output (its figures)", &summary_path(&a.output))?;
     let poses_slot = outs.optional("--poses", a.poses.as_deref())?;
     let m = read_machine(&a.machine)?;
     let prior = PriorOptions {
@@ -324,19 +422,34 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         ..read_prior(&a.machine, m.dof())?.unwrap_or_default()
     };
     let art = read_artefacts(&a.artefacts)?;
-    for (tg, line) in art.artefacts.targets.iter().zip(&art.target_lines) {
-        if tg.position_mm.is_none() {
-            return Err(armcal_io::FormatError::invalid(
-                armcal_io::error::Location::file(&a.artefacts).at_line(*line),
-                format!(
-                    "{} `{}` has no position_mm: a design reaches every nest and sphere by                      inverse kinematics, so give where it will stand (position_mm = [x, y, z]                      in the arm's reference frame, within reach; `identify` may still solve                      for it)",
-                    armcal_io::artefacts::kind_word(&tg.kind),
-                    name(&tg.name)
-                ),
-            )
-            .into());
-        }
+    let unplaced = art
+        .artefacts
+        .targets
+        .iter()
+        .zip(&art.target_lines)
+        .find(|(tg, _)| tg.position_mm.is_none());
+    if let (Some((tg, line)), false) = (unplaced, a.data.is_empty()) {
+        return Err(armcal_io::FormatError::invalid(
+            armcal_io::error::Location::file(&a.artefacts).at_line(*line),
+            format!(
+                "{} `{}` has no position_mm: with --data the targets stand where the data were \
+                 measured, so give their positions (position_mm = [x, y, z] in the arm's \
+                 reference frame, e.g. the centres `armcal identify` found); without --data a \
+                 placement is proposed",
+                armcal_io::artefacts::kind_word(&tg.kind),
+                name(&tg.name)
+            ),
+        )
+        .into());
     }
+    let proposed_slot = if unplaced.is_some() {
+        Some(outs.output(
+            "--output (the proposed artefacts)",
+            &proposed_artefacts_path(&a.output),
+        )?)
+    } else {
+        None
+    };
     let measured = if a.data.is_empty() {
         Vec::new()
     } else {
@@ -379,7 +492,29 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         )
         .into());
     }
-    let d = design(&m, &art.artefacts, &measured, &opts).map_err(|e| {
+    let proposal = if unplaced.is_some() {
+        let popts = PlacementOptions {
+            layouts: a.layouts,
+            design: DesignOptions {
+                pool_per_target: a.candidates.min(PLACEMENT_POOL),
+                ..opts.clone()
+            },
+        };
+        let p = propose_placement(&m, &art.artefacts, &popts).map_err(|e| {
+            anyhow::Error::new(e).context(format!(
+                "cannot propose where to put the artefacts of {} for `{}`",
+                shown(&a.artefacts),
+                name(m.name())
+            ))
+        })?;
+        Some(p)
+    } else {
+        None
+    };
+    let placed = proposal
+        .as_ref()
+        .map_or(&art.artefacts, |p| &p.artefacts);
+    let d = design(&m, placed, &measured, &opts).map_err(|e| {
         anyhow::Error::new(e).context(format!(
             "cannot design the measurements of `{}` with {}",
             name(m.name()),
@@ -395,12 +530,13 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     let text = procedure(
         &a,
         m.name(),
-        &art.artefacts,
+        placed,
         &d,
         measured.len(),
         &opts,
         &curve,
         &chain,
+        proposal.as_ref().map(|p| (p, &art.artefacts)),
     );
     outs.set(text_slot, text.into_bytes());
     let axis = match task {
@@ -409,8 +545,52 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     };
     let svg = curve_svg(&d.curve_mm, &d.random_curve_mm, &axis).map_err(anyhow::Error::msg)?;
     outs.set(curve_slot, svg.into_bytes());
+    let summary = DesignSummary {
+        format: DESIGN_FORMAT.into(),
+        version: DESIGN_VERSION,
+        machine: m.name().into(),
+        artefacts: shown(&a.artefacts),
+        task: match task {
+            Task::Point => "point".into(),
+            Task::Length { .. } => "length".into(),
+        },
+        task_length_mm: match task {
+            Task::Point => None,
+            Task::Length { length_mm } => Some(length_mm),
+        },
+        seed: a.seed,
+        postures: d.postures.len(),
+        curve_mm: d.curve_mm.clone(),
+        random_curve_mm: d.random_curve_mm.clone(),
+    };
+    outs.set(
+        summary_slot,
+        summary.to_json().map_err(anyhow::Error::msg)?.into_bytes(),
+    );
+    if let (Some(p), Some(slot)) = (&proposal, proposed_slot) {
+        let header = format!(
+            "armcal design: where to put the artefacts of {} for `{}` (seed {}): the \n\
+             layout `{}` of {} scored by the design's predicted task uncertainty. The \n\
+             positions (mm, in the arm's reference frame) are where the procedure's postures \n\
+             reach on the nominal machine: for `armcal design` and `armcal simulate-artefacts`. \n\
+             For `armcal identify` use the file without positions (a position given is held \n\
+             known).",
+            shown(&a.artefacts),
+            name(m.name()),
+            a.seed,
+            p.layouts[p.chosen].name,
+            p.layouts.len()
+        );
+        outs.set(
+            slot,
+            artefacts_to_toml_with(&p.artefacts, &art.diameter_std_mm, &header).into_bytes(),
+        );
+    }
     if let (Some(p), Some(slot)) = (&a.poses, poses_slot) {
-        let rows: Vec<Observation> = procedure_order(&d).into_iter().map(|(_, o)| o).collect();
+        let rows: Vec<Observation> = procedure_order(&d, a.block)
+            .into_iter()
+            .map(|(_, o)| o)
+            .collect();
         let comment = format!(
             "armcal design: the nominal machine `{}`'s postures of {} in the procedure's step \
              order (noise-free; seed {}); `armcal simulate-artefacts --poses` turns them into a \
@@ -421,7 +601,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         );
         outs.set(
             slot,
-            ident_data_to_csv(p, &rows, &art.artefacts, &[], &comment)?,
+            ident_data_to_csv(p, &rows, placed, &[], &comment)?,
         );
     }
     outs.commit()?;
@@ -436,6 +616,14 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         shown(&a.output)
     ));
     t.line(format!("curve -> {}", shown(&curve)));
+    if let Some(p) = &proposal {
+        t.line(format!(
+            "placement `{}` of {} layouts -> {}",
+            p.layouts[p.chosen].name,
+            p.layouts.len(),
+            shown(&proposed_artefacts_path(&a.output))
+        ));
+    }
     if let Some(p) = &a.poses {
         t.line(format!("postures -> {}", shown(p)));
     }
