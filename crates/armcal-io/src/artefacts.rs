@@ -736,7 +736,12 @@ mod tests {
         );
         let f = parse(&text).unwrap();
         assert_eq!(f.diameter_std_mm, vec![None, None, Some(0.0005)]);
-        let back = parse(&artefacts_to_toml_with(&f.artefacts, &f.diameter_std_mm, "")).unwrap();
+        let back = parse(&artefacts_to_toml_with(
+            &f.artefacts,
+            &f.diameter_std_mm,
+            "",
+        ))
+        .unwrap();
         assert_eq!(back.artefacts, f.artefacts);
         assert_eq!(back.diameter_std_mm, f.diameter_std_mm);
         let plain = parse(&artefacts_to_toml(&f.artefacts, "")).unwrap();

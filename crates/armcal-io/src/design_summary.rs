@@ -93,9 +93,7 @@ impl DesignSummary {
             ("point", None) => {}
             ("length", Some(l)) if l.is_finite() && l > 0.0 => {}
             ("length", _) => {
-                return Err(
-                    "`task` is `length`: `task_length_mm` must be a positive number".into(),
-                )
+                return Err("`task` is `length`: `task_length_mm` must be a positive number".into())
             }
             ("point", Some(_)) => {
                 return Err("`task` is `point`: `task_length_mm` must be null".into())
@@ -216,7 +214,10 @@ mod tests {
                     as Box<dyn Fn(&mut DesignSummary)>,
                 "4 values",
             ),
-            (Box::new(|s| s.random_curve_mm[1] = -1.0), "random_curve_mm`[1]"),
+            (
+                Box::new(|s| s.random_curve_mm[1] = -1.0),
+                "random_curve_mm`[1]",
+            ),
             (Box::new(|s| s.task = "area".into()), "expected `point`"),
             (Box::new(|s| s.format = "x".into()), "not a design summary"),
             (Box::new(|s| s.version = 2), "version"),

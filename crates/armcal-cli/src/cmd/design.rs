@@ -176,7 +176,10 @@ fn placement_section(s: &mut String, a: &DesignArgs, given: &Artefacts, p: &Prop
     let sh = p.shoulder_mm;
     for (t, tg) in p.artefacts.targets.iter().enumerate() {
         let Some(c) = tg.position_mm else { continue };
-        let given = given.targets.get(t).is_some_and(|g| g.position_mm.is_some());
+        let given = given
+            .targets
+            .get(t)
+            .is_some_and(|g| g.position_mm.is_some());
         let r = ((c[0] - sh[0]).powi(2) + (c[1] - sh[1]).powi(2) + (c[2] - sh[2]).powi(2)).sqrt();
         let _ = writeln!(
             s,
@@ -511,9 +514,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     } else {
         None
     };
-    let placed = proposal
-        .as_ref()
-        .map_or(&art.artefacts, |p| &p.artefacts);
+    let placed = proposal.as_ref().map_or(&art.artefacts, |p| &p.artefacts);
     let d = design(&m, placed, &measured, &opts).map_err(|e| {
         anyhow::Error::new(e).context(format!(
             "cannot design the measurements of `{}` with {}",
@@ -599,10 +600,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
             shown(&a.artefacts),
             a.seed
         );
-        outs.set(
-            slot,
-            ident_data_to_csv(p, &rows, placed, &[], &comment)?,
-        );
+        outs.set(slot, ident_data_to_csv(p, &rows, placed, &[], &comment)?);
     }
     outs.commit()?;
     let end = d.curve_mm.last().copied().unwrap_or(Real::NAN);

@@ -165,18 +165,40 @@ fn sequential_design_from_measured_rows() {
 fn bad_input_and_unreachable_targets() {
     let d = tmp();
     let proc_ = d.path().join("p.md");
+    // with --data the targets stand where the data were measured: no placement is proposed
     let o = armcal(&[
         "design",
         "--machine",
         ROMER,
         "--artefacts",
         ROMER_ART,
+        "--data",
+        "examples/data/romer-sphere.csv",
         "--output",
         s(&proc_),
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("position_mm"), "{err}");
+    assert!(
+        err.contains("position_mm") && err.contains("line 6"),
+        "{err}"
+    );
+    for (flag, v) in [("--block", "0"), ("--layouts", "65")] {
+        let o = armcal(&[
+            "design",
+            "--machine",
+            ROMER,
+            "--artefacts",
+            ROMER_ART_TRUTH,
+            flag,
+            v,
+            "--output",
+            s(&proc_),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flag} {v}: {err}");
+        assert!(err.contains(flag), "{err}");
+    }
     let o = armcal(&[
         "design",
         "--machine",
@@ -210,4 +232,87 @@ fn bad_input_and_unreachable_targets() {
     assert!(err.contains("above the target"), "{err}");
     assert!(!proc_.exists());
     assert!(!d.path().join("p-curve.svg").exists());
+    assert!(!d.path().join("p-design.json").exists());
+}
+
+/// The task's predicted uncertainty from the command's line on the terminal.
+fn figure(out: &str) -> f64 {
+    let rest = out
+        .split("predicted task uncertainty ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no figure in {out}"));
+    rest.split(' ').next().unwrap().parse().unwrap()
+}
+
+/// Artefacts without positions: the command proposes where to put them (a section of the
+/// procedure with the centres in mm and why, the filled-in artefacts file beside it), and
+/// designs for that placement. The artefacts file reads back with every position and the
+/// bars' lengths kept; `design` on it gives the same figure (the same bits of the
+/// positions, the same seed: the same design), and proposes nothing.
+#[test]
+fn a_placement_is_proposed_when_the_artefacts_give_no_positions() {
+    let d = tmp();
+    let proc_ = d.path().join("placed.md");
+    let args = |art: &str, out: &str| -> Vec<String> {
+        [
+            "design",
+            "--machine",
+            ROMER,
+            "--artefacts",
+            art,
+            "--postures",
+            "20",
+            "--candidates",
+            "150",
+            "--layouts",
+            "3",
+            "--block",
+            "7",
+            "--output",
+            out,
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .collect()
+    };
+    let run = |v: Vec<String>| armcal(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    let out = ok(&run(args(ROMER_ART, s(&proc_))), "design without positions");
+    assert!(out.contains("placement `"), "{out}");
+    let text = std::fs::read_to_string(&proc_).unwrap();
+    for want in [
+        "## Where to put the artefacts",
+        "| nest `hole_0` | ",
+        "| sphere `sphere_25` | ",
+        "Why this placement",
+        "the best of 3 scored",
+        "The calibrated length 600 mm between `hole_0` and `hole_1`",
+        "| chosen |",
+        "placed-artefacts.toml",
+        "### Block 1 (postures 1-7)",
+        "### Block 3 (postures 15-20)",
+    ] {
+        assert!(text.contains(want), "{want}:\n{text}");
+    }
+    let art = d.path().join("placed-artefacts.toml");
+    let f = armcal_io::artefacts::read_artefacts(&art).expect("the proposed artefacts read");
+    let a = &f.artefacts;
+    assert_eq!(a.targets.len(), 5);
+    assert!(a.targets.iter().all(|t| t.position_mm.is_some()));
+    // the two nests of a bar are the bar's length apart (shortest round-trip numbers keep
+    // the bits; 1e-6 mm is far below any certificate)
+    for l in &a.lengths {
+        let p = |i: usize| nalgebra::Vector3::from(a.targets[l.between[i]].position_mm.unwrap());
+        assert!(((p(0) - p(1)).norm() - l.length_mm).abs() < 1e-6);
+    }
+    let again = d.path().join("again.md");
+    let out2 = ok(
+        &run(args(s(&art), s(&again))),
+        "design at the proposed placement",
+    );
+    assert_eq!(figure(&out), figure(&out2), "{out}\n{out2}");
+    assert!(!out2.contains("placement `"), "{out2}");
+    assert!(!d.path().join("again-artefacts.toml").exists());
+    assert!(!std::fs::read_to_string(&again)
+        .unwrap()
+        .contains("## Where to put the artefacts"));
 }
