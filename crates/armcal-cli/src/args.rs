@@ -1033,6 +1033,10 @@ pub struct ReportArgs {
     /// coverage; give it once per file.
     #[arg(long)]
     pub data: Vec<PathBuf>,
+    /// The design the data came from (`<stem>-design.json` of `armcal design`): its
+    /// predicted uncertainty and its curve are shown.
+    #[arg(long)]
+    pub design: Option<PathBuf>,
     /// The report to write (HTML).
     #[arg(long)]
     pub output: PathBuf,

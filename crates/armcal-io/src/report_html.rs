@@ -8,10 +8,12 @@
 //! see, in words; the singular values on a log scale; residuals per target (table and bars),
 //! every row's residual in order with the worst marked, and the worst rows by file and line;
 //! the standards' figures of every `armcal test` JSON given, side by side, with the spec's
-//! limit and a bar plot. Angles are shown in degrees, lengths in mm, each parameter named
-//! with its unit (`dalpha_3 (deg)`); the report's date, the result file's date and every
-//! input file with what it holds head the report.
+//! limit and a bar plot; with the summary of the design the data came from (`armcal
+//! report --design`), what it predicted and its curve. Angles are shown in degrees,
+//! lengths in mm, each parameter named with its unit (`dalpha_3 (deg)`); the report's
+//! date, the result file's date and every input file with what it holds head the report.
 
+use crate::design_summary::DesignSummary;
 use crate::ident_result::IdentResult;
 use plotters::prelude::*;
 use serde_json::Value;
@@ -896,6 +898,38 @@ fn params_section(params: &[crate::ident_result::ParamJson]) -> Result<String, S
     Ok(h)
 }
 
+/// The section on the design the data came from (`armcal report --design`): what it
+/// predicted and its curve.
+fn design_section(d: &DesignSummary, rows: usize) -> Result<String, String> {
+    let n = d.postures;
+    let at = |c: &[f64], k: usize| {
+        c.get(k)
+            .map_or_else(|| "-".to_string(), |v| format!("{v:.4e}"))
+    };
+    let task = match d.task_length_mm {
+        Some(l) => format!("a measured length of {l} mm"),
+        None => "a measured point (per axis, RMS over the working volume)".into(),
+    };
+    let mut h = String::from("<div id=\"design\"><h2>The designed postures</h2>");
+    h.push_str(&format!(
+        "<p>The data were measured at postures designed by <code>armcal design</code> for \
+         <b>{}</b> (artefacts {}, seed {}) for the task {}: its predicted standard uncertainty \
+         after the {n} designed postures is {} mm, after as many random operator-like \
+         postures {} mm. The identification used {rows} rows. The curve: the predicted \
+         uncertainty against the number of postures, designed and random.</p>",
+        esc(&d.machine),
+        esc(&d.artefacts),
+        d.seed,
+        esc(&task),
+        at(&d.curve_mm, n),
+        at(&d.random_curve_mm, n),
+    ));
+    let svg = crate::design_plot::curve_svg(&d.curve_mm, &d.random_curve_mm, &d.task_axis())?;
+    h.push_str(strip_xml_decl(&svg));
+    h.push_str("</div>");
+    Ok(h)
+}
+
 /// The report as XHTML text.
 ///
 /// # Errors
@@ -905,6 +939,7 @@ pub fn render_report(
     result_label: &str,
     tests: &[TestDoc],
     coverage: Option<&Coverage>,
+    design: Option<&DesignSummary>,
     meta: &ReportMeta,
 ) -> Result<String, String> {
     let mut h = String::new();
@@ -971,6 +1006,9 @@ pub fn render_report(
         r.solver.iterations,
         esc(&r.solver.reason)
     ));
+    if let Some(d) = design {
+        h.push_str(&design_section(d, r.data.rows)?);
+    }
     // parameters, grouped: the arm's links, the probe, the base; targets apart
     h.push_str(
         "<h2>Parameters</h2><p>The arm's own parameters by group, each change (identified - \

@@ -4,6 +4,7 @@
 use super::{name, shown};
 use crate::args::ReportArgs;
 use crate::term::Term;
+use armcal_io::design_summary::read_design_summary;
 use armcal_io::error::{FormatError, Location};
 use armcal_io::ident_result::read_ident_result;
 use armcal_io::machine_toml::parse_machine;
@@ -20,6 +21,9 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
     }
     for p in &a.data {
         outs.input("--data", p);
+    }
+    if let Some(p) = &a.design {
+        outs.input("--design", p);
     }
     // a file given twice would be shown (and its rows counted) twice
     let tests: Vec<(&str, &std::path::Path)> =
@@ -61,6 +65,37 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
                     .join(", ")
             ),
         )],
+    };
+    let design = match &a.design {
+        None => None,
+        Some(p) => {
+            let d = read_design_summary(p)?;
+            if d.machine != r.machine {
+                return Err(FormatError::invalid(
+                    Location::file(p),
+                    format!(
+                        "the design is of machine `{}`, the result of `{}`: not the design the \
+                         data came from",
+                        name(&d.machine),
+                        name(&r.machine)
+                    ),
+                )
+                .into());
+            }
+            meta.inputs.push((
+                "--design".into(),
+                shown(p),
+                format!(
+                    "a design of {} postures for the task `{}`",
+                    d.postures,
+                    match d.task_length_mm {
+                        Some(l) => format!("length:{l}"),
+                        None => "point".into(),
+                    }
+                ),
+            ));
+            Some(d)
+        }
     };
     let coverage = if a.data.is_empty() {
         None
@@ -137,8 +172,15 @@ pub fn run(a: ReportArgs, t: &mut Term) -> anyhow::Result<()> {
         .result
         .file_name()
         .map_or_else(|| shown(&a.result), |f| f.to_string_lossy().into_owned());
-    let html =
-        render_report(&r, &label, &tests, coverage.as_ref(), &meta).map_err(anyhow::Error::msg)?;
+    let html = render_report(
+        &r,
+        &label,
+        &tests,
+        coverage.as_ref(),
+        design.as_ref(),
+        &meta,
+    )
+    .map_err(anyhow::Error::msg)?;
     outs.set(slot, html.into_bytes());
     outs.commit()?;
 

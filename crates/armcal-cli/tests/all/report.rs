@@ -433,3 +433,111 @@ fn numbers_that_break_the_report_are_refused_or_bounded() {
     // one column per 500 rows instead of a circle per row: well under 2 MB (it was 92 MB)
     assert!(rep.len() < 2_000_000, "{} bytes", rep.len());
 }
+
+/// `html` without its `<p id="dates">` paragraph (the report's time changes from run to
+/// run), the `--design` row of the inputs and the design's section.
+fn without_design_and_dates(html: &str) -> String {
+    let cut = |s: &str, from: &str, to: &str| -> String {
+        match s.find(from) {
+            Some(i) => {
+                let j = s[i..].find(to).map_or(s.len(), |j| i + j + to.len());
+                format!("{}{}", &s[..i], &s[j..])
+            }
+            None => s.to_string(),
+        }
+    };
+    let h = cut(html, "<p id=\"dates\">", "</p>");
+    let h = cut(&h, "<tr><td>--design</td>", "</tr>");
+    cut(&h, "<div id=\"design\">", "</div>")
+}
+
+/// `report --design`: a result from designed postures (design, simulate them, identify)
+/// shows the design's section with its curve (an SVG with both series); without
+/// `--design` the report has no such section and is otherwise the same report. A design
+/// of another machine is refused (exit 2).
+#[test]
+fn the_report_shows_the_design_curve_when_given() {
+    let d = tempfile::Builder::new()
+        .prefix("armcal-report-design-")
+        .tempdir()
+        .expect("dir");
+    let p = |f: &str| d.path().join(f);
+    ok(&[
+        "design",
+        "--machine",
+        "machines/romer-infinite-2.0.toml",
+        "--artefacts",
+        "examples/artefacts/romer-nests-truth.toml",
+        "--postures",
+        "24",
+        "--candidates",
+        "150",
+        "--output",
+        s(&p("proc.md")),
+        "--poses",
+        s(&p("poses.csv")),
+    ]);
+    ok(&[
+        "simulate-artefacts",
+        "--truth",
+        "examples/truth/romer-paper-errors.toml",
+        "--artefacts",
+        "examples/artefacts/romer-nests-truth.toml",
+        "--poses",
+        s(&p("poses.csv")),
+        "--output",
+        s(&p("data.csv")),
+    ]);
+    ok(&[
+        "identify",
+        "--machine",
+        "machines/romer-infinite-2.0.toml",
+        "--data",
+        s(&p("data.csv")),
+        "--artefacts",
+        "examples/artefacts/romer-nests.toml",
+        "--output",
+        s(&p("result.json")),
+    ]);
+    let result = p("result.json");
+    let report = |extra: &[&str], out: &str| -> String {
+        let mut args = vec!["report", "--result", s(&result), "--output", out];
+        args.extend_from_slice(extra);
+        ok(&args);
+        std::fs::read_to_string(out).expect("report")
+    };
+    let (with, without) = (p("with.html"), p("without.html"));
+    let summary = p("proc-design.json");
+    let a = report(&["--design", s(&summary)], s(&with));
+    let b = report(&[], s(&without));
+    let opts = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..roxmltree::ParsingOptions::default()
+    };
+    roxmltree::Document::parse_with_options(&a, opts).expect("well-formed XHTML");
+    let start = a.find("<div id=\"design\">").expect("the design's section");
+    let section = &a[start..start + a[start..].find("</div>").unwrap()];
+    assert!(section.contains("The designed postures"), "{section}");
+    assert!(section.contains("<svg") && section.contains("random operator-like"));
+    assert!(section.contains("24 designed postures"), "{section}");
+    assert!(a.contains("<td>--design</td>"));
+    assert!(!b.contains("id=\"design\"") && !b.contains("--design"));
+    assert_eq!(without_design_and_dates(&a), without_design_and_dates(&b));
+    // the design of another machine
+    let json = std::fs::read_to_string(&summary).unwrap();
+    let other = p("other-design.json");
+    std::fs::write(&other, json.replace("ROMER", "OTHER")).unwrap();
+    let o = armcal(&[
+        "report",
+        "--result",
+        s(&p("result.json")),
+        "--design",
+        s(&other),
+        "--output",
+        s(&p("x.html")),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("not the design the data came from"), "{err}");
+    assert!(!p("x.html").exists());
+}
