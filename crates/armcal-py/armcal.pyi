@@ -233,6 +233,35 @@ def identify(
     ``monte_carlo`` and ``seed`` whole numbers >= 0; anything else raises ``ArmcalError``
     with the CLI's message."""
 
+def design(
+    machine: Machine,
+    artefacts: ArtefactsLike,
+    postures: Optional[int] = None,
+    task: Union[str, tuple[str, float], None] = None,
+    seed: int = 1,
+    candidates: int = 2000,
+    instrument_noise_mm: float = 0.005,
+    encoder_noise_arcsec: float = 2.0,
+    positions_known: bool = False,
+    target_std_mm: Optional[float] = None,
+    max_postures: int = 300,
+    layouts: int = 8,
+) -> dict[str, Any]:
+    """What to measure (``armcal design``): the postures that identify ``machine`` best
+    for the task, and where the artefacts give no positions, where to put them.
+
+    ``task``: ``"point"`` (default) or ``("length", L_mm)``. ``postures``: how many (1 to
+    5000, default 60); or ``target_std_mm``: until the task's predicted standard uncertainty
+    is this, within ``max_postures``. ``candidates``: postures per target to choose from (4
+    to 50000); ``layouts``: candidate placements scored when positions are missing (1 to
+    64). Returns a dict: ``curve_mm`` (the task's predicted standard uncertainty after k
+    designed postures; index 0 before any), ``random_curve_mm`` (the same for random
+    operator-like postures), ``postures_deg`` (n x dof, in the order chosen), ``targets``
+    (each posture's target), ``unseen`` (words), ``pool_sizes``, ``point_std_max_mm``,
+    ``length_500_std_max_mm`` and ``placement`` (None, or a dict of ``layout``, ``why``,
+    ``artefacts_toml`` and ``layouts``). The figures are those of ``armcal design`` with the
+    same options, to the bit; an option the CLI refuses raises ``ArmcalError``."""
+
 class Calibration:
     """The result of :func:`calibrate`: the six perpendicularity errors da1..da6."""
 

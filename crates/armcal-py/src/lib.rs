@@ -228,11 +228,15 @@ struct PyMachine {
     m: Machine,
     /// The header comment `to_toml` writes.
     header: String,
+    /// The machine file's `[prior]`, if it was read from one that has it (`design` uses it,
+    /// as `armcal design` does).
+    prior: Option<armcal::identify::PriorOptions>,
 }
 
 impl PyMachine {
     fn new(m: Machine, header: impl Into<String>) -> Self {
         PyMachine {
+            prior: None,
             m,
             header: header.into(),
         }
@@ -245,13 +249,17 @@ impl PyMachine {
     #[staticmethod]
     fn from_toml(path: PathBuf) -> PyResult<Self> {
         let m = read_machine(&path).map_err(err)?;
-        Ok(PyMachine::new(
-            m,
-            format!(
-                "Written by the armcal Python package from {}",
-                escape_path(&path)
-            ),
-        ))
+        let prior = armcal_io::machine_toml::read_prior(&path, m.dof()).map_err(err)?;
+        Ok(PyMachine {
+            prior,
+            ..PyMachine::new(
+                m,
+                format!(
+                    "Written by the armcal Python package from {}",
+                    escape_path(&path)
+                ),
+            )
+        })
     }
 
     /// Import the serial chain from link `base` to link `tip` of a URDF file.
@@ -812,6 +820,235 @@ fn groups<'py>(
         d.set_item("rms_mm", g.rms_mm)?;
         d.set_item("max_mm", g.max_mm)?;
         out.append(d)?;
+    }
+    Ok(out)
+}
+
+/// `task` of [`design`]: `"point"` or `("length", L_mm)`.
+fn design_task(task: &Bound<'_, PyAny>) -> PyResult<armcal::identify::design::Task> {
+    use armcal::identify::design::Task;
+    let form = "task: expected \"point\" or (\"length\", L_mm), e.g. (\"length\", 500)";
+    if let Ok(t) = task.extract::<String>() {
+        return match t.as_str() {
+            "point" => Ok(Task::Point),
+            other => Err(bad(format!(
+                "{form}, got `{}`",
+                armcal_io::error::echo(other)
+            ))),
+        };
+    }
+    let Ok((kind, l)) = task.extract::<(String, f64)>() else {
+        return Err(bad(form));
+    };
+    if kind != "length" {
+        return Err(bad(format!(
+            "{form}, got (`{}`, ...)",
+            armcal_io::error::echo(&kind)
+        )));
+    }
+    if !(l.is_finite() && l > 0.0 && l <= armcal_io::limits::MAX_LENGTH_MM) {
+        return Err(bad(format!(
+            "task: the length must be a finite number of mm > 0 and at most {}, got {l}",
+            armcal_io::limits::MAX_LENGTH_MM
+        )));
+    }
+    Ok(Task::Length { length_mm: l })
+}
+
+/// A whole number argument in `lo..=hi`.
+fn count_in(v: &Bound<'_, PyAny>, name: &str, lo: usize, hi: usize) -> PyResult<usize> {
+    let n = whole_number(v, name, hi as u64)?;
+    let n = usize::try_from(n).map_err(|e| bad(format!("{name}: {e}")))?;
+    if n < lo {
+        return Err(bad(format!(
+            "{name}: {n} is below {lo} (from {lo} to {hi})"
+        )));
+    }
+    Ok(n)
+}
+
+/// What to measure (`armcal design`): the postures that identify `machine` best for the
+/// task with `artefacts` (a path to the artefacts TOML or a dict), chosen from `candidates`
+/// postures per target, and where the artefacts file gives no positions, where to put them
+/// (`layouts` candidate placements scored by the design).
+///
+/// `task`: `"point"` or `("length", L_mm)`. `postures`: how many (1 to 5000); or
+/// `target_std_mm`: until the task's predicted standard uncertainty is this, within
+/// `max_postures`. Returns a dict: `curve_mm` (the predicted standard uncertainty after k
+/// designed postures, index 0 before any), `random_curve_mm` (the same for random
+/// operator-like postures), `postures_deg` (n x dof, in the order chosen), `targets` (the
+/// target of each posture), `unseen` (in words), `pool_sizes`, `point_std_max_mm`,
+/// `length_500_std_max_mm`, and `placement` (None, or a dict of `layout`, `why`,
+/// `artefacts_toml`, `layouts`: the name, figure_mm and refused of each). Invalid options
+/// raise `ArmcalError`, as the CLI exits 2.
+#[pyfunction]
+#[pyo3(signature = (machine, artefacts, postures = None, task = None, seed = None,
+    candidates = None, instrument_noise_mm = 0.005, encoder_noise_arcsec = 2.0,
+    positions_known = false, target_std_mm = None, max_postures = None, layouts = None))]
+#[allow(clippy::too_many_arguments)]
+fn design<'py>(
+    py: Python<'py>,
+    machine: &PyMachine,
+    artefacts: &Bound<'py, PyAny>,
+    postures: Option<&Bound<'py, PyAny>>,
+    task: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
+    candidates: Option<&Bound<'py, PyAny>>,
+    instrument_noise_mm: f64,
+    encoder_noise_arcsec: f64,
+    positions_known: bool,
+    target_std_mm: Option<f64>,
+    max_postures: Option<&Bound<'py, PyAny>>,
+    layouts: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use armcal::identify::design::{
+        design as run_design, DesignOptions, Stop, MAX_DESIGN_POSTURES, MAX_POOL_PER_TARGET,
+    };
+    use armcal::identify::placement::{propose_placement, PlacementOptions, MAX_LAYOUTS};
+    let nominal = &machine.m;
+    let opt = |v: Option<&Bound<'py, PyAny>>, name: &str, lo: usize, hi: usize, d: usize| {
+        v.map_or(Ok(d), |v| count_in(v, name, lo, hi))
+    };
+    let n = opt(postures, "postures", 1, MAX_DESIGN_POSTURES, 60)?;
+    let max_postures = opt(max_postures, "max_postures", 1, MAX_DESIGN_POSTURES, 300)?;
+    let pool = opt(candidates, "candidates", 4, MAX_POOL_PER_TARGET, 2000)?;
+    let layouts = opt(layouts, "layouts", 1, MAX_LAYOUTS, 8)?;
+    let seed = seed.map_or(Ok(1), |v| whole_number(v, "seed", u64::MAX))?;
+    let task = task.map_or(Ok(armcal::identify::design::Task::Point), design_task)?;
+    let Some(noise) = noise_of(Some(instrument_noise_mm), Some(encoder_noise_arcsec))? else {
+        return Err(bad("the noise model is needed"));
+    };
+    if noise.instrument_mm == 0.0 {
+        return Err(bad(
+            "instrument_noise_mm must be > 0: a design weighs every posture by it",
+        ));
+    }
+    let stop = match (postures, target_std_mm) {
+        (Some(_), Some(_)) => {
+            return Err(bad(
+                "give postures or target_std_mm, not both (as --postures and --target-std-mm)",
+            ))
+        }
+        (_, Some(s)) if !(s.is_finite() && s > 0.0) => {
+            return Err(bad(format!(
+                "target_std_mm: `{s}` is not a finite number > 0"
+            )))
+        }
+        (_, Some(s)) => Stop::TargetStd {
+            std_mm: s,
+            max_postures,
+        },
+        (_, None) => Stop::Postures(n),
+    };
+    let n_max = match stop {
+        Stop::Postures(n) => n,
+        Stop::TargetStd { max_postures, .. } => max_postures,
+    };
+    let art = artefacts_of(artefacts)?;
+    let opts = DesignOptions {
+        stop,
+        task,
+        noise,
+        prior: armcal::identify::PriorOptions {
+            estimate_scale: false,
+            ..machine.prior.clone().unwrap_or_default()
+        },
+        pool_per_target: pool,
+        random_postures: 120.max(n_max.min(600)),
+        positions_known,
+        seed,
+        ..DesignOptions::default()
+    };
+    let unplaced = art
+        .artefacts
+        .targets
+        .iter()
+        .any(|t| t.position_mm.is_none());
+    let context = || {
+        format!(
+            "cannot design the measurements of `{}` with {}",
+            escape(nominal.name()),
+            escape_path(&art.path)
+        )
+    };
+    let (proposal, d) = py
+        .detach(|| -> anyhow::Result<_> {
+            let proposal = if unplaced {
+                let popts = PlacementOptions {
+                    layouts,
+                    design: DesignOptions {
+                        pool_per_target: pool.min(300),
+                        ..opts.clone()
+                    },
+                };
+                Some(propose_placement(nominal, &art.artefacts, &popts)?)
+            } else {
+                None
+            };
+            let placed = proposal.as_ref().map_or(&art.artefacts, |p| &p.artefacts);
+            let d = run_design(nominal, placed, &[], &opts)?;
+            Ok((proposal, d))
+        })
+        .with_context(context)
+        .map_err(to_py)?;
+    let placed = proposal.as_ref().map_or(&art.artefacts, |p| &p.artefacts);
+    let out = PyDict::new(py);
+    out.set_item("curve_mm", PyArray1::from_slice(py, &d.curve_mm))?;
+    out.set_item(
+        "random_curve_mm",
+        PyArray1::from_slice(py, &d.random_curve_mm),
+    )?;
+    let dof = nominal.dof();
+    let flat: Vec<f64> = d
+        .postures
+        .iter()
+        .flat_map(|o| o.joints_rad.iter().map(|v| rad_to_deg(*v)))
+        .collect();
+    let q = numpy::ndarray::Array2::from_shape_vec((d.postures.len(), dof), flat)
+        .map_err(|e| bad(e.to_string()))?;
+    out.set_item("postures_deg", PyArray2::from_owned_array(py, q))?;
+    let targets: Vec<String> = d
+        .postures
+        .iter()
+        .map(|o| match o.kind {
+            armcal::identify::ObsKind::Nest { target }
+            | armcal::identify::ObsKind::Sphere { target } => placed
+                .targets
+                .get(target)
+                .map_or_else(String::new, |t| t.name.clone()),
+            armcal::identify::ObsKind::Point { .. } => String::new(),
+        })
+        .collect();
+    out.set_item("targets", targets)?;
+    out.set_item("unseen", d.unseen.clone())?;
+    out.set_item("pool_sizes", d.pool_sizes.clone())?;
+    out.set_item("point_std_max_mm", d.point_std_max_mm)?;
+    out.set_item("length_500_std_max_mm", d.length_500_std_max_mm)?;
+    match &proposal {
+        None => out.set_item("placement", py.None())?,
+        Some(p) => {
+            let pd = PyDict::new(py);
+            pd.set_item("layout", &p.layouts[p.chosen].name)?;
+            pd.set_item("why", p.why.clone())?;
+            pd.set_item(
+                "artefacts_toml",
+                armcal_io::artefacts::artefacts_to_toml_with(
+                    &p.artefacts,
+                    &art.diameter_std_mm,
+                    "proposed by armcal.design",
+                ),
+            )?;
+            let ls = PyList::empty(py);
+            for l in &p.layouts {
+                let ld = PyDict::new(py);
+                ld.set_item("name", &l.name)?;
+                ld.set_item("figure_mm", l.figure_mm)?;
+                ld.set_item("refused", l.refused.clone())?;
+                ls.append(ld)?;
+            }
+            pd.set_item("layouts", ls)?;
+            out.set_item("placement", pd)?;
+        }
     }
     Ok(out)
 }
@@ -1596,6 +1833,7 @@ fn armcal_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_line, m)?)?;
     m.add_function(wrap_pyfunction!(fit_circle, m)?)?;
     m.add_function(wrap_pyfunction!(identify, m)?)?;
+    m.add_function(wrap_pyfunction!(design, m)?)?;
     m.add_function(wrap_pyfunction!(calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(verify, m)?)?;
     m.add_function(wrap_pyfunction!(standards_test, m)?)?;

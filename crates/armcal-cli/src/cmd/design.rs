@@ -75,42 +75,84 @@ fn task_words(t: Task) -> String {
     }
 }
 
-/// Which joints to turn, in words, from the previous posture (or from zero).
-fn plain(prev: Option<&[Real]>, q: &[Real]) -> String {
-    let deg: Vec<Real> = q.iter().map(|v| rad_to_deg(*v)).collect();
-    let from: Vec<Real> = match prev {
-        Some(p) => p.iter().map(|v| rad_to_deg(*v)).collect(),
+/// A joint whose axis is within this of the vertical (cosine) is said to turn "seen from
+/// above".
+const VERTICAL_AXIS_COS: Real = 0.8;
+
+/// A joint's move that raises or lowers the probe by at least this is said to go up or
+/// down, mm; one that moves it less in height rolls about its own axis.
+const SAY_HEIGHT_MM: Real = 20.0;
+
+/// Which joints to turn which way, in words, from the previous posture (or from zero): the
+/// three largest moves of at least [`SAY_MOVE_DEG`], each said by what it does at the
+/// posture before: a joint about a vertical axis turns clockwise or counter-clockwise seen
+/// from above, one that raises or lowers the probe (moved alone) goes up or down, the others
+/// roll about their own axis (right-hand rule).
+fn plain(chain: &Chain, prev: Option<&[Real]>, q: &[Real]) -> String {
+    let from_rad: Vec<Real> = match prev {
+        Some(p) => p.to_vec(),
         None => vec![0.0; q.len()],
     };
-    let mut moves: Vec<(usize, Real)> = deg
+    let mut moves: Vec<(usize, Real)> = q
         .iter()
-        .zip(&from)
+        .zip(&from_rad)
         .enumerate()
-        .map(|(k, (a, b))| (k, a - b))
+        .map(|(k, (a, b))| (k, rad_to_deg(a - b)))
         .filter(|(_, d)| d.abs() >= SAY_MOVE_DEG)
         .collect();
     moves.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
     if moves.is_empty() {
         return "hold the arm as in the step before, seat again".into();
     }
+    let frames = chain.frames(&from_rad);
+    let tip0 = chain.fk(&from_rad);
     let said: Vec<String> = moves
         .iter()
         .take(3)
-        .map(|(k, d)| {
-            format!(
-                "joint {} {} by {:.0} deg",
-                k + 1,
-                if *d > 0.0 {
+        .map(|&(k, d)| {
+            let axis = frames.rot[k].column(2);
+            let by = d.abs();
+            let turn = |positive: bool| {
+                if positive {
                     "counter-clockwise"
                 } else {
                     "clockwise"
-                },
-                d.abs()
-            )
+                }
+            };
+            let up = axis[2];
+            if up.abs() >= VERTICAL_AXIS_COS {
+                let who = if k == 0 {
+                    "the base (joint 1)".to_string()
+                } else {
+                    format!("joint {}", k + 1)
+                };
+                return format!(
+                    "{who} turned {} seen from above by {by:.0} deg",
+                    turn(d * up > 0.0)
+                );
+            }
+            let mut alone = from_rad.clone();
+            alone[k] += armcal::conventions::deg_to_rad(d);
+            let dz = chain.fk(&alone)[2] - tip0[2];
+            if dz.abs() >= SAY_HEIGHT_MM {
+                format!(
+                    "joint {} {} by {by:.0} deg (the probe {} {:.0} mm)",
+                    k + 1,
+                    if dz > 0.0 { "up" } else { "down" },
+                    if dz > 0.0 { "rises" } else { "drops" },
+                    dz.abs()
+                )
+            } else {
+                format!(
+                    "joint {} rolled {} about its own axis by {by:.0} deg",
+                    k + 1,
+                    turn(d > 0.0)
+                )
+            }
         })
         .collect();
     format!(
-        "{}: turn {}",
+        "{}: {}",
         if prev.is_some() {
             "from the step before"
         } else {
@@ -393,7 +435,7 @@ fn procedure(
             "{step}. {}{from_where}: joints [{}] deg; {}",
             target_line(art, t),
             deg.join(", "),
-            plain(prev.as_deref(), &o.joints_rad)
+            plain(chain, prev.as_deref(), &o.joints_rad)
         );
         prev = Some(o.joints_rad.clone());
     }
