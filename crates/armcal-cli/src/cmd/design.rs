@@ -669,3 +669,64 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armcal::conventions::deg_to_rad;
+
+    fn romer() -> armcal::machine::Machine {
+        let p =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../machines/romer-infinite-2.0.toml");
+        armcal_io::machine_toml::read_machine(&p).expect("shipped machine")
+    }
+
+    /// The base of the ROMER turns about the vertical: a positive turn is counter-clockwise
+    /// seen from above. A joint that lifts the probe is said to go up or down by what the
+    /// probe does (the sign of its height change, checked here by the forward kinematics),
+    /// small moves are not said, and the largest three come first.
+    #[test]
+    fn plain_says_which_joint_turns_which_way() {
+        let m = romer();
+        let chain = Chain::new(&m);
+        let zero = vec![0.0; m.dof()];
+        let mut q = zero.clone();
+        q[0] = deg_to_rad(40.0);
+        let w = plain(&chain, None, &q);
+        assert_eq!(
+            w,
+            "from the zero posture: the base (joint 1) turned counter-clockwise seen from above \
+             by 40 deg"
+        );
+        q[0] = deg_to_rad(-40.0);
+        assert!(plain(&chain, Some(&zero), &q).contains("clockwise seen from above by 40 deg"));
+        assert!(!plain(&chain, Some(&zero), &q).contains("counter-clockwise"));
+        // the shoulder: up or down as the probe's height says
+        let mut s = zero.clone();
+        s[1] = deg_to_rad(30.0);
+        let dz = chain.fk(&s)[2] - chain.fk(&zero)[2];
+        let w = plain(&chain, Some(&zero), &s);
+        let want = if dz > 0.0 {
+            "joint 2 up by 30 deg"
+        } else {
+            "joint 2 down by 30 deg"
+        };
+        assert!(w.contains(want), "{w} (dz {dz} mm)");
+        // below SAY_MOVE_DEG nothing is said
+        let mut t = zero.clone();
+        t[3] = deg_to_rad(SAY_MOVE_DEG * 0.5);
+        assert!(plain(&chain, Some(&zero), &t).starts_with("hold the arm"));
+        // the three largest, largest first
+        let q5: Vec<Real> = [20.0, 90.0, 30.0, 60.0, 50.0, 0.0]
+            .iter()
+            .map(|d| deg_to_rad(*d))
+            .collect();
+        let w = plain(&chain, None, &q5);
+        let at = |j: &str| w.find(j).unwrap_or(usize::MAX);
+        assert!(
+            at("joint 2 ") < at("joint 4 ") && at("joint 4 ") < at("joint 5 "),
+            "{w}"
+        );
+        assert!(!w.contains("joint 1") && !w.contains("joint 3 "), "{w}");
+    }
+}

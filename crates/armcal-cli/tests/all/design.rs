@@ -68,6 +68,7 @@ fn design_simulate_identify() {
         "nest `hole_0`",
         "sphere `sphere_25`",
         "counter-clockwise",
+        "seen from above",
     ] {
         assert!(text.contains(want), "{want}:\n{text}");
     }
