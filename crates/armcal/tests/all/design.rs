@@ -34,7 +34,7 @@ fn artefacts(file: &str) -> Artefacts {
 
 /// The machine with an error in every parameter: lengths 0.1 to 0.5 mm, angles 0.01 to
 /// 0.1 deg, mixed signs, in a fixed pattern (as the identification tests).
-fn with_errors(m: &Machine) -> Machine {
+pub(super) fn with_errors(m: &Machine) -> Machine {
     let mut out = m.clone();
     for (i, p) in armcal::identify::ParamSelection::all(m.dof())
         .params()

@@ -183,3 +183,141 @@ fn bad_placement_requests_are_refused() {
     let e = propose_placement(&m, &looped, &options(Task::Point, 1)).unwrap_err();
     assert!(e.to_string().contains("loop"), "{e}");
 }
+
+/// The placement's prediction against identifications, on both arms: for the chosen
+/// layout, for `compact` (all artefacts together) and for the shipped simulation file's
+/// hand-made placement, 30 postures designed for a 500 mm length (300
+/// candidates per target), data simulated at them on a truth with an error in every
+/// parameter (5 um probing, 2 arcsec encoders: the design's noise) over 20 seeds,
+/// identified with that noise stated (centres unknown), and the observed RMS error of a
+/// 500 mm length over 200 held-out working-volume pairs. The prediction holds at both
+/// placements (observed over predicted within [0.8, 1.25], the bound of the design's own
+/// test), and the chosen placement measures better than the other two, as predicted.
+#[test]
+fn the_chosen_placement_measures_better_than_compact_and_shipped() {
+    for (name, m, a, shipped) in [
+        (
+            "ROMER",
+            "machines/romer-infinite-2.0.toml",
+            "examples/artefacts/romer-nests.toml",
+            "examples/artefacts/romer-nests-truth.toml",
+        ),
+        (
+            "7-axis",
+            "machines/arm7-2.5m.toml",
+            "examples/artefacts/arm7-nests.toml",
+            "examples/artefacts/arm7-nests-truth.toml",
+        ),
+    ] {
+        measured_at_placements(name, m, a, shipped);
+    }
+}
+
+fn measured_at_placements(name: &str, m: &str, a: &str, shipped: &str) {
+    use armcal::identify::simulate::{simulate_at_postures, ArtefactSimOptions};
+    use armcal::identify::{identify, IdentifyOptions, NoiseModel, PriorOptions};
+    use armcal::kinematics::{solve_position, Chain, IkOptions};
+    use armcal::standards::simulate::clear_of_end_stops;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    const SEEDS: u64 = 20;
+    const POSTURES: usize = 30;
+    let m = machine(m);
+    let a = artefacts(a);
+    let shipped = artefacts(shipped);
+    let truth = super::design::with_errors(&m);
+    let task = Task::Length { length_mm: 500.0 };
+    let mut opts = options(task, 5);
+    opts.design.stop = Stop::Postures(POSTURES);
+    opts.design.pool_per_target = 300;
+    let p = propose_placement(&m, &a, &opts).expect("a proposal");
+    let compact = p
+        .layouts
+        .iter()
+        .find(|l| l.name == "compact")
+        .expect("the compact layout");
+    assert_ne!(p.layouts[p.chosen].name, "compact");
+    let id_opts = IdentifyOptions {
+        noise: Some(NoiseModel {
+            instrument_mm: 0.005,
+            encoder_arcsec: 2.0,
+        }),
+        prior: PriorOptions {
+            estimate_scale: false,
+            ..PriorOptions::default()
+        },
+        ..IdentifyOptions::all(m.dof())
+    };
+    // held-out pairs: random postures clear of the stops, the second 500 mm away
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    let tc = Chain::new(&truth);
+    let mut pairs = Vec::new();
+    while pairs.len() < 200 {
+        let qa: Vec<f64> = m
+            .links()
+            .iter()
+            .map(|l| {
+                let lim = 170f64.to_radians();
+                rng.random_range(l.min_rad.max(-lim)..=l.max_rad.min(lim))
+            })
+            .collect();
+        if !clear_of_end_stops(&m, &qa) {
+            continue;
+        }
+        let e = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if e.norm() < 0.1 || e.norm() > 1.0 {
+            continue;
+        }
+        let pa = Vector3::from(tc.fk(&qa));
+        let t = pa + e.normalize() * 500.0;
+        let Ok(s) = solve_position(&truth, [t.x, t.y, t.z], &qa, &IkOptions::default()) else {
+            continue;
+        };
+        if clear_of_end_stops(&m, &s.joints_rad) {
+            pairs.push((qa, s.joints_rad));
+        }
+    }
+    let mut observed = Vec::new();
+    for (what, placed) in [
+        (p.layouts[p.chosen].name.as_str(), &p.artefacts),
+        ("compact", &compact.artefacts),
+        ("shipped", &shipped),
+    ] {
+        let d = design(&m, placed, &[], &opts.design).expect("design");
+        let predicted = d.curve_mm[POSTURES];
+        let id_art = without_positions(placed);
+        let mut ss = 0.0;
+        let mut count = 0usize;
+        for seed in 0..SEEDS {
+            let sim_opts = ArtefactSimOptions {
+                encoder_noise_arcsec: 2.0,
+                probing_noise_mm: 0.005,
+                seed: 2000 + seed,
+                ..ArtefactSimOptions::default()
+            };
+            let data = simulate_at_postures(&truth, placed, &d.postures, &sim_opts).expect("sim");
+            let r = identify(&m, &id_art, &data, &id_opts).expect("identify");
+            let ic = Chain::new(&r.machine);
+            for (qa, qb) in &pairs {
+                let li = (Vector3::from(ic.fk(qa)) - Vector3::from(ic.fk(qb))).norm();
+                let lt = (Vector3::from(tc.fk(qa)) - Vector3::from(tc.fk(qb))).norm();
+                ss += (li - lt).powi(2);
+                count += 1;
+            }
+        }
+        let obs = (ss / count as f64).sqrt();
+        let ratio = obs / predicted;
+        println!(
+            "{name} {what}: 500 mm length after {POSTURES} designed postures, predicted \
+             {predicted:.4e} mm, observed {obs:.4e} mm over {SEEDS} seeds: ratio {ratio:.3}"
+        );
+        assert!((0.8..=1.25).contains(&ratio), "{name} {what}: {ratio}");
+        observed.push(obs);
+    }
+    assert!(observed[0] < observed[1], "{name}: {observed:?}");
+    assert!(observed[0] < observed[2], "{name}: {observed:?}");
+}
