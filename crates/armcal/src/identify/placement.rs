@@ -562,14 +562,14 @@ fn words(
                 "Against all artefacts kept together near the middle of the volume (`compact`, \
                  {c:.4e} mm) it lowers the figure by {:.0} %: artefacts spread over the volume \
                  are reached in postures that differ more from one target to the next, so \
-                 the rows see more of what the task feels across the volume.",
+                 their rows see more of the arm the task uses across the volume.",
                 100.0 * (1.0 - fig / c)
             ));
         } else if l.name == "compact" {
             w.push(
-                "Kept together near the middle of the volume, the artefacts are each reached \
-                 in the widest variety of postures; spreading them (the other layouts) gave \
-                 no lower figure with this arm and task."
+                "Kept together near the middle of the volume (`compact`) gave the lowest \
+                 figure: spreading them (the other layouts) gave none lower with this arm, \
+                 these artefacts and this task."
                     .into(),
             );
         }
