@@ -184,6 +184,27 @@ fn bad_input_and_unreachable_targets() {
         err.contains("position_mm") && err.contains("line 6"),
         "{err}"
     );
+    // a bar the arm cannot span: no placement, exit 2 with the words
+    let long = d.path().join("long.toml");
+    std::fs::write(
+        &long,
+        "[[nest]]\nname = \"a\"\n[[nest]]\nname = \"b\"\n[[length]]\nbetween = [\"a\", \"b\"]\n\
+         length_mm = 5000\nstd_mm = 0.001\n",
+    )
+    .unwrap();
+    let o = armcal(&[
+        "design",
+        "--machine",
+        ROMER,
+        "--artefacts",
+        s(&long),
+        "--output",
+        s(&proc_),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("longer than 1.5 times"), "{err}");
+    assert!(!d.path().join("p-artefacts.toml").exists());
     for (flag, v) in [("--block", "0"), ("--layouts", "65")] {
         let o = armcal(&[
             "design",

@@ -167,7 +167,8 @@ fn a_bar_with_one_end_given_is_placed_from_it() {
     check_lengths(&p);
 }
 
-/// No layouts, or lengths in a loop, are refused with words.
+/// No layouts, lengths in a loop, a bar longer than the arm spans, and a chain of lengths
+/// with some of its targets given are refused with words.
 #[test]
 fn bad_placement_requests_are_refused() {
     let m = machine("machines/romer-infinite-2.0.toml");
@@ -182,6 +183,21 @@ fn bad_placement_requests_are_refused() {
     looped.lengths.push(l);
     let e = propose_placement(&m, &looped, &options(Task::Point, 1)).unwrap_err();
     assert!(e.to_string().contains("loop"), "{e}");
+    // a bar longer than the arm can span
+    let mut long = a.clone();
+    long.lengths[0].length_mm = 5_000.0;
+    let e = propose_placement(&m, &long, &options(Task::Point, 1)).unwrap_err();
+    assert!(e.to_string().contains("longer than 1.5 times"), "{e}");
+    // two ends of a chain given, a third target on it not: the directions cannot be chosen
+    let truth = artefacts("examples/artefacts/romer-nests-truth.toml");
+    let mut chain = without_positions(&truth);
+    let mut l = chain.lengths[0];
+    l.between = [1, 4];
+    chain.lengths.push(l);
+    chain.targets[0].position_mm = truth.targets[0].position_mm;
+    chain.targets[1].position_mm = truth.targets[1].position_mm;
+    let e = propose_placement(&m, &chain, &options(Task::Point, 1)).unwrap_err();
+    assert!(e.to_string().contains("some positions given"), "{e}");
 }
 
 /// The placement's prediction against identifications, on both arms: for the chosen
