@@ -245,12 +245,19 @@ fn placement_section(s: &mut String, a: &DesignArgs, given: &Artefacts, p: &Prop
         sh[0], sh[1], sh[2], p.reach_mm
     );
     for (i, l) in p.layouts.iter().enumerate() {
+        let times = |k: usize| {
+            if k == 1 {
+                "once".to_string()
+            } else {
+                format!("{k} times")
+            }
+        };
         let note = match (&l.refused, i == p.chosen, l.drawn_in) {
             (Some(why), _, _) => format!("given up: {}", name(why)),
             (None, true, 0) => "chosen".into(),
-            (None, true, k) => format!("chosen (drawn in towards the middle {k} times)"),
+            (None, true, k) => format!("chosen (drawn in towards the middle {})", times(k)),
             (None, false, 0) => String::new(),
-            (None, false, k) => format!("drawn in towards the middle {k} times"),
+            (None, false, k) => format!("drawn in towards the middle {}", times(k)),
         };
         let _ = writeln!(
             s,
