@@ -23,9 +23,11 @@
 //! * `random k`: `f` in 0.35 to 0.75, azimuth within +-60 deg, `h` within +-0.25, a random
 //!   bar direction within 30 deg of the horizontal.
 //!
-//! A layout is kept only when every target is reached, from random operator-like starts, by
-//! at least [`MIN_REACH_FRACTION`] of them in postures clear of the end stops (a place
-//! reached only in a few ways gives few distinct postures to choose from); a layout that
+//! A layout is kept only when every target it places stands at least
+//! [`MIN_SHOULDER_FRACTION`] of `R` from the shoulder (nearer, the arm's own base stands)
+//! and is reached, from random operator-like starts, by at least [`MIN_REACH_FRACTION`] of
+//! them in postures clear of the end stops (a place reached only in a few ways gives few
+//! distinct postures to choose from); a layout that
 //! fails is drawn in towards the volume centre (its offsets times 0.7, up to three times),
 //! then given up. Targets closer than [`MIN_SEPARATION_MM`] (two nests on one spot) give the
 //! layout up too. Targets whose positions are given stay where they are, and a bar with one
@@ -63,6 +65,11 @@ pub const REACH_STARTS: usize = 24;
 
 /// The least distance between two targets, mm (a nest plate, a sphere on its stem).
 pub const MIN_SEPARATION_MM: Real = 60.0;
+
+/// The least distance of a target from the shoulder, as a fraction of the arm's size `R`:
+/// nearer, the arm's own base and first links stand there (reachable by the kinematics, not
+/// by a real arm around its column).
+pub const MIN_SHOULDER_FRACTION: Real = 0.25;
 
 /// The fixed layouts (before the random ones).
 pub const FIXED_LAYOUTS: usize = 5;
@@ -469,15 +476,43 @@ fn place(
     out
 }
 
-/// Why a placed layout is refused before scoring, if it is.
-fn refusal(m: &Machine, a: &Artefacts, seed: u64) -> Option<String> {
+/// Why a placed layout is refused before scoring, if it is (the targets given are not
+/// judged: they stand where they stand).
+fn refusal(
+    m: &Machine,
+    a: &Artefacts,
+    given: &Artefacts,
+    seed: u64,
+    reach_mm: Real,
+    shoulder: Vector3<Real>,
+) -> Option<String> {
     let pos: Vec<Vector3<Real>> = a
         .targets
         .iter()
         .map(|t| t.position_mm.map_or(Vector3::zeros(), Vector3::from))
         .collect();
     for (i, t) in a.targets.iter().enumerate() {
+        if given
+            .targets
+            .get(i)
+            .is_some_and(|g| g.position_mm.is_some())
+        {
+            continue;
+        }
         let p = pos[i];
+        let from_shoulder = (p - shoulder).norm();
+        if from_shoulder < MIN_SHOULDER_FRACTION * reach_mm {
+            return Some(format!(
+                "`{}` at [{:.0}, {:.0}, {:.0}] mm is {from_shoulder:.0} mm from the shoulder \
+                 (at least {MIN_SHOULDER_FRACTION} R = {:.0} mm wanted: the arm's base stands \
+                 nearer)",
+                t.name,
+                p.x,
+                p.y,
+                p.z,
+                MIN_SHOULDER_FRACTION * reach_mm
+            ));
+        }
         let fr = reach_fraction(m, [p.x, p.y, p.z], seed ^ i as u64);
         if fr < MIN_REACH_FRACTION {
             return Some(format!(
@@ -687,7 +722,7 @@ pub fn propose_placement(
         for shrink in 0..=SHRINK_TRIES {
             placed = place(artefacts, &gs, &sp, shrink, reach_mm, shoulder);
             drawn_in = shrink;
-            why = refusal(nominal, &placed, seed);
+            why = refusal(nominal, &placed, artefacts, seed, reach_mm, shoulder);
             if why.is_none() {
                 break;
             }
