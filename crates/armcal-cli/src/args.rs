@@ -56,7 +56,8 @@ pub enum Command {
     SimulateArtefacts(SimulateArtefactsArgs),
     /// What to measure: the postures per nest and sphere that identify the arm best for a
     /// task (a point, a length), the predicted uncertainty after each block, what stays
-    /// unseen (Markdown procedure, SVG curve, poses CSV).
+    /// unseen, and where the artefacts give no positions, where to put them (Markdown
+    /// procedure, SVG curve, figures JSON, poses CSV, proposed artefacts TOML).
     Design(DesignArgs),
     /// ISO 10360-12 or ASME B89.4.22 figures from a test log (joint angles), with pass/fail
     /// against a specification.
