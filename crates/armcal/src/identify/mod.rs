@@ -29,6 +29,7 @@ pub mod design;
 mod design_relax;
 pub mod model;
 pub mod observe;
+pub mod placement;
 pub mod prior;
 pub mod simulate;
 pub mod solve;
