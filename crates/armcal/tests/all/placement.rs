@@ -204,15 +204,18 @@ fn bad_placement_requests_are_refused() {
 /// layout, for `compact` (all artefacts together) and for the shipped simulation file's
 /// hand-made placement, 30 postures designed for a 500 mm length (300
 /// candidates per target), data simulated at them on a truth with an error in every
-/// parameter (5 um probing, 2 arcsec encoders: the design's noise) over 20 seeds,
+/// parameter (5 um probing, 2 arcsec encoders: the design's noise) over 40 seeds,
 /// identified with that noise stated (centres unknown), and the observed RMS error of a
 /// 500 mm length over 200 held-out working-volume pairs. The prediction holds at both
 /// placements (observed over predicted within [0.8, 1.25], the bound of the design's own
-/// test); the chosen placement measures clearly better than the compact one (by 22 to 30 %,
-/// as predicted), and no worse than the hand-made one beyond [`SHIPPED_TOL`].
+/// test; measured 0.82 to 1.09: at 30 postures a few parameters are still seen mostly
+/// through the prior, whose tolerance is wider than the truth's errors, so the observed
+/// may fall below the predicted); the chosen placement measures clearly better than the
+/// compact one (by 29 to 32 %, as predicted), and no worse than the hand-made one beyond
+/// [`SHIPPED_TOL`] (measured: 10 to 15 % better).
 /// The chosen placement's observed length error over the shipped placement's, at most: the
-/// hand-made placements of the shipped files were chosen with care, and 20 seeds cannot
-/// tell apart figures within about 10 % (observed over predicted ranges 0.89 to 1.10 over
+/// hand-made placements of the shipped files were chosen with care, and 40 seeds cannot
+/// tell apart figures within about 10 % (observed over predicted ranges 0.82 to 1.09 over
 /// the placements here, so a predicted lead smaller than that may not show).
 const SHIPPED_TOL: f64 = 1.1;
 
@@ -243,7 +246,7 @@ fn measured_at_placements(name: &str, m: &str, a: &str, shipped: &str) {
     use armcal::standards::simulate::clear_of_end_stops;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    const SEEDS: u64 = 20;
+    const SEEDS: u64 = 40;
     const POSTURES: usize = 30;
     let m = machine(m);
     let a = artefacts(a);
