@@ -325,8 +325,10 @@ fn procedure(
             s,
             "* No {n} postures from these candidates can do better than {floor:.4e} mm (a \
              bound on every such set, from the design's continuous relaxation); this design \
-             is {:.1} % above it. Fewer postures for the same figure need other artefacts \
-             (more nests, a second length) or less noise, not another choice.",
+             is {:.1} % above it, so no other choice of as many can gain more. Fewer postures \
+             for the same figure need other artefacts or placements (more nests, another \
+             length; `design` with artefacts without positions proposes a placement) or less \
+             noise.",
             100.0 * (end / floor - 1.0)
         );
     }
