@@ -16,7 +16,7 @@
 //! a noise model each row is whitened (`Sigma^-1/2 r`), so the solver sees unit-variance
 //! residuals.
 
-use super::solve::{NormalAccumulator, NormalEquations, RowQr};
+use super::solve::{NormalAccumulator, NormalEquations, RowQr, SparseSpan};
 use super::{Artefacts, IdentifyError, NoiseModel, ObsKind, Observation, TargetKind};
 use crate::conventions::{arcsec_to_rad, Real};
 use crate::kinematics::{param_value, with_param, Chain, LinkParam, Param, ParamColumns};
@@ -70,6 +70,32 @@ pub(crate) fn probe_points(chain: &Chain, data: &[Observation]) -> Vec<[Real; 3]
         out.extend_from_slice(&p);
     }
     out
+}
+
+/// What a sink of [`Problem::stream_rows`] does to the blocks it is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum BlockUse {
+    /// Reads them (the normal equations).
+    Read,
+    /// Overwrites them (the triangular factor's reflections).
+    Overwrite,
+}
+
+/// Make a block's rows (`n` values each) zero again for the next block, but for the
+/// machine's columns, which every row rewrites: where the sink only read it, the columns each
+/// row wrote (`spans`: a handful, not a `memset` call per row), else every column before the
+/// machine's `tail` (all of them where the machine's columns are not the last ones).
+fn clear_block(blk: &mut [Real], n: usize, tail: usize, spans: &[SparseSpan], use_: BlockUse) {
+    for (row, span) in blk.chunks_exact_mut(n.max(1)).zip(spans) {
+        match use_ {
+            BlockUse::Read => {
+                for v in &mut row[span.start..span.end] {
+                    *v = 0.0;
+                }
+            }
+            BlockUse::Overwrite => row[..n - tail].iter_mut().for_each(|v| *v = 0.0),
+        }
+    }
 }
 
 /// What the rows of one evaluation share ([`Problem::row`]).
@@ -407,6 +433,78 @@ pub struct Problem<'a> {
     pub(crate) weights: Option<Vec<Whiten>>,
 }
 
+/// How the machine's columns (derivatives of the probe point) become a row's.
+enum Tip {
+    /// As they are (a point in the machine's frame, a nest).
+    Same,
+    /// Turned by the instrument rotation (a point in the instrument's frame).
+    Turned(Matrix3<Real>),
+    /// Along a unit vector (a sphere's radial distance: one residual).
+    Along(Vector3<Real>),
+}
+
+/// Where [`Problem::row`] writes the machine's columns: `size` rows of `jac` (row-major, `n`
+/// values each), from the columns `values` of the row's pose.
+struct MachineOut<'j, 'c> {
+    jac: &'j mut [Real],
+    n: usize,
+    size: usize,
+    ctx: &'c EvalContext,
+    values: &'c [Vector3<Real>],
+}
+
+impl MachineOut<'_, '_> {
+    /// Write each column turned by `tip` and whitened by `whiten` (one pass over the
+    /// columns; a specialised loop for each kind of row and weight).
+    #[inline(always)]
+    fn write_tip(self, tip: &Tip, whiten: impl Fn(Vector3<Real>) -> Vector3<Real>) {
+        match tip {
+            Tip::Same => self.write(whiten),
+            Tip::Turned(r) => self.write(|c| whiten(r * c)),
+            Tip::Along(u) => self.write(|c| whiten(Vector3::new(u.dot(&c), 0.0, 0.0))),
+        }
+    }
+
+    /// Write `f` of each column into the row's residuals' rows.
+    #[inline(always)]
+    fn write(self, f: impl Fn(Vector3<Real>) -> Vector3<Real>) {
+        let (n, tail) = (self.n, self.ctx.tail);
+        if n == 0 {
+            return;
+        }
+        if tail == 0 {
+            // the machine's columns among the others
+            for ((j, _), c) in self.ctx.machine_cols.iter().zip(self.values) {
+                let v = f(*c);
+                for k in 0..self.size {
+                    self.jac[k * n + j] = v[k];
+                }
+            }
+            return;
+        }
+        // the usual layout: the machine's columns are the row's last ones, in order
+        let cols = n - tail..n;
+        if self.size == 3 {
+            let (r0, rest) = self.jac.split_at_mut(n);
+            let (r1, r2) = rest.split_at_mut(n);
+            let dst = r0[cols.clone()]
+                .iter_mut()
+                .zip(r1[cols.clone()].iter_mut())
+                .zip(r2[cols].iter_mut());
+            for (((a, b), c), v) in dst.zip(self.values) {
+                let w = f(*v);
+                *a = w[0];
+                *b = w[1];
+                *c = w[2];
+            }
+        } else {
+            for (a, v) in self.jac[cols].iter_mut().zip(self.values) {
+                *a = f(*v)[0];
+            }
+        }
+    }
+}
+
 impl<'a> Problem<'a> {
     /// Set up the problem. `base` holds the start values of every unknown.
     pub(crate) fn new(
@@ -591,18 +689,19 @@ impl<'a> Problem<'a> {
     /// values per residual, zero where the row does not depend on an unknown: the caller
     /// passes zeros, except that the machine's columns may hold anything, as every row
     /// overwrites them) of row `i` (an observation, or a length for `i >= data.len()`). Returns
-    /// how many residuals the row has; `None` where the model cannot be evaluated (a probe
-    /// ball at a sphere's centre, two length targets at one place). `extra` is scratch (the
-    /// columns other than the machine's that the row touches).
+    /// how many residuals the row has and the span of the columns other than the machine's
+    /// that it wrote (all the others it left as they were, or zeroed); `None` where the model
+    /// cannot be evaluated (a probe ball at a sphere's centre, two length targets at one
+    /// place). `extra` is scratch (the columns other than the machine's that the row touches).
     fn row(
         &self,
         ctx: &EvalContext,
         extra: &mut Vec<(usize, Vector3<Real>)>,
         i: usize,
-        pose: (Vector3<Real>, &mut [Vector3<Real>]),
+        pose: (Vector3<Real>, &[Vector3<Real>]),
         res: &mut [Real; 3],
         jac: &mut [Real],
-    ) -> Option<usize> {
+    ) -> Option<(usize, SparseSpan)> {
         let n = self.free.len();
         let nobs = self.data.len();
         let s = &ctx.s;
@@ -623,15 +722,20 @@ impl<'a> Problem<'a> {
             // (a block's rows are not all zeroed between blocks: the machine's columns are
             // left to be rewritten, and a length has none)
             jac[..n].iter_mut().for_each(|v| *v = 0.0);
+            let mut span = SparseSpan { start: n, end: 0 };
             for axis in 0..3 {
-                if let Some(j) = ctx.centre_cols[a][axis] {
-                    jac[j] += k * u[axis];
-                }
-                if let Some(j) = ctx.centre_cols[b][axis] {
-                    jac[j] -= k * u[axis];
+                for (t, sign) in [(a, 1.0), (b, -1.0)] {
+                    if let Some(j) = ctx.centre_cols[t][axis] {
+                        jac[j] += sign * (k * u[axis]);
+                        span.start = span.start.min(j);
+                        span.end = span.end.max(j + 1);
+                    }
                 }
             }
-            return Some(1);
+            if span.start >= span.end {
+                span = SparseSpan::default();
+            }
+            return Some((1, span));
         }
         let o = &self.data[i];
         // the probe point and the machine's columns at this row's pose
@@ -639,12 +743,6 @@ impl<'a> Problem<'a> {
         // the other columns the row touches (instrument or centre), after the machine's
         extra.clear();
         let r = &ctx.r;
-        // how the machine's columns (derivatives of the tip) become the row's
-        enum Tip {
-            Same,
-            Turned,
-            Along(Vector3<Real>),
-        }
         let (e, size, tf) = match &o.kind {
             ObsKind::Point { point_mm } => {
                 let x = Vector3::from(*point_mm);
@@ -662,7 +760,7 @@ impl<'a> Problem<'a> {
                         };
                         extra.push((*j, c));
                     }
-                    (rp + s.inst_t - x, 3, Tip::Turned)
+                    (rp + s.inst_t - x, 3, Tip::Turned(*r))
                 } else {
                     (p - x, 3, Tip::Same)
                 }
@@ -706,47 +804,32 @@ impl<'a> Problem<'a> {
         for k in 0..size {
             res[k] = ew[k];
         }
-        match &tf {
-            Tip::Same => {}
-            Tip::Turned => {
-                for c in machine_values.iter_mut() {
-                    *c = r * *c;
-                }
-            }
-            Tip::Along(u) => {
-                for c in machine_values.iter_mut() {
-                    *c = Vector3::new(u.dot(c), 0.0, 0.0);
-                }
-            }
+        // the machine's columns turned into the row's and whitened, straight into the block
+        let out = MachineOut {
+            jac,
+            n,
+            size,
+            ctx,
+            values: machine_values,
+        };
+        match w {
+            None => out.write_tip(&tf, |v| v),
+            Some(Whiten::S(k)) => out.write_tip(&tf, move |v| v * k),
+            Some(Whiten::M(l)) => out.write_tip(&tf, move |v| l * v),
         }
-        // the machine's columns whitened in place, then residual by residual into the block
-        // (where one residual's columns are next to each other)
-        if w.is_some() {
-            for c in machine_values.iter_mut() {
-                *c = put(*c);
-            }
-        }
-        // (`n` is 0 where nothing is free: no rows to write)
-        let tail = ctx.tail;
-        for (k, row) in jac.chunks_exact_mut(n.max(1)).take(size).enumerate() {
-            if tail > 0 {
-                // the usual layout: the machine's columns are the row's last ones, in order
-                for (dst, c) in row[n - tail..].iter_mut().zip(machine_values.iter()) {
-                    *dst = c[k];
-                }
-            } else {
-                for ((j, _), c) in ctx.machine_cols.iter().zip(machine_values.iter()) {
-                    row[*j] = c[k];
-                }
-            }
-        }
+        let mut span = SparseSpan { start: n, end: 0 };
         for (j, c) in extra.iter() {
             let cw = put(*c);
             for k in 0..size {
                 jac[k * n + j] = cw[k];
             }
+            span.start = span.start.min(*j);
+            span.end = span.end.max(*j + 1);
         }
-        Some(size)
+        if span.start >= span.end {
+            span = SparseSpan::default();
+        }
+        Some((size, span))
     }
 
     /// Residuals and Jacobian (whitened if weighted) at `x`; `None` if the model cannot be
@@ -768,11 +851,11 @@ impl<'a> Problem<'a> {
                 Some(o) => ctx.kernel.eval(&o.joints_rad, &mut values),
                 None => Vector3::zeros(),
             };
-            let size = self.row(
+            let (size, _) = self.row(
                 &ctx,
                 &mut extra,
                 i,
-                (tip, &mut values),
+                (tip, &values),
                 &mut row_res,
                 &mut row_jac,
             )?;
@@ -789,21 +872,26 @@ impl<'a> Problem<'a> {
     }
 
     /// The residuals and the Jacobian's rows of rows `rows` (observations, then lengths) in
-    /// blocks of at most [`BLOCK_ROWS`] residuals: `sink(jac, res, n_rows)` gets each block
-    /// (`jac` row-major, `n` values per row, and writable: the block is the sink's to use), and
-    /// `res` gets the residuals (from the first row's offset on). The Jacobian is never held
-    /// whole. `None` if the model cannot be evaluated or a value is not finite.
+    /// blocks of at most [`BLOCK_ROWS`] residuals: `sink(jac, res, spans)` gets each block
+    /// (`jac` row-major, `n` values per row, `spans` the columns other than the machine's that
+    /// each row may be non-zero in; the block is writable, but only a sink that says so,
+    /// [`BlockUse::Overwrite`], may change it), and `res` gets the residuals (from the first
+    /// row's offset on). The Jacobian is never held whole. `blk` is the block's scratch,
+    /// [`BLOCK_ROWS`] `* n` values, zero but for the machine's columns (and left so). `None`
+    /// if the model cannot be evaluated or a value is not finite.
     fn stream_rows(
         &self,
         ctx: &EvalContext,
         rows_of: std::ops::Range<usize>,
         res: &mut [Real],
-        mut sink: impl FnMut(&mut [Real], &[Real], usize),
+        (blk, block_use): (&mut [Real], BlockUse),
+        mut sink: impl FnMut(&mut [Real], &[Real], &[SparseSpan]),
     ) -> Option<()> {
         let n = self.free.len();
         let mut extra = Vec::with_capacity(ctx.machine_cols.len() + 6);
-        let mut blk = vec![0.0; BLOCK_ROWS * n];
+        let blk = &mut blk[..BLOCK_ROWS * n];
         let mut blk_res = [0.0; BLOCK_ROWS];
+        let mut spans = [SparseSpan::default(); BLOCK_ROWS];
         let mut rows = 0;
         let mut row_res = [0.0; 3];
         let end = rows_of.end;
@@ -829,8 +917,8 @@ impl<'a> Problem<'a> {
                     }
                 }
             }
-            let pose = (tips[l], &mut values[l * np..(l + 1) * np]);
-            let size = self.row(
+            let pose = (tips[l], &values[l * np..(l + 1) * np]);
+            let (size, span) = self.row(
                 ctx,
                 &mut extra,
                 i,
@@ -844,20 +932,15 @@ impl<'a> Problem<'a> {
             for k in 0..size {
                 res[at + k] = row_res[k];
                 blk_res[rows + k] = row_res[k];
+                spans[rows + k] = span;
             }
             rows += size;
             if rows + 3 > BLOCK_ROWS || i + 1 == end {
                 if !(all_finite(&blk[..rows * n]) && all_finite(&blk_res[..rows])) {
                     return None;
                 }
-                sink(&mut blk[..rows * n], &blk_res[..rows], rows);
-                // every row rewrites the machine's columns; the others are written only where
-                // a row touches them, so they are zeroed for the next block (all of them if
-                // the machine's columns are not the last ones)
-                let keep = ctx.tail;
-                for row in blk[..rows * n].chunks_exact_mut(n.max(1)) {
-                    row[..n - keep].iter_mut().for_each(|v| *v = 0.0);
-                }
+                sink(&mut blk[..rows * n], &blk_res[..rows], &spans[..rows]);
+                clear_block(&mut blk[..rows * n], n, ctx.tail, &spans[..rows], block_use);
                 rows = 0;
             }
         }
@@ -927,33 +1010,40 @@ impl<'a> Problem<'a> {
             chunks
                 .par_iter()
                 .zip(slices.into_par_iter())
-                .map(|((rows, _), out)| {
-                    let mut accs: [Option<NormalAccumulator>; 4] = [None, None, None, None];
-                    // the group of each residual of the chunk, in order
-                    let groups: Vec<u8> = rows
-                        .clone()
-                        .flat_map(|i| {
-                            std::iter::repeat(group_of(i) as u8).take(self.layout.sizes[i])
-                        })
-                        .collect();
-                    let mut at = 0;
-                    self.stream_rows(&ctx, rows.clone(), out, |jac, r, k| {
-                        let mut s = 0;
-                        while s < k {
-                            let g = if split { groups[at + s] } else { 0 };
-                            let mut e = s + 1;
-                            while e < k && (!split || groups[at + e] == g) {
-                                e += 1;
+                // (each of rayon's jobs keeps one block for all its chunks: it is left zero
+                // but for the machine's columns, which every row rewrites)
+                .map_init(
+                    || vec![0.0; BLOCK_ROWS * n],
+                    |blk, ((rows, _), out)| {
+                        let mut accs: [Option<NormalAccumulator>; 4] = [None, None, None, None];
+                        // the group of each residual of the chunk, in order
+                        let groups: Vec<u8> = rows
+                            .clone()
+                            .flat_map(|i| {
+                                std::iter::repeat(group_of(i) as u8).take(self.layout.sizes[i])
+                            })
+                            .collect();
+                        let mut at = 0;
+                        let block = (blk.as_mut_slice(), BlockUse::Read);
+                        self.stream_rows(&ctx, rows.clone(), out, block, |jac, r, spans| {
+                            let k = spans.len();
+                            let mut s = 0;
+                            while s < k {
+                                let g = if split { groups[at + s] } else { 0 };
+                                let mut e = s + 1;
+                                while e < k && (!split || groups[at + e] == g) {
+                                    e += 1;
+                                }
+                                accs[g as usize]
+                                    .get_or_insert_with(|| NormalAccumulator::new(n, n_sparse))
+                                    .add_rows_spanned(&jac[s * n..e * n], &r[s..e], &spans[s..e]);
+                                s = e;
                             }
-                            accs[g as usize]
-                                .get_or_insert_with(|| NormalAccumulator::new(n, n_sparse))
-                                .add_rows(&jac[s * n..e * n], &r[s..e], e - s);
-                            s = e;
-                        }
-                        at += k;
-                    })?;
-                    Some(accs)
-                })
+                            at += k;
+                        })?;
+                        Some(accs)
+                    },
+                )
                 .collect()
         };
         let mut by_group: [Option<NormalAccumulator>; 4] = [None, None, None, None];
@@ -994,11 +1084,13 @@ impl<'a> Problem<'a> {
         let ctx = self.context(x)?;
         let mut qr = RowQr::new(self.free.len());
         let mut res = vec![0.0; self.layout.n_residuals];
+        let mut blk = vec![0.0; BLOCK_ROWS * self.free.len()];
         self.stream_rows(
             &ctx,
             0..self.layout.sizes.len(),
             &mut res,
-            |jac, _, rows| qr.add_rows(jac, rows),
+            (&mut blk, BlockUse::Overwrite),
+            |jac, _, spans| qr.add_rows(jac, spans.len()),
         )?;
         Some(qr.finish())
     }

@@ -102,20 +102,34 @@ fn check(
         return Err(bad("no identification data"));
     }
     let dof = nominal.dof();
-    // distinct postures per target: a row repeated (the same encoder readings) is one posture
-    let mut seen: Vec<std::collections::HashSet<Vec<u64>>> =
-        vec![std::collections::HashSet::new(); artefacts.targets.len()];
+    // distinct postures per target: a row repeated (the same encoder readings, bit for bit)
+    // is one posture; each target's readings are sorted by their bits and the runs counted
+    let mut readings: Vec<Vec<&[Real]>> = vec![Vec::new(); artefacts.targets.len()];
+    for (i, o) in data.iter().enumerate() {
+        if let Some(t) = super::check_row(i, o, dof, artefacts)? {
+            readings[t].push(&o.joints_rad);
+        }
+    }
     let mut rows = vec![0usize; artefacts.targets.len()];
     let mut repeated = 0usize;
-    for (i, o) in data.iter().enumerate() {
-        let Some(t) = super::check_row(i, o, dof, artefacts)? else {
-            continue;
+    for (t, qs) in readings.iter_mut().enumerate() {
+        let by_bits = |a: &&[Real], b: &&[Real]| {
+            a.iter()
+                .map(|v| v.to_bits())
+                .cmp(b.iter().map(|v| v.to_bits()))
         };
-        if seen[t].insert(o.joints_rad.iter().map(|v| v.to_bits()).collect()) {
-            rows[t] += 1;
-        } else {
-            repeated += 1;
-        }
+        qs.sort_unstable_by(by_bits);
+        let distinct = match qs.first() {
+            Some(_) => {
+                1 + qs
+                    .windows(2)
+                    .filter(|w| by_bits(&w[0], &w[1]).is_ne())
+                    .count()
+            }
+            None => 0,
+        };
+        rows[t] = distinct;
+        repeated += qs.len() - distinct;
     }
     for (t, tg) in artefacts.targets.iter().enumerate() {
         if tg.position_mm.is_some() {

@@ -510,6 +510,31 @@ pub struct NormalAccumulator {
     dense_upper: Vec<Real>,
 }
 
+/// The sparse columns (of a [`NormalAccumulator`]'s first `n_sparse`) one row may be non-zero
+/// in: `start..end` (empty where it touches none). A nest's or a sphere's row touches its own
+/// target's three centre columns, a length's the six of its two targets.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SparseSpan {
+    /// The first column that may be non-zero.
+    pub start: usize,
+    /// One past the last.
+    pub end: usize,
+}
+
+impl SparseSpan {
+    /// The span of the non-zero entries of a row's first `ns` values (found by a scan).
+    pub fn of_row(row: &[Real], ns: usize) -> Self {
+        let sparse = &row[..ns.min(row.len())];
+        match sparse.iter().position(|v| *v != 0.0) {
+            Some(start) => {
+                let end = sparse.iter().rposition(|v| *v != 0.0).map_or(start, |e| e) + 1;
+                SparseSpan { start, end }
+            }
+            None => SparseSpan::default(),
+        }
+    }
+}
+
 impl NormalAccumulator {
     /// Zero sums for `n` unknowns of which the first `n_sparse` (at most `n`) are sparse.
     pub fn new(n: usize, n_sparse: usize) -> Self {
@@ -538,69 +563,97 @@ impl NormalAccumulator {
     }
 
     /// Add a block of `rows` rows: `jac` holds them row-major (`rows * n` values), `res` their
-    /// residuals.
+    /// residuals. Where each row's sparse columns are non-zero is found by a scan; a caller
+    /// that knows it says so to [`NormalAccumulator::add_rows_spanned`].
     pub fn add_rows(&mut self, jac: &[Real], res: &[Real], rows: usize) {
         let n = self.n;
         if rows == 0 || n == 0 {
             return;
         }
+        let spans: Vec<SparseSpan> = jac[..rows * n]
+            .chunks_exact(n)
+            .map(|row| SparseSpan::of_row(row, self.n_sparse))
+            .collect();
+        self.add_rows_spanned(jac, res, &spans);
+    }
+
+    /// Add a block of rows, one per entry of `spans`: `jac` holds them row-major (`n` values
+    /// a row), `res` their residuals, and `spans` where each row's sparse columns may be
+    /// non-zero (they must be zero outside it; inside, zeros are skipped).
+    pub fn add_rows_spanned(&mut self, jac: &[Real], res: &[Real], spans: &[SparseSpan]) {
+        let (n, rows) = (self.n, spans.len());
+        if rows == 0 || n == 0 {
+            return;
+        }
         let jac = &jac[..rows * n];
+        let res = &res[..rows];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: `add_rows_fma` only needs AVX2 and FMA, which the CPU was just seen to
             // have.
-            unsafe { self.add_rows_fma(jac, res, rows) };
+            unsafe { self.add_rows_fma(jac, res, spans) };
             return;
         }
-        self.add_rows_portable::<false>(jac, res, rows);
+        self.add_rows_portable::<false>(jac, res, spans);
     }
 
-    /// [`NormalAccumulator::add_rows`] compiled for AVX2 with fused multiply-adds.
+    /// [`NormalAccumulator::add_rows_spanned`] compiled for AVX2 with fused multiply-adds.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn add_rows_fma(&mut self, jac: &[Real], res: &[Real], rows: usize) {
-        self.add_rows_portable::<true>(jac, res, rows);
+    unsafe fn add_rows_fma(&mut self, jac: &[Real], res: &[Real], spans: &[SparseSpan]) {
+        self.add_rows_portable::<true>(jac, res, spans);
     }
 
     #[inline(always)]
-    fn add_rows_portable<const FUSED: bool>(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+    fn add_rows_portable<const FUSED: bool>(
+        &mut self,
+        jac: &[Real],
+        res: &[Real],
+        spans: &[SparseSpan],
+    ) {
         let (n, ns) = (self.n, self.n_sparse);
         // the dense columns' upper triangle, 4 rows by 8 columns of `J^T J` at a time with the
         // sums in registers while the rows go by
-        dense_upper::<FUSED>(&mut self.dense_upper, jac, n, ns, rows);
-        self.sparse_and_gradient::<FUSED>(jac, res, rows);
+        dense_upper::<FUSED>(&mut self.dense_upper, jac, n, ns, spans.len());
+        self.sparse_and_gradient::<FUSED>(jac, res, spans);
     }
 
-    /// `J^T r` and the sparse columns' rows of `J^T J` of a block.
+    /// `J^T r` and the sparse columns' rows of `J^T J` of a block, each row over its sparse
+    /// span and the dense columns only (the products left out are exact zeros).
     #[inline(always)]
-    fn sparse_and_gradient<const FUSED: bool>(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+    fn sparse_and_gradient<const FUSED: bool>(
+        &mut self,
+        jac: &[Real],
+        res: &[Real],
+        spans: &[SparseSpan],
+    ) {
         let (n, ns) = (self.n, self.n_sparse);
-        for (p, rp) in res[..rows].iter().enumerate() {
-            let row = &jac[p * n..(p + 1) * n];
-            for (gk, jk) in self.g.iter_mut().zip(row) {
-                *gk = if FUSED {
-                    jk.mul_add(*rp, *gk)
+        let add = |acc: &mut [Real], b: Real, row: &[Real]| {
+            for (ak, bk) in acc.iter_mut().zip(row) {
+                *ak = if FUSED {
+                    b.mul_add(*bk, *ak)
                 } else {
-                    *gk + jk * rp
+                    *ak + b * bk
                 };
             }
+        };
+        for ((row, rp), span) in jac.chunks_exact(n).zip(res).zip(spans) {
+            let (lo, hi) = (span.start.min(ns), span.end.min(ns).max(span.start.min(ns)));
+            add(&mut self.g[lo..hi], *rp, &row[lo..hi]);
+            add(&mut self.g[ns..], *rp, &row[ns..]);
             // the sparse columns: row s of J^T J, contiguous (mirrored into column s at the end)
-            for (s, bs) in row[..ns].iter().enumerate() {
-                if *bs == 0.0 {
+            for s in lo..hi {
+                let bs = row[s];
+                if bs == 0.0 {
                     continue;
                 }
                 let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
-                for (ak, bk) in sr.iter_mut().zip(row) {
-                    *ak = if FUSED {
-                        bs.mul_add(*bk, *ak)
-                    } else {
-                        *ak + bs * bk
-                    };
-                }
+                add(&mut sr[lo..hi], bs, &row[lo..hi]);
+                add(&mut sr[ns..], bs, &row[ns..]);
             }
         }
     }
@@ -681,12 +734,18 @@ fn dense_tile<const H: usize, const W: usize, const FUSED: bool>(
     k: usize,
 ) {
     let nd = n - ns;
+    // (checked once here, so that the loop over the rows needs no checks of its own)
+    assert!(i + H <= nd && k + W <= nd, "a tile within the dense block");
     let mut acc = [[0.0; W]; H];
-    for p in 0..rows {
-        let row = &jac[p * n + ns..(p + 1) * n];
-        let bk = &row[k..k + W];
+    for row in jac.chunks_exact(n).take(rows) {
+        let (Ok(bi), Ok(bk)) = (
+            <&[Real; H]>::try_from(&row[ns + i..ns + i + H]),
+            <&[Real; W]>::try_from(&row[ns + k..ns + k + W]),
+        ) else {
+            continue;
+        };
         for r in 0..H {
-            let bi = row[i + r];
+            let bi = bi[r];
             for l in 0..W {
                 acc[r][l] = if FUSED {
                     bi.mul_add(bk[l], acc[r][l])
@@ -1376,7 +1435,9 @@ mod tests {
                     .collect();
                 let res = &r.as_slice()[start..start + rows];
                 if portable {
-                    acc.add_rows_portable::<false>(&block, res, rows);
+                    // (a span wider than the row's non-zeros, as the model may give)
+                    let spans = vec![SparseSpan { start: 0, end: ns }; rows];
+                    acc.add_rows_portable::<false>(&block, res, &spans);
                 } else {
                     acc.add_rows(&block, res, rows);
                 }
