@@ -493,9 +493,10 @@ pub fn r_factor(j: &DMatrix<Real>) -> DMatrix<Real> {
 ///
 /// The first `n_sparse` columns may be *sparse* (an artefact centre: a row touches at most
 /// the three of its own target): the dense rest of each block adds the upper triangle of
-/// `B_d^T B_d` in register tiles of 4 x 8 entries (half the work of a general matrix product,
-/// and no packing), and each non-zero entry of a sparse column adds its row's products to its
-/// row and column of `J^T J`. The zeros left out add exact zeros, so the sums are those of
+/// `B_d^T B_d` in register tiles of 6 x 8 entries (half the work of a general matrix product,
+/// and no packing; 12 sums, 2 loads and a broadcast fill the 16 AVX registers), and each
+/// non-zero entry of a sparse column adds its row's products to its row and column of
+/// `J^T J` (the model says which of a row's sparse columns may be non-zero: its span). The zeros left out add exact zeros, so the sums are those of
 /// the dense product, up to the order of the additions (and, on a CPU with FMA, fused
 /// rounding).
 #[derive(Debug, Clone)]
@@ -616,14 +617,16 @@ impl NormalAccumulator {
         spans: &[SparseSpan],
     ) {
         let (n, ns) = (self.n, self.n_sparse);
-        // the dense columns' upper triangle, 4 rows by 8 columns of `J^T J` at a time with the
+        // the dense columns' upper triangle, 6 rows by 8 columns of `J^T J` at a time with the
         // sums in registers while the rows go by
         dense_upper::<FUSED>(&mut self.dense_upper, jac, n, ns, spans.len());
         self.sparse_and_gradient::<FUSED>(jac, res, spans);
     }
 
     /// `J^T r` and the sparse columns' rows of `J^T J` of a block, each row over its sparse
-    /// span and the dense columns only (the products left out are exact zeros).
+    /// span and the dense columns only (the products left out are exact zeros). Every sum
+    /// takes the rows' products in order, one fused (or not) multiply-add each: the bits of a
+    /// plain loop over the rows.
     #[inline(always)]
     fn sparse_and_gradient<const FUSED: bool>(
         &mut self,
@@ -632,29 +635,42 @@ impl NormalAccumulator {
         spans: &[SparseSpan],
     ) {
         let (n, ns) = (self.n, self.n_sparse);
-        let add = |acc: &mut [Real], b: Real, row: &[Real]| {
-            for (ak, bk) in acc.iter_mut().zip(row) {
-                *ak = if FUSED {
-                    b.mul_add(*bk, *ak)
-                } else {
-                    *ak + b * bk
-                };
-            }
-        };
+        // the dense columns of J^T r, a tile of them in registers while the rows go by
+        gradient_tiles::<FUSED>(&mut self.g[ns..], jac, res, n, ns);
         for ((row, rp), span) in jac.chunks_exact(n).zip(res).zip(spans) {
-            let (lo, hi) = (span.start.min(ns), span.end.min(ns).max(span.start.min(ns)));
-            add(&mut self.g[lo..hi], *rp, &row[lo..hi]);
-            add(&mut self.g[ns..], *rp, &row[ns..]);
-            // the sparse columns: row s of J^T J, contiguous (mirrored into column s at the end)
-            for s in lo..hi {
-                let bs = row[s];
-                if bs == 0.0 {
-                    continue;
-                }
-                let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
-                add(&mut sr[lo..hi], bs, &row[lo..hi]);
-                add(&mut sr[ns..], bs, &row[ns..]);
+            let lo = span.start.min(ns);
+            let hi = span.end.min(ns).max(lo);
+            // (a target's three centre columns, the usual span, by a loop of a known length)
+            match <&[Real; 3]>::try_from(&row[lo..hi]) {
+                Ok(sparse) => self.sparse_span::<FUSED, 3>(sparse, &row[ns..], *rp, lo),
+                Err(_) => self.sparse_span::<FUSED, 0>(&row[lo..hi], &row[ns..], *rp, lo),
             }
+        }
+    }
+
+    /// One row's part of [`NormalAccumulator::sparse_and_gradient`] in its sparse columns
+    /// `lo..lo + sparse.len()` (`W` of them, or any number for `W = 0`): their entries of
+    /// `J^T r`, and of their rows of `J^T J` (contiguous; mirrored into their columns at the
+    /// end) those in the span and the dense columns `dense`.
+    #[inline(always)]
+    fn sparse_span<const FUSED: bool, const W: usize>(
+        &mut self,
+        sparse: &[Real],
+        dense: &[Real],
+        rp: Real,
+        lo: usize,
+    ) {
+        let (n, ns) = (self.n, self.n_sparse);
+        let w = if W > 0 { W } else { sparse.len() };
+        let sparse = &sparse[..w];
+        axpy::<FUSED>(&mut self.g[lo..lo + w], rp, sparse);
+        for (s, bs) in (lo..lo + w).zip(sparse) {
+            if *bs == 0.0 {
+                continue;
+            }
+            let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
+            axpy::<FUSED>(&mut sr[lo..lo + w], *bs, sparse);
+            axpy::<FUSED>(&mut sr[ns..], *bs, dense);
         }
     }
 
@@ -689,6 +705,66 @@ impl NormalAccumulator {
     }
 }
 
+/// `acc[k] += b * src[k]` (fused or not), four at a time.
+#[inline(always)]
+fn axpy<const FUSED: bool>(acc: &mut [Real], b: Real, src: &[Real]) {
+    let mut a4 = acc.chunks_exact_mut(4);
+    let mut s4 = src.chunks_exact(4);
+    for (a, s) in (&mut a4).zip(&mut s4) {
+        for l in 0..4 {
+            a[l] = fma::<FUSED>(b, s[l], a[l]);
+        }
+    }
+    for (a, s) in a4.into_remainder().iter_mut().zip(s4.remainder()) {
+        *a = fma::<FUSED>(b, *s, *a);
+    }
+}
+
+/// Add to `g` (the dense columns' entries of `J^T r`) the products of a block's rows (`jac`
+/// row-major, `n` values a row, the dense ones from `ns` on) with their residuals, in the
+/// rows' order, the sums held in registers 8, 4 or 1 columns at a time.
+#[inline(always)]
+fn gradient_tiles<const FUSED: bool>(
+    g: &mut [Real],
+    jac: &[Real],
+    res: &[Real],
+    n: usize,
+    ns: usize,
+) {
+    let mut k = 0;
+    while k < g.len() {
+        k += match g.len() - k {
+            8.. => gradient_tile::<8, FUSED>(&mut g[k..k + 8], jac, res, n, ns + k),
+            4.. => gradient_tile::<4, FUSED>(&mut g[k..k + 4], jac, res, n, ns + k),
+            _ => gradient_tile::<1, FUSED>(&mut g[k..k + 1], jac, res, n, ns + k),
+        };
+    }
+}
+
+/// One tile of [`gradient_tiles`]: columns `col..col + W`; returns `W`.
+#[inline(always)]
+fn gradient_tile<const W: usize, const FUSED: bool>(
+    g: &mut [Real],
+    jac: &[Real],
+    res: &[Real],
+    n: usize,
+    col: usize,
+) -> usize {
+    assert!(g.len() == W && col + W <= n, "a tile within the row");
+    let mut acc = [0.0; W];
+    acc.copy_from_slice(g);
+    for (row, rp) in jac.chunks_exact(n).zip(res) {
+        let Ok(src) = <&[Real; W]>::try_from(&row[col..col + W]) else {
+            continue;
+        };
+        for l in 0..W {
+            acc[l] = fma::<FUSED>(src[l], *rp, acc[l]);
+        }
+    }
+    g.copy_from_slice(&acc);
+    W
+}
+
 /// Add the products of the dense columns of `rows` rows (`jac` row-major, `n` values a row,
 /// the dense ones from `ns` on) to the upper triangle (and the diagonal tiles) of the dense
 /// block `dd` of `J^T J` (row-major, `n - ns` square), tile by tile.
@@ -697,12 +773,19 @@ fn dense_upper<const FUSED: bool>(dd: &mut [Real], jac: &[Real], n: usize, ns: u
     let nd = n - ns;
     let mut i = 0;
     while i < nd {
-        let h = if nd - i >= 4 { 4 } else { 1 };
-        // the tiles of rows i..i+h start at the first column of the diagonal's 8-group
-        let mut k = i - i % 8;
+        let h = match nd - i {
+            6.. => 6,
+            4.. => 4,
+            _ => 1,
+        };
+        // the tiles of rows i..i+h start at the first column of the diagonal's 4-group
+        let mut k = i - i % 4;
         while k < nd {
             let w = nd - k;
             match (h, w) {
+                (6, 8..) => dense_tile::<6, 8, FUSED>(dd, jac, n, ns, rows, i, k),
+                (6, 4..) => dense_tile::<6, 4, FUSED>(dd, jac, n, ns, rows, i, k),
+                (6, _) => dense_tile::<6, 1, FUSED>(dd, jac, n, ns, rows, i, k),
                 (4, 8..) => dense_tile::<4, 8, FUSED>(dd, jac, n, ns, rows, i, k),
                 (4, 4..) => dense_tile::<4, 4, FUSED>(dd, jac, n, ns, rows, i, k),
                 (4, _) => dense_tile::<4, 1, FUSED>(dd, jac, n, ns, rows, i, k),
@@ -737,7 +820,7 @@ fn dense_tile<const H: usize, const W: usize, const FUSED: bool>(
     // (checked once here, so that the loop over the rows needs no checks of its own)
     assert!(i + H <= nd && k + W <= nd, "a tile within the dense block");
     let mut acc = [[0.0; W]; H];
-    for row in jac.chunks_exact(n).take(rows) {
+    for row in jac[..rows * n].chunks_exact(n) {
         let (Ok(bi), Ok(bk)) = (
             <&[Real; H]>::try_from(&row[ns + i..ns + i + H]),
             <&[Real; W]>::try_from(&row[ns + k..ns + k + W]),
@@ -1400,12 +1483,19 @@ mod tests {
     }
 
     /// The normal equations summed in register tiles (the build this CPU runs, and the
-    /// portable one), against nalgebra's product: 13 columns of which 3 sparse (a tail of
-    /// tiles 4 and 1 wide, a last row group of 1), blocks of 1 to 128 rows. Sums of 600
-    /// products agree to `1e-14` of the sum of their magnitudes.
+    /// portable one), against nalgebra's product: 13 columns of which 3 sparse (tiles 8 and 1
+    /// wide in a row group of 6, 4 and 1 wide in one of 4), 51 of which 15 sparse (the
+    /// identification's shape), 8 of which 1 sparse (a last row group of 1), blocks of 1 to
+    /// 128 rows. Sums of 600 products agree to `1e-14` of the sum of their magnitudes.
     #[test]
     fn tiled_normal_equations_match_the_product() {
-        let (m, n, ns) = (600, 13, 3);
+        for (n, ns) in [(13, 3), (51, 15), (8, 1)] {
+            tiled_normal_equations_match_the_product_for(n, ns);
+        }
+    }
+
+    fn tiled_normal_equations_match_the_product_for(n: usize, ns: usize) {
+        let m = 600;
         let j = DMatrix::from_fn(m, n, |i, k| {
             if k < ns {
                 if i % ns == k {
