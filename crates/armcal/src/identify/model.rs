@@ -130,8 +130,28 @@ fn machine_tail(machine_cols: &[(usize, Param)], n: usize) -> usize {
 /// Whether every value is finite. `x * 0` is zero for a finite `x` and NaN otherwise, and a
 /// sum with a NaN term is NaN: eight independent sums, so that the pass runs at the vector
 /// units' throughput rather than one addition's latency per value (a single running sum
-/// took a tenth of an identification).
+/// took a tenth of an identification), in AVX2 registers where the CPU has them.
 fn all_finite(v: &[Real]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: `all_finite_avx2` only needs AVX2, which the CPU was just seen to have.
+        return unsafe { all_finite_avx2(v) };
+    }
+    all_finite_portable(v)
+}
+
+/// [`all_finite`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn all_finite_avx2(v: &[Real]) -> bool {
+    all_finite_portable(v)
+}
+
+#[inline(always)]
+fn all_finite_portable(v: &[Real]) -> bool {
     let mut acc = [0.0; 8];
     let mut chunks = v.chunks_exact(8);
     for c in &mut chunks {
@@ -693,6 +713,7 @@ impl<'a> Problem<'a> {
     /// that it wrote (all the others it left as they were, or zeroed); `None` where the model
     /// cannot be evaluated (a probe ball at a sphere's centre, two length targets at one
     /// place). `extra` is scratch (the columns other than the machine's that the row touches).
+    #[inline(always)]
     fn row(
         &self,
         ctx: &EvalContext,
@@ -880,6 +901,41 @@ impl<'a> Problem<'a> {
     /// [`BLOCK_ROWS`] `* n` values, zero but for the machine's columns (and left so). `None`
     /// if the model cannot be evaluated or a value is not finite.
     fn stream_rows(
+        &self,
+        ctx: &EvalContext,
+        rows_of: std::ops::Range<usize>,
+        res: &mut [Real],
+        block: (&mut [Real], BlockUse),
+        sink: impl FnMut(&mut [Real], &[Real], &[SparseSpan]),
+    ) -> Option<()> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `stream_rows_avx2` only needs AVX2, which the CPU was just seen to have.
+            return unsafe { self.stream_rows_avx2(ctx, rows_of, res, block, sink) };
+        }
+        self.stream_rows_portable(ctx, rows_of, res, block, sink)
+    }
+
+    /// [`Problem::stream_rows`] compiled for AVX2 (the same IEEE operations, in wider
+    /// registers: the same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn stream_rows_avx2(
+        &self,
+        ctx: &EvalContext,
+        rows_of: std::ops::Range<usize>,
+        res: &mut [Real],
+        block: (&mut [Real], BlockUse),
+        sink: impl FnMut(&mut [Real], &[Real], &[SparseSpan]),
+    ) -> Option<()> {
+        self.stream_rows_portable(ctx, rows_of, res, block, sink)
+    }
+
+    #[inline(always)]
+    fn stream_rows_portable(
         &self,
         ctx: &EvalContext,
         rows_of: std::ops::Range<usize>,
