@@ -19,7 +19,7 @@
 use super::solve::{NormalAccumulator, NormalEquations, RowQr, SparseSpan};
 use super::{Artefacts, IdentifyError, NoiseModel, ObsKind, Observation, TargetKind};
 use crate::conventions::{arcsec_to_rad, Real};
-use crate::kinematics::{param_value, with_param, Chain, LinkParam, Param, ParamColumns};
+use crate::kinematics::{param_value, with_param, Chain, Columns4, LinkParam, Param, ParamColumns};
 use crate::machine::Machine;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 use rayon::prelude::*;
@@ -463,14 +463,21 @@ enum Tip {
     Along(Vector3<Real>),
 }
 
+/// Pose `lane`'s column of one parameter, of four poses' columns.
+#[inline(always)]
+fn lane_column(c: &Columns4, lane: usize) -> Vector3<Real> {
+    Vector3::new(c[0][lane], c[1][lane], c[2][lane])
+}
+
 /// Where [`Problem::row`] writes the machine's columns: `size` rows of `jac` (row-major, `n`
-/// values each), from the columns `values` of the row's pose.
+/// values each), from the columns of the row's pose: lane `lane` of `values`.
 struct MachineOut<'j, 'c> {
     jac: &'j mut [Real],
     n: usize,
     size: usize,
     ctx: &'c EvalContext,
-    values: &'c [Vector3<Real>],
+    values: &'c [Columns4],
+    lane: usize,
 }
 
 impl MachineOut<'_, '_> {
@@ -495,7 +502,7 @@ impl MachineOut<'_, '_> {
         if tail == 0 {
             // the machine's columns among the others
             for ((j, _), c) in self.ctx.machine_cols.iter().zip(self.values) {
-                let v = f(*c);
+                let v = f(lane_column(c, self.lane));
                 for k in 0..self.size {
                     self.jac[k * n + j] = v[k];
                 }
@@ -512,14 +519,14 @@ impl MachineOut<'_, '_> {
                 .zip(r1[cols.clone()].iter_mut())
                 .zip(r2[cols].iter_mut());
             for (((a, b), c), v) in dst.zip(self.values) {
-                let w = f(*v);
+                let w = f(lane_column(v, self.lane));
                 *a = w[0];
                 *b = w[1];
                 *c = w[2];
             }
         } else {
             for (a, v) in self.jac[cols].iter_mut().zip(self.values) {
-                *a = f(*v)[0];
+                *a = f(lane_column(v, self.lane))[0];
             }
         }
     }
@@ -719,7 +726,7 @@ impl<'a> Problem<'a> {
         ctx: &EvalContext,
         extra: &mut Vec<(usize, Vector3<Real>)>,
         i: usize,
-        pose: (Vector3<Real>, &[Vector3<Real>]),
+        pose: (Vector3<Real>, &[Columns4], usize),
         res: &mut [Real; 3],
         jac: &mut [Real],
     ) -> Option<(usize, SparseSpan)> {
@@ -760,7 +767,7 @@ impl<'a> Problem<'a> {
         }
         let o = &self.data[i];
         // the probe point and the machine's columns at this row's pose
-        let (p, machine_values) = pose;
+        let (p, machine_values, lane) = pose;
         // the other columns the row touches (instrument or centre), after the machine's
         extra.clear();
         let r = &ctx.r;
@@ -832,6 +839,7 @@ impl<'a> Problem<'a> {
             size,
             ctx,
             values: machine_values,
+            lane,
         };
         match w {
             None => out.write_tip(&tf, |v| v),
@@ -864,19 +872,24 @@ impl<'a> Problem<'a> {
         let mut jac = DMatrix::zeros(m, n);
         let mut row_jac = vec![0.0; 3 * n];
         let mut row_res = [0.0; 3];
-        let mut values = vec![Vector3::zeros(); ctx.kernel.len()];
+        let mut values = vec![[[0.0; 4]; 3]; ctx.kernel.len()];
+        let mut tips = [Vector3::zeros(); 4];
         let jm = jac.as_mut_slice();
         for i in 0..self.layout.sizes.len() {
             row_jac.iter_mut().for_each(|v| *v = 0.0);
             let tip = match self.data.get(i) {
-                Some(o) => ctx.kernel.eval(&o.joints_rad, &mut values),
+                Some(o) => {
+                    let q = o.joints_rad.as_slice();
+                    ctx.kernel.eval4([q; 4], &mut values, &mut tips);
+                    tips[0]
+                }
                 None => Vector3::zeros(),
             };
             let (size, _) = self.row(
                 &ctx,
                 &mut extra,
                 i,
-                (tip, &values),
+                (tip, &values, 0),
                 &mut row_res,
                 &mut row_jac,
             )?;
@@ -952,28 +965,20 @@ impl<'a> Problem<'a> {
         let mut row_res = [0.0; 3];
         let end = rows_of.end;
         let base = self.layout.offsets.get(rows_of.start).copied().unwrap_or(0);
-        // the machine's columns four poses at a time (from the range's start)
-        let np = ctx.kernel.len();
-        let mut values = vec![Vector3::zeros(); 4 * np];
+        // the machine's columns four poses at a time (from the range's start; a last group
+        // of fewer repeats its last pose in the lanes left over, which are not read)
+        let mut values = vec![[[0.0; 4]; 3]; ctx.kernel.len()];
         let mut tips = [Vector3::zeros(); 4];
         let nobs = self.data.len();
         for i in rows_of.clone() {
             let l = (i - rows_of.start) % 4;
             if i < nobs && l == 0 {
-                if i + 4 <= nobs.min(end) {
-                    let q = |d: usize| self.data[i + d].joints_rad.as_slice();
-                    ctx.kernel
-                        .eval4([q(0), q(1), q(2), q(3)], &mut values, &mut tips);
-                } else {
-                    for d in 0..nobs.min(end) - i {
-                        tips[d] = ctx.kernel.eval(
-                            &self.data[i + d].joints_rad,
-                            &mut values[d * np..(d + 1) * np],
-                        );
-                    }
-                }
+                let last = nobs.min(end) - 1;
+                let q = |d: usize| self.data[(i + d).min(last)].joints_rad.as_slice();
+                ctx.kernel
+                    .eval4([q(0), q(1), q(2), q(3)], &mut values, &mut tips);
             }
-            let pose = (tips[l], &values[l * np..(l + 1) * np]);
+            let pose = (tips[l], values.as_slice(), l);
             let (size, span) = self.row(
                 ctx,
                 &mut extra,

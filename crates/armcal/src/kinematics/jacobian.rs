@@ -258,6 +258,10 @@ pub fn param_column(m: &Machine, f: &super::Frames, p: Param) -> Vector3<Real> {
     }
 }
 
+/// One parameter's columns of four poses ([`ParamColumns::eval4`]): per axis (x, y, z) the
+/// four poses' values, pose `l` in lane `l`.
+pub(crate) type Columns4 = [[Real; 4]; 3];
+
 /// The parameter columns of many poses of one machine, for a fixed list of parameters: what
 /// [`param_column`] gives from [`Chain::frames`], computed in one pass per pose that keeps
 /// only what the columns read (no [`super::Frames`] to fill and copy, no per-column look-up
@@ -332,11 +336,12 @@ impl ParamColumns {
 
     /// [`ParamColumns::eval`] of four poses at once, one per lane of the AVX2 registers where
     /// the CPU has them (the same IEEE operations in the same order: the same bits): the
-    /// columns of pose `l` go to `out[l * len()..(l + 1) * len()]`, its tip to `tips[l]`.
+    /// columns go to `out`, one [`Columns4`] per parameter (pose `l`'s column of parameter
+    /// `i` is `out[i][axis][l]`, as the lanes hold them: no transposing), the tips to `tips`.
     pub(crate) fn eval4(
         &self,
         joints_rad: [&[Real]; 4],
-        out: &mut [Vector3<Real>],
+        out: &mut [Columns4],
         tips: &mut [Vector3<Real>; 4],
     ) {
         #[cfg(target_arch = "x86_64")]
@@ -345,9 +350,25 @@ impl ParamColumns {
             unsafe { self.eval4_avx2(joints_rad, out, tips) };
             return;
         }
-        let np = self.params.len();
+        self.eval4_one_by_one(joints_rad, out, tips);
+    }
+
+    /// [`ParamColumns::eval4`] one pose at a time (no AVX2, or an angle beyond the vector
+    /// kernel's range).
+    fn eval4_one_by_one(
+        &self,
+        joints_rad: [&[Real]; 4],
+        out: &mut [Columns4],
+        tips: &mut [Vector3<Real>; 4],
+    ) {
+        let mut one = vec![Vector3::zeros(); self.params.len()];
         for (l, q) in joints_rad.iter().enumerate() {
-            tips[l] = self.eval(q, &mut out[l * np..(l + 1) * np]);
+            tips[l] = self.eval(q, &mut one);
+            for (o, c) in out.iter_mut().zip(&one) {
+                for axis in 0..3 {
+                    o[axis][l] = c[axis];
+                }
+            }
         }
     }
 
@@ -358,7 +379,7 @@ impl ParamColumns {
     unsafe fn eval4_avx2(
         &self,
         joints_rad: [&[Real]; 4],
-        out: &mut [Vector3<Real>],
+        out: &mut [Columns4],
         tips: &mut [Vector3<Real>; 4],
     ) {
         use super::lanes::{avx2::F64x4, sin_cos_kernel};
@@ -379,9 +400,7 @@ impl ParamColumns {
             .flatten()
             .fold(true, |ok, v| ok & (v.abs() < 1e5));
         if !in_range {
-            for (l, q) in joints_rad.iter().enumerate() {
-                tips[l] = self.eval(q, &mut out[l * np..(l + 1) * np]);
-            }
+            self.eval4_one_by_one(joints_rad, out, tips);
             return;
         }
         let mut s = [F64x4::splat(0.0); MAX_JOINTS];
@@ -389,7 +408,7 @@ impl ParamColumns {
         for k in 0..n {
             (s[k], c[k]) = sin_cos_kernel(F64x4::from_array(x[k]));
         }
-        let tip = self.lanes::<F64x4>(&s, &c, &mut FourPoses { out, np });
+        let tip = self.lanes::<F64x4>(&s, &c, &mut FourPoses(&mut out[..np]));
         let tip = tip.map(F64x4::to_array);
         for (l, t) in tips.iter_mut().enumerate() {
             *t = Vector3::new(tip[0][l], tip[1][l], tip[2][l]);
@@ -497,23 +516,15 @@ impl ColumnSink<Real> for OnePose<'_> {
     }
 }
 
-/// The columns of four poses, one per lane: pose `l`'s at `out[l * np..]`.
+/// The columns of four poses, one per lane, as the lanes hold them.
 #[cfg(target_arch = "x86_64")]
-struct FourPoses<'a> {
-    out: &'a mut [Vector3<Real>],
-    np: usize,
-}
+struct FourPoses<'a>(&'a mut [Columns4]);
 
 #[cfg(target_arch = "x86_64")]
 impl ColumnSink<super::lanes::avx2::F64x4> for FourPoses<'_> {
     #[inline(always)]
     fn put(&mut self, i: usize, v: [super::lanes::avx2::F64x4; 3]) {
-        let (a, b, c) = (v[0].to_array(), v[1].to_array(), v[2].to_array());
-        let np = self.np;
-        self.out[i] = Vector3::new(a[0], b[0], c[0]);
-        self.out[np + i] = Vector3::new(a[1], b[1], c[1]);
-        self.out[2 * np + i] = Vector3::new(a[2], b[2], c[2]);
-        self.out[3 * np + i] = Vector3::new(a[3], b[3], c[3]);
+        self.0[i] = [v[0].to_array(), v[1].to_array(), v[2].to_array()];
     }
 }
 
@@ -626,14 +637,34 @@ mod tests {
                 let tip = kernel.eval(&q, &mut out);
                 // four poses at once (this one in lane 2): the same bits
                 let q1: Vec<Real> = q.iter().map(|v| v * 0.5 - 0.1).collect();
-                let mut out4 = vec![Vector3::zeros(); 4 * params.len()];
+                let mut out4 = vec![[[0.0; 4]; 3]; params.len()];
                 let mut tips = [Vector3::zeros(); 4];
                 kernel.eval4([&q1, &q1, &q, &q1], &mut out4, &mut tips);
                 assert_eq!(tips[2].map(Real::to_bits), tip.map(Real::to_bits));
-                let np = params.len();
-                for (a, b) in out4[2 * np..3 * np].iter().zip(&out) {
-                    assert_eq!(a.map(Real::to_bits), b.map(Real::to_bits));
+                for (a, b) in out4.iter().zip(&out) {
+                    let lane2 = Vector3::new(a[0][2], a[1][2], a[2][2]);
+                    assert_eq!(lane2.map(Real::to_bits), b.map(Real::to_bits));
                 }
+                // and one pose at a time (the path without AVX2): the same bits
+                let mut one4 = vec![[[0.0; 4]; 3]; params.len()];
+                let mut tips1 = [Vector3::zeros(); 4];
+                kernel.eval4_one_by_one([&q1, &q1, &q, &q1], &mut one4, &mut tips1);
+                assert_eq!(
+                    one4.iter()
+                        .flatten()
+                        .flatten()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>(),
+                    out4.iter()
+                        .flatten()
+                        .flatten()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>()
+                );
+                assert_eq!(
+                    tips1.map(|t| t.map(Real::to_bits)),
+                    tips.map(|t| t.map(Real::to_bits))
+                );
                 let f = c.frames(&q);
                 assert_eq!(tip.map(Real::to_bits), f.tip.map(Real::to_bits));
                 for (p, col) in params.iter().zip(&out) {

@@ -11,7 +11,7 @@ pub mod urdf_export;
 
 pub use fk::{Chain, Frames};
 pub use ik::{solve_position, IkError, IkOptions, IkSolution};
-pub(crate) use jacobian::ParamColumns;
 pub use jacobian::{
     param_column, param_jacobian, param_value, with_param, JointJacobian, LinkParam, Param,
 };
+pub(crate) use jacobian::{Columns4, ParamColumns};
