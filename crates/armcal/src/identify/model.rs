@@ -997,7 +997,12 @@ impl<'a> Problem<'a> {
             }
             rows += size;
             if rows + 3 > BLOCK_ROWS || i + 1 == end {
-                if !(all_finite(&blk[..rows * n]) && all_finite(&blk_res[..rows])) {
+                // the residuals are checked here, and so is the Jacobian where the sink
+                // overwrites the block; a sink that only sums it has its sums checked instead
+                // (a non-finite value makes its column's sum of squares non-finite:
+                // `Problem::normal_equations`)
+                let jac_checked = block_use == BlockUse::Read || all_finite(&blk[..rows * n]);
+                if !(jac_checked && all_finite(&blk_res[..rows])) {
                     return None;
                 }
                 sink(&mut blk[..rows * n], &blk_res[..rows], &spans[..rows]);
@@ -1123,6 +1128,11 @@ impl<'a> Problem<'a> {
             total.merge(acc);
         }
         let mut ne = total.finish();
+        // a non-finite value of the Jacobian shows in its column's sum of squares (squares
+        // cannot cancel it): the rows' own check (`stream_rows`) left it to this one
+        if !(all_finite(ne.g.as_slice()) && (0..n).all(|k| ne.a[(k, k)].is_finite())) {
+            return None;
+        }
         if split {
             ne.groups = by_group
                 .into_iter()

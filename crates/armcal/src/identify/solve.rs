@@ -1548,6 +1548,29 @@ mod tests {
         }
     }
 
+    /// A non-finite Jacobian value, in a dense or a sparse column, makes that column's sum of
+    /// squares non-finite (what `Problem::normal_equations` checks instead of every value).
+    #[test]
+    fn a_non_finite_value_shows_in_its_sum_of_squares() {
+        let (n, ns) = (13, 3);
+        for bad in [Real::NAN, Real::INFINITY, Real::NEG_INFINITY] {
+            for col in [1, 7] {
+                let mut acc = NormalAccumulator::new(n, ns);
+                let mut block = vec![0.0; 4 * n];
+                for (i, v) in block.iter_mut().enumerate() {
+                    if i % n >= ns || i % n == (i / n) % ns {
+                        *v = 1.0 - 0.1 * (i % 7) as Real;
+                    }
+                }
+                block[2 * n + col] = bad;
+                let spans = vec![SparseSpan { start: 0, end: ns }; 4];
+                acc.add_rows_spanned(&block, &[0.5, -0.25, 1.0, 2.0], &spans);
+                let ne = acc.finish();
+                assert!(!ne.a[(col, col)].is_finite(), "{bad} in column {col}");
+            }
+        }
+    }
+
     /// TSQR gives the same R^T R as the product, across block boundaries.
     #[test]
     fn r_factor_matches_normal_matrix() {
