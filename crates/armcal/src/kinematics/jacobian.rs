@@ -385,15 +385,14 @@ impl ParamColumns {
         use super::lanes::{avx2::F64x4, sin_cos_kernel};
         let n = self.n;
         let np = self.params.len();
-        let x: [[Real; 4]; MAX_JOINTS] = std::array::from_fn(|k| {
-            std::array::from_fn(|l| {
-                if k < n {
-                    joints_rad[l].get(k).copied().unwrap_or(0.0) + self.links[k].0
-                } else {
-                    0.0
-                }
-            })
-        });
+        // (loops, not `array::from_fn`: its closure was compiled apart, without AVX2, and
+        // each joint's four angles went through memory in a call of their own)
+        let mut x = [[0.0; 4]; MAX_JOINTS];
+        for (k, xk) in x.iter_mut().enumerate().take(n) {
+            for (l, q) in joints_rad.iter().enumerate() {
+                xk[l] = q.get(k).copied().unwrap_or(0.0) + self.links[k].0;
+            }
+        }
         // NaN compares false: such poses take the scalar path with its fallback
         let in_range = x[..n]
             .iter()
