@@ -905,14 +905,15 @@ impl<'a> Problem<'a> {
         (all_finite(res.as_slice()) && all_finite(jac.as_slice())).then_some((res, jac))
     }
 
-    /// The residuals and the Jacobian's rows of rows `rows` (observations, then lengths) in
-    /// blocks of at most [`BLOCK_ROWS`] residuals: `sink(jac, res, spans)` gets each block
+    /// The residuals and the Jacobian's rows of rows `rows_of` (observations, then lengths)
+    /// in blocks of at most [`BLOCK_ROWS`] residuals: `sink(jac, res, spans)` gets each block
     /// (`jac` row-major, `n` values per row, `spans` the columns other than the machine's that
     /// each row may be non-zero in; the block is writable, but only a sink that says so,
     /// [`BlockUse::Overwrite`], may change it), and `res` gets the residuals (from the first
-    /// row's offset on). The Jacobian is never held whole. `blk` is the block's scratch,
-    /// [`BLOCK_ROWS`] `* n` values, zero but for the machine's columns (and left so). `None`
-    /// if the model cannot be evaluated or a value is not finite.
+    /// row's offset on). The Jacobian is never held whole. `block` is the block's scratch
+    /// ([`BLOCK_ROWS`] `* n` values, zero but for the machine's columns, and left so) with
+    /// what the sink does to it. `None` if the model cannot be evaluated or a residual (or,
+    /// for [`BlockUse::Overwrite`], a Jacobian value) is not finite.
     fn stream_rows(
         &self,
         ctx: &EvalContext,
