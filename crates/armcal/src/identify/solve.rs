@@ -493,9 +493,10 @@ pub fn r_factor(j: &DMatrix<Real>) -> DMatrix<Real> {
 ///
 /// The first `n_sparse` columns may be *sparse* (an artefact centre: a row touches at most
 /// the three of its own target): the dense rest of each block adds the upper triangle of
-/// `B_d^T B_d` in register tiles of 4 x 8 entries (half the work of a general matrix product,
-/// and no packing), and each non-zero entry of a sparse column adds its row's products to its
-/// row and column of `J^T J`. The zeros left out add exact zeros, so the sums are those of
+/// `B_d^T B_d` in register tiles of 6 x 8 entries (half the work of a general matrix product,
+/// and no packing; 12 sums, 2 loads and a broadcast fill the 16 AVX registers), and each
+/// non-zero entry of a sparse column adds its row's products to its row and column of
+/// `J^T J` (the model says which of a row's sparse columns may be non-zero: its span). The zeros left out add exact zeros, so the sums are those of
 /// the dense product, up to the order of the additions (and, on a CPU with FMA, fused
 /// rounding).
 #[derive(Debug, Clone)]
@@ -508,6 +509,31 @@ pub struct NormalAccumulator {
     /// The dense columns' block of `J^T J`, row-major (`n - n_sparse` square; the upper
     /// triangle and the diagonal tiles are summed, the rest is mirrored at the end).
     dense_upper: Vec<Real>,
+}
+
+/// The sparse columns (of a [`NormalAccumulator`]'s first `n_sparse`) one row may be non-zero
+/// in: `start..end` (empty where it touches none). A nest's or a sphere's row touches its own
+/// target's three centre columns, a length's the six of its two targets.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SparseSpan {
+    /// The first column that may be non-zero.
+    pub start: usize,
+    /// One past the last.
+    pub end: usize,
+}
+
+impl SparseSpan {
+    /// The span of the non-zero entries of a row's first `ns` values (found by a scan).
+    pub fn of_row(row: &[Real], ns: usize) -> Self {
+        let sparse = &row[..ns.min(row.len())];
+        match sparse.iter().position(|v| *v != 0.0) {
+            Some(start) => {
+                let end = sparse.iter().rposition(|v| *v != 0.0).map_or(start, |e| e) + 1;
+                SparseSpan { start, end }
+            }
+            None => SparseSpan::default(),
+        }
+    }
 }
 
 impl NormalAccumulator {
@@ -538,70 +564,113 @@ impl NormalAccumulator {
     }
 
     /// Add a block of `rows` rows: `jac` holds them row-major (`rows * n` values), `res` their
-    /// residuals.
+    /// residuals. Where each row's sparse columns are non-zero is found by a scan; a caller
+    /// that knows it says so to [`NormalAccumulator::add_rows_spanned`].
     pub fn add_rows(&mut self, jac: &[Real], res: &[Real], rows: usize) {
         let n = self.n;
         if rows == 0 || n == 0 {
             return;
         }
+        let spans: Vec<SparseSpan> = jac[..rows * n]
+            .chunks_exact(n)
+            .map(|row| SparseSpan::of_row(row, self.n_sparse))
+            .collect();
+        self.add_rows_spanned(jac, res, &spans);
+    }
+
+    /// Add a block of rows, one per entry of `spans`: `jac` holds them row-major (`n` values
+    /// a row), `res` their residuals, and `spans` where each row's sparse columns may be
+    /// non-zero (they must be zero outside it; inside, zeros are skipped).
+    pub fn add_rows_spanned(&mut self, jac: &[Real], res: &[Real], spans: &[SparseSpan]) {
+        let (n, rows) = (self.n, spans.len());
+        if rows == 0 || n == 0 {
+            return;
+        }
         let jac = &jac[..rows * n];
+        let res = &res[..rows];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: `add_rows_fma` only needs AVX2 and FMA, which the CPU was just seen to
             // have.
-            unsafe { self.add_rows_fma(jac, res, rows) };
+            unsafe { self.add_rows_fma(jac, res, spans) };
             return;
         }
-        self.add_rows_portable::<false>(jac, res, rows);
+        self.add_rows_portable::<false>(jac, res, spans);
     }
 
-    /// [`NormalAccumulator::add_rows`] compiled for AVX2 with fused multiply-adds.
+    /// [`NormalAccumulator::add_rows_spanned`] compiled for AVX2 with fused multiply-adds.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn add_rows_fma(&mut self, jac: &[Real], res: &[Real], rows: usize) {
-        self.add_rows_portable::<true>(jac, res, rows);
+    unsafe fn add_rows_fma(&mut self, jac: &[Real], res: &[Real], spans: &[SparseSpan]) {
+        self.add_rows_portable::<true>(jac, res, spans);
     }
 
     #[inline(always)]
-    fn add_rows_portable<const FUSED: bool>(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+    fn add_rows_portable<const FUSED: bool>(
+        &mut self,
+        jac: &[Real],
+        res: &[Real],
+        spans: &[SparseSpan],
+    ) {
         let (n, ns) = (self.n, self.n_sparse);
-        // the dense columns' upper triangle, 4 rows by 8 columns of `J^T J` at a time with the
+        // the dense columns' upper triangle, 6 rows by 8 columns of `J^T J` at a time with the
         // sums in registers while the rows go by
-        dense_upper::<FUSED>(&mut self.dense_upper, jac, n, ns, rows);
-        self.sparse_and_gradient::<FUSED>(jac, res, rows);
+        dense_upper::<FUSED>(&mut self.dense_upper, jac, n, ns, spans.len());
+        self.sparse_and_gradient::<FUSED>(jac, res, spans);
     }
 
-    /// `J^T r` and the sparse columns' rows of `J^T J` of a block.
+    /// `J^T r` and the sparse columns' rows of `J^T J` of a block, each row over its sparse
+    /// span and the dense columns only (the products left out are exact zeros). Every sum
+    /// takes the rows' products in order, one fused (or not) multiply-add each: the bits of a
+    /// plain loop over the rows.
     #[inline(always)]
-    fn sparse_and_gradient<const FUSED: bool>(&mut self, jac: &[Real], res: &[Real], rows: usize) {
+    fn sparse_and_gradient<const FUSED: bool>(
+        &mut self,
+        jac: &[Real],
+        res: &[Real],
+        spans: &[SparseSpan],
+    ) {
         let (n, ns) = (self.n, self.n_sparse);
-        for (p, rp) in res[..rows].iter().enumerate() {
-            let row = &jac[p * n..(p + 1) * n];
-            for (gk, jk) in self.g.iter_mut().zip(row) {
-                *gk = if FUSED {
-                    jk.mul_add(*rp, *gk)
-                } else {
-                    *gk + jk * rp
-                };
+        // the dense columns of J^T r, a tile of them in registers while the rows go by
+        gradient_tiles::<FUSED>(&mut self.g[ns..], jac, res, n, ns);
+        for ((row, rp), span) in jac.chunks_exact(n).zip(res).zip(spans) {
+            let lo = span.start.min(ns);
+            let hi = span.end.min(ns).max(lo);
+            // (a target's three centre columns, the usual span, by a loop of a known length)
+            match <&[Real; 3]>::try_from(&row[lo..hi]) {
+                Ok(sparse) => self.sparse_span::<FUSED, 3>(sparse, &row[ns..], *rp, lo),
+                Err(_) => self.sparse_span::<FUSED, 0>(&row[lo..hi], &row[ns..], *rp, lo),
             }
-            // the sparse columns: row s of J^T J, contiguous (mirrored into column s at the end)
-            for (s, bs) in row[..ns].iter().enumerate() {
-                if *bs == 0.0 {
-                    continue;
-                }
-                let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
-                for (ak, bk) in sr.iter_mut().zip(row) {
-                    *ak = if FUSED {
-                        bs.mul_add(*bk, *ak)
-                    } else {
-                        *ak + bs * bk
-                    };
-                }
+        }
+    }
+
+    /// One row's part of [`NormalAccumulator::sparse_and_gradient`] in its sparse columns
+    /// `lo..lo + sparse.len()` (`W` of them, or any number for `W = 0`): their entries of
+    /// `J^T r`, and of their rows of `J^T J` (contiguous; mirrored into their columns at the
+    /// end) those in the span and the dense columns `dense`.
+    #[inline(always)]
+    fn sparse_span<const FUSED: bool, const W: usize>(
+        &mut self,
+        sparse: &[Real],
+        dense: &[Real],
+        rp: Real,
+        lo: usize,
+    ) {
+        let (n, ns) = (self.n, self.n_sparse);
+        let w = if W > 0 { W } else { sparse.len() };
+        let sparse = &sparse[..w];
+        axpy::<FUSED>(&mut self.g[lo..lo + w], rp, sparse);
+        for (s, bs) in (lo..lo + w).zip(sparse) {
+            if *bs == 0.0 {
+                continue;
             }
+            let sr = &mut self.sparse_rows[s * n..(s + 1) * n];
+            axpy::<FUSED>(&mut sr[lo..lo + w], *bs, sparse);
+            axpy::<FUSED>(&mut sr[ns..], *bs, dense);
         }
     }
 
@@ -636,6 +705,66 @@ impl NormalAccumulator {
     }
 }
 
+/// `acc[k] += b * src[k]` (fused or not), four at a time.
+#[inline(always)]
+fn axpy<const FUSED: bool>(acc: &mut [Real], b: Real, src: &[Real]) {
+    let mut a4 = acc.chunks_exact_mut(4);
+    let mut s4 = src.chunks_exact(4);
+    for (a, s) in (&mut a4).zip(&mut s4) {
+        for l in 0..4 {
+            a[l] = fma::<FUSED>(b, s[l], a[l]);
+        }
+    }
+    for (a, s) in a4.into_remainder().iter_mut().zip(s4.remainder()) {
+        *a = fma::<FUSED>(b, *s, *a);
+    }
+}
+
+/// Add to `g` (the dense columns' entries of `J^T r`) the products of a block's rows (`jac`
+/// row-major, `n` values a row, the dense ones from `ns` on) with their residuals, in the
+/// rows' order, the sums held in registers 8, 4 or 1 columns at a time.
+#[inline(always)]
+fn gradient_tiles<const FUSED: bool>(
+    g: &mut [Real],
+    jac: &[Real],
+    res: &[Real],
+    n: usize,
+    ns: usize,
+) {
+    let mut k = 0;
+    while k < g.len() {
+        k += match g.len() - k {
+            8.. => gradient_tile::<8, FUSED>(&mut g[k..k + 8], jac, res, n, ns + k),
+            4.. => gradient_tile::<4, FUSED>(&mut g[k..k + 4], jac, res, n, ns + k),
+            _ => gradient_tile::<1, FUSED>(&mut g[k..k + 1], jac, res, n, ns + k),
+        };
+    }
+}
+
+/// One tile of [`gradient_tiles`]: columns `col..col + W`; returns `W`.
+#[inline(always)]
+fn gradient_tile<const W: usize, const FUSED: bool>(
+    g: &mut [Real],
+    jac: &[Real],
+    res: &[Real],
+    n: usize,
+    col: usize,
+) -> usize {
+    assert!(g.len() == W && col + W <= n, "a tile within the row");
+    let mut acc = [0.0; W];
+    acc.copy_from_slice(g);
+    for (row, rp) in jac.chunks_exact(n).zip(res) {
+        let Ok(src) = <&[Real; W]>::try_from(&row[col..col + W]) else {
+            continue;
+        };
+        for l in 0..W {
+            acc[l] = fma::<FUSED>(src[l], *rp, acc[l]);
+        }
+    }
+    g.copy_from_slice(&acc);
+    W
+}
+
 /// Add the products of the dense columns of `rows` rows (`jac` row-major, `n` values a row,
 /// the dense ones from `ns` on) to the upper triangle (and the diagonal tiles) of the dense
 /// block `dd` of `J^T J` (row-major, `n - ns` square), tile by tile.
@@ -644,12 +773,19 @@ fn dense_upper<const FUSED: bool>(dd: &mut [Real], jac: &[Real], n: usize, ns: u
     let nd = n - ns;
     let mut i = 0;
     while i < nd {
-        let h = if nd - i >= 4 { 4 } else { 1 };
-        // the tiles of rows i..i+h start at the first column of the diagonal's 8-group
-        let mut k = i - i % 8;
+        let h = match nd - i {
+            6.. => 6,
+            4.. => 4,
+            _ => 1,
+        };
+        // the tiles of rows i..i+h start at the first column of the diagonal's 4-group
+        let mut k = i - i % 4;
         while k < nd {
             let w = nd - k;
             match (h, w) {
+                (6, 8..) => dense_tile::<6, 8, FUSED>(dd, jac, n, ns, rows, i, k),
+                (6, 4..) => dense_tile::<6, 4, FUSED>(dd, jac, n, ns, rows, i, k),
+                (6, _) => dense_tile::<6, 1, FUSED>(dd, jac, n, ns, rows, i, k),
                 (4, 8..) => dense_tile::<4, 8, FUSED>(dd, jac, n, ns, rows, i, k),
                 (4, 4..) => dense_tile::<4, 4, FUSED>(dd, jac, n, ns, rows, i, k),
                 (4, _) => dense_tile::<4, 1, FUSED>(dd, jac, n, ns, rows, i, k),
@@ -681,12 +817,18 @@ fn dense_tile<const H: usize, const W: usize, const FUSED: bool>(
     k: usize,
 ) {
     let nd = n - ns;
+    // (checked once here, so that the loop over the rows needs no checks of its own)
+    assert!(i + H <= nd && k + W <= nd, "a tile within the dense block");
     let mut acc = [[0.0; W]; H];
-    for p in 0..rows {
-        let row = &jac[p * n + ns..(p + 1) * n];
-        let bk = &row[k..k + W];
+    for row in jac[..rows * n].chunks_exact(n) {
+        let (Ok(bi), Ok(bk)) = (
+            <&[Real; H]>::try_from(&row[ns + i..ns + i + H]),
+            <&[Real; W]>::try_from(&row[ns + k..ns + k + W]),
+        ) else {
+            continue;
+        };
         for r in 0..H {
-            let bi = row[i + r];
+            let bi = bi[r];
             for l in 0..W {
                 acc[r][l] = if FUSED {
                     bi.mul_add(bk[l], acc[r][l])
@@ -1341,12 +1483,19 @@ mod tests {
     }
 
     /// The normal equations summed in register tiles (the build this CPU runs, and the
-    /// portable one), against nalgebra's product: 13 columns of which 3 sparse (a tail of
-    /// tiles 4 and 1 wide, a last row group of 1), blocks of 1 to 128 rows. Sums of 600
-    /// products agree to `1e-14` of the sum of their magnitudes.
+    /// portable one), against nalgebra's product: 13 columns of which 3 sparse (tiles 8 and 1
+    /// wide in a row group of 6, 4 and 1 wide in one of 4), 51 of which 15 sparse (the
+    /// identification's shape), 8 of which 1 sparse (a last row group of 1), blocks of 1 to
+    /// 128 rows. Sums of 600 products agree to `1e-14` of the sum of their magnitudes.
     #[test]
     fn tiled_normal_equations_match_the_product() {
-        let (m, n, ns) = (600, 13, 3);
+        for (n, ns) in [(13, 3), (51, 15), (8, 1)] {
+            tiled_normal_equations_match_the_product_for(n, ns);
+        }
+    }
+
+    fn tiled_normal_equations_match_the_product_for(n: usize, ns: usize) {
+        let m = 600;
         let j = DMatrix::from_fn(m, n, |i, k| {
             if k < ns {
                 if i % ns == k {
@@ -1376,7 +1525,9 @@ mod tests {
                     .collect();
                 let res = &r.as_slice()[start..start + rows];
                 if portable {
-                    acc.add_rows_portable::<false>(&block, res, rows);
+                    // (a span wider than the row's non-zeros, as the model may give)
+                    let spans = vec![SparseSpan { start: 0, end: ns }; rows];
+                    acc.add_rows_portable::<false>(&block, res, &spans);
                 } else {
                     acc.add_rows(&block, res, rows);
                 }
@@ -1393,6 +1544,29 @@ mod tests {
                     );
                     assert_eq!(ne.a[(i, k)].to_bits(), ne.a[(k, i)].to_bits());
                 }
+            }
+        }
+    }
+
+    /// A non-finite Jacobian value, in a dense or a sparse column, makes that column's sum of
+    /// squares non-finite (what `Problem::normal_equations` checks instead of every value).
+    #[test]
+    fn a_non_finite_value_shows_in_its_sum_of_squares() {
+        let (n, ns) = (13, 3);
+        for bad in [Real::NAN, Real::INFINITY, Real::NEG_INFINITY] {
+            for col in [1, 7] {
+                let mut acc = NormalAccumulator::new(n, ns);
+                let mut block = vec![0.0; 4 * n];
+                for (i, v) in block.iter_mut().enumerate() {
+                    if i % n >= ns || i % n == (i / n) % ns {
+                        *v = 1.0 - 0.1 * (i % 7) as Real;
+                    }
+                }
+                block[2 * n + col] = bad;
+                let spans = vec![SparseSpan { start: 0, end: ns }; 4];
+                acc.add_rows_spanned(&block, &[0.5, -0.25, 1.0, 2.0], &spans);
+                let ne = acc.finish();
+                assert!(!ne.a[(col, col)].is_finite(), "{bad} in column {col}");
             }
         }
     }
