@@ -1238,10 +1238,11 @@ fn identify(
     let opts = IdentifyOptions {
         params: selection,
         noise,
+        // the machine file's [prior] as the CLI reads it, the scale as given
         prior: armcal::identify::PriorOptions {
             scale: prior_scale.unwrap_or(1.0),
             estimate_scale: prior_scale.is_none(),
-            ..armcal::identify::PriorOptions::default()
+            ..machine.prior.clone().unwrap_or_default()
         },
         robust,
         monte_carlo,

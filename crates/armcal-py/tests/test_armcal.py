@@ -311,6 +311,27 @@ def test_identify_prior_scale_and_robust_as_the_cli(cli, arm7_data, tmp_path):
         armcal.identify(m, arm7_data, art, prior_scale=-1.0)
 
 
+def test_identify_honours_the_machine_files_prior_as_the_cli(cli, arm7_data, tmp_path):
+    # a machine file with a [prior] that differs from the defaults (tight lengths, one
+    # parameter loose): Python and the CLI read the same table, so every value agrees to the
+    # bit, and the prior does change the result (else the test would show nothing)
+    mpath = tmp_path / "arm7-prior.toml"
+    mpath.write_text((MACHINES / "arm7-2.5m.toml").read_text()
+                     + "\n[prior]\nlink_length_mm = 0.01\ntip_mm = 0.02\n"
+                     + "[prior.params]\nb_4 = 50.0\n")
+    art = REPO / "examples/artefacts/arm7-nests.toml"
+    out = tmp_path / "id.json"
+    run(cli, "identify", "--machine", mpath, "--data", arm7_data, "--artefacts", art,
+        "--output", out)
+    want = {p["name"]: p["value"] for p in json.loads(out.read_text())["params"]}
+    r = armcal.identify(armcal.Machine.from_toml(mpath), arm7_data, art)
+    for p in r.params:
+        assert p["value"] == want[p["name"]], p["name"]
+    plain = armcal.identify(armcal.Machine.from_toml(MACHINES / "arm7-2.5m.toml"),
+                            arm7_data, art)
+    assert any(a["value"] != b["value"] for a, b in zip(r.params, plain.params))
+
+
 def test_realdata_mukca_panda_identified_from_front_predicts_right(tmp_path):
     if not (MUKCA / "urdf" / "panda.urdf").is_file():
         pytest.skip(f"real data absent: {MUKCA} (the MUKCa Franka Panda recordings, "
