@@ -62,9 +62,11 @@
 //! greedy design, with the pool's others added while any would help more), (2) rounds it
 //! to its heaviest candidates (every target's first rows among its own heaviest) and keeps
 //! that set if it is better than the greedy's, (3) exchanges (Fedorov's: each chosen
-//! posture taken out and replaced by the candidate that helps most then, a target's first
-//! rows only by its own) until a pass changes nothing, and (4) orders the set by the greedy
-//! among its own postures, so the curve is good at every count. On the virtual ROMER and
+//! posture taken out and replaced by the candidate that helps most then among those the
+//! relaxation ran over, a target's first rows only by its own) until a pass changes nothing,
+//! and (4) orders the set by the greedy among its own postures, so the curve is good at
+//! every count. Steps (2) to (4) keep rank updates only for the candidates they look at,
+//! so they cost a fraction of the greedy's own sweep over the pool. On the virtual ROMER and
 //! 7-axis arm this lowers the figure at 60 postures by 2 to 3.5 % against the greedy alone.
 //! The relaxation also proves a **floor** ([`Design::floor_mm`]): no set of as many
 //! postures from the pool does better (every set is one of the relaxation's weightings;
@@ -660,8 +662,6 @@ struct Stage {
     free: Vec<Unknown>,
     prior: Prior,
     rows: Rows,
-    /// Rows of the calibrated lengths (first row of each).
-    length_rows: Vec<usize>,
     x0: Vec<Real>,
     /// The prior's and the centres' information (diagonal).
     h0: DMatrix<Real>,
@@ -756,21 +756,24 @@ fn prepare(
         free,
         prior,
         rows,
-        length_rows,
         x0: x0.as_slice().to_vec(),
         h0,
         a_data,
     })
 }
 
-/// The greedy choice's state: for every candidate row (columns of `jc`), `P^T = C J^T`
-/// and `Q^T = M P^T` at the current covariance `C`, kept by rank updates.
+/// The greedy choice's state over a set of candidates: for every candidate row (columns of
+/// `jc`), `P^T = C J^T` and `Q^T = M P^T` at the current covariance `C`, kept by rank
+/// updates.
 struct Greedy<'a> {
     rows: &'a Rows,
+    /// The candidates (indices into the rows' observations).
+    cands: Vec<usize>,
     /// The candidate rows' `J^T` (n x candidate rows).
     jc: DMatrix<Real>,
-    /// The row of `rows` that is `jc`'s first column.
-    first_row: usize,
+    /// Per observation: its first column in `jc` and its rows (`(0, 0)`: not a candidate
+    /// here).
+    slots: Vec<(usize, usize)>,
     mm: &'a DMatrix<Real>,
     pt: DMatrix<Real>,
     qt: DMatrix<Real>,
@@ -784,25 +787,34 @@ struct Greedy<'a> {
 }
 
 impl<'a> Greedy<'a> {
-    /// The state before any designed posture: information `base`, covariance `c0`;
-    /// candidates are the observations from `first_obs` to the end.
-    fn new(
+    /// The state before any designed posture: information `base`, covariance `c0`, the
+    /// observations `cands` the candidates.
+    fn over(
         rows: &'a Rows,
-        first_obs: usize,
-        length_rows: usize,
+        cands: &[usize],
         mm: &'a DMatrix<Real>,
         base: &DMatrix<Real>,
         c0: &DMatrix<Real>,
     ) -> Self {
-        let first_row = rows.at[first_obs].0;
-        let cand_rows = rows.jt.ncols() - first_row - length_rows;
-        let jc = rows.jt.columns(first_row, cand_rows).into_owned();
+        let mut slots = vec![(0, 0); rows.at.len()];
+        let cols: usize = cands.iter().map(|&i| rows.at[i].1).sum();
+        let mut jc = DMatrix::<Real>::zeros(rows.n, cols);
+        let mut at = 0;
+        for &i in cands {
+            let (r0, s) = rows.at[i];
+            slots[i] = (at, s);
+            for r in r0..r0 + s {
+                jc.set_column(at, &rows.jt.column(r));
+                at += 1;
+            }
+        }
         let pt = c0 * &jc;
         let qt = mm * &pt;
         Greedy {
             rows,
+            cands: cands.to_vec(),
             jc,
-            first_row,
+            slots,
             mm,
             pt,
             qt,
@@ -815,7 +827,7 @@ impl<'a> Greedy<'a> {
     }
 
     fn slot(&self, i: usize) -> (usize, usize) {
-        (self.rows.at[i].0 - self.first_row, self.rows.at[i].1)
+        self.slots[i]
     }
 
     /// The reduction of `tr(C M)` candidate `i` brings: `tr(S^-1 P M P^T)`.
@@ -925,7 +937,6 @@ impl<'a> Greedy<'a> {
     /// passes until one changes nothing (at most `passes`). Whether any changed.
     fn exchange(
         &mut self,
-        cands: &[usize],
         target_of: &[Option<usize>],
         fixed: usize,
         passes: usize,
@@ -940,9 +951,9 @@ impl<'a> Greedy<'a> {
                 let back = self.gain(i);
                 let own = target_of[i];
                 let best = if at < fixed {
-                    self.best(cands, &|j| target_of[j] == own)
+                    self.best(&|j| target_of[j] == own)
                 } else {
-                    self.best(cands, &|_| true)
+                    self.best(&|_| true)
                 };
                 let (j, g) = match best {
                     Some(j) => (j, self.gain(j)),
@@ -972,9 +983,9 @@ impl<'a> Greedy<'a> {
         Ok(changed)
     }
 
-    /// The unused candidate of `cands` with the largest gain among those `allowed`.
-    fn best(&self, cands: &[usize], allowed: &(dyn Fn(usize) -> bool + Sync)) -> Option<usize> {
-        cands
+    /// The unused candidate with the largest gain among those `allowed`.
+    fn best(&self, allowed: &(dyn Fn(usize) -> bool + Sync)) -> Option<usize> {
+        self.cands
             .par_iter()
             .filter(|&&i| !self.used[i] && allowed(i))
             .map(|&i| (i, self.gain(i)))
@@ -1035,12 +1046,12 @@ fn choose(
             g.pick(i, true)?;
         }
         let own = |i: usize| plan.target_of[i] == Some(t) && allowed(i);
-        if let Some(i) = g.best(plan.cands, &own) {
+        if let Some(i) = g.best(&own) {
             g.pick(i, true)?;
         }
     }
     while !plan.done(g) {
-        let Some(i) = g.best(plan.cands, allowed) else {
+        let Some(i) = g.best(allowed) else {
             break;
         };
         g.pick(i, false)?;
@@ -1070,14 +1081,15 @@ const RELAX_GAP: Real = 2e-3;
 
 /// The refined choice: the relaxation over the candidates that matter most at the greedy
 /// design, rounded to its `N` heaviest candidates (every target's first rows among its own
-/// heaviest), ordered by the greedy among them. Returns the floor (mm^2) and the
-/// refined candidate set, `None` when the relaxation fails.
+/// heaviest), ordered by the greedy among them. Returns the floor (mm^2), the rounded
+/// set and the candidates the relaxation ran over (the screened ones and those added),
+/// `None` when the relaxation fails.
 fn relaxed_set(
     g: &Greedy<'_>,
     plan: &Plan<'_>,
     base: &DMatrix<Real>,
     postures: usize,
-) -> Option<(Real, Vec<bool>)> {
+) -> Option<(Real, Vec<bool>, Vec<usize>)> {
     // the screening: the candidates that matter most at the greedy design (and its own),
     // as positions in `plan.cands`
     let mut scored: Vec<(usize, Real)> = plan
@@ -1169,7 +1181,7 @@ fn relaxed_set(
             count += 1;
         }
     }
-    Some((floor, set))
+    Some((floor, set, keep))
 }
 
 /// Exchange passes after the greedy choice or the relaxation's rounding, whichever is
@@ -1190,7 +1202,7 @@ fn refine<'a>(
     greedy: Greedy<'a>,
     plan: &Plan<'_>,
     base: &DMatrix<Real>,
-    fresh: &dyn Fn() -> Greedy<'a>,
+    fresh: &dyn Fn(&[usize]) -> Greedy<'a>,
 ) -> Result<Refined, DesignError> {
     let count = greedy.chosen.len();
     let fixed: usize = plan.needs.iter().sum();
@@ -1202,24 +1214,45 @@ fn refine<'a>(
     let better = |a: &Greedy<'_>, b: &Greedy<'_>| {
         a.chosen.len() < b.chosen.len() || (a.chosen.len() == b.chosen.len() && last(a) < last(b))
     };
+    let members = |set: &[bool]| -> Vec<usize> { (0..set.len()).filter(|&i| set[i]).collect() };
+    // the set in the greedy's order, over its own postures alone (cheap: no other candidate)
+    let ordered = |set: &[bool]| -> Result<Greedy<'a>, DesignError> {
+        let mut g = fresh(&members(set));
+        choose(&mut g, &same_count, &|i| set[i])?;
+        Ok(g)
+    };
     let mut floor_mm = None;
     let mut best = greedy;
-    if let Some((floor_mm2, set)) = relaxed_set(&best, plan, base, count) {
+    // the exchange looks among the candidates the relaxation ran over (those that matter
+    // at these designs) or, without it, among all
+    let mut exchange_pool: Vec<usize> = plan.cands.to_vec();
+    if let Some((floor_mm2, set, keep)) = relaxed_set(&best, plan, base, count) {
         floor_mm = Some(floor_mm2.max(0.0).sqrt());
-        let mut rounded = fresh();
-        choose(&mut rounded, &same_count, &|i| set[i])?;
+        let rounded = ordered(&set)?;
         if better(&rounded, &best) {
             best = rounded;
         }
+        exchange_pool = keep;
     }
-    if best.exchange(plan.cands, plan.target_of, fixed, EXCHANGE_PASSES)? {
+    let mut in_best = vec![false; best.used.len()];
+    for &i in &best.chosen {
+        in_best[i] = true;
+    }
+    let mut pool_set = vec![false; best.used.len()];
+    for &i in exchange_pool.iter().chain(&best.chosen) {
+        pool_set[i] = true;
+    }
+    let mut ex = fresh(&members(&pool_set));
+    choose(&mut ex, &same_count, &|i| in_best[i])?;
+    if ex.exchange(plan.target_of, fixed, EXCHANGE_PASSES)? {
         let mut set = vec![false; best.used.len()];
-        for &i in &best.chosen {
+        for &i in &ex.chosen {
             set[i] = true;
         }
-        let mut ordered = fresh();
-        choose(&mut ordered, &same_count, &|i| set[i])?;
-        best = ordered;
+        let exchanged = ordered(&set)?;
+        if better(&exchanged, &best) {
+            best = exchanged;
+        }
     }
     Ok(Refined {
         chosen: best.chosen,
@@ -1372,18 +1405,9 @@ pub fn design(
         n_post,
         target_std_mm,
     };
-    let fresh = || {
-        Greedy::new(
-            &stage.rows,
-            measured.len(),
-            stage.length_rows.len(),
-            &mm,
-            &base,
-            &c0,
-        )
-    };
+    let fresh = |obs: &[usize]| Greedy::over(&stage.rows, obs, &mm, &base, &c0);
     // the greedy choice over every candidate
-    let mut greedy = fresh();
+    let mut greedy = fresh(&cands);
     choose(&mut greedy, &plan, &|_| true)?;
     let Refined {
         chosen,

@@ -99,7 +99,7 @@ fn run(m: &Machine, a: &Artefacts, task: Task, n: usize, seed: u64) -> Design {
 ///   every case (by 3 to 8 %). The pool holds 1,000 candidates per target from three start
 ///   families (uniform, arcsine, near the ends); the shortfall is the artefacts' and the
 ///   noise's, not the choice's.
-/// - **The design is near that floor**: within 6 % of it at 60 (measured 3.8 to 4.4 %).
+/// - **The design is near that floor**: within 6 % of it at 60 (measured 3.7 to 4.4 %).
 /// - At 60, a figure at least 20 % lower than 60 random postures (measured 24 to 28 %), and
 ///   80 designed postures (two thirds of 120) reach the random-120 figure (measured: 69 to
 ///   76 are enough).
