@@ -25,6 +25,7 @@
 //! a curve of the wrong length, a value that is not a positive finite number.
 
 use crate::error::{FormatError, Location};
+use crate::limits::MAX_LENGTH_MM;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -91,9 +92,12 @@ impl DesignSummary {
         }
         match (self.task.as_str(), self.task_length_mm) {
             ("point", None) => {}
-            ("length", Some(l)) if l.is_finite() && l > 0.0 => {}
+            ("length", Some(l)) if l.is_finite() && l > 0.0 && l <= MAX_LENGTH_MM => {}
             ("length", _) => {
-                return Err("`task` is `length`: `task_length_mm` must be a positive number".into())
+                return Err(format!(
+                    "`task` is `length`: `task_length_mm` must be a positive number of mm, at \
+                     most {MAX_LENGTH_MM} (as `armcal design --task length:L_MM` takes it)"
+                ))
             }
             ("point", Some(_)) => {
                 return Err("`task` is `point`: `task_length_mm` must be null".into())
@@ -133,6 +137,12 @@ impl DesignSummary {
             {
                 return Err(format!(
                     "`{key}`[{k}] is {v}: a standard uncertainty is a positive number"
+                ));
+            }
+            if let Some((k, v)) = c.iter().enumerate().find(|(_, v)| **v > MAX_LENGTH_MM) {
+                return Err(format!(
+                    "`{key}`[{k}] is {v:e} mm, beyond the limit of {MAX_LENGTH_MM} mm: not a \
+                     predicted standard uncertainty of an arm"
                 ));
             }
         }
@@ -221,6 +231,19 @@ mod tests {
             (Box::new(|s| s.task = "area".into()), "expected `point`"),
             (Box::new(|s| s.format = "x".into()), "not a design summary"),
             (Box::new(|s| s.version = 2), "version"),
+            // implausible, though finite and positive: refused, not shown as fine
+            (
+                Box::new(|s| s.curve_mm[1] = 1e300),
+                "`curve_mm`[1] is 1e300 mm",
+            ),
+            (
+                Box::new(|s| s.random_curve_mm[2] = 2e5),
+                "`random_curve_mm`[2] is 2e5 mm",
+            ),
+            (
+                Box::new(|s| s.task_length_mm = Some(1e300)),
+                "`task_length_mm` must be",
+            ),
         ] {
             let mut t = good();
             edit(&mut t);

@@ -87,17 +87,26 @@ const SAY_HEIGHT_MM: Real = 20.0;
 /// three largest moves of at least [`SAY_MOVE_DEG`], each said by what it does at the
 /// posture before: a joint about a vertical axis turns clockwise or counter-clockwise seen
 /// from above, one that raises or lowers the probe (moved alone) goes up or down, the others
-/// roll about their own axis (right-hand rule).
-fn plain(chain: &Chain, prev: Option<&[Real]>, q: &[Real]) -> String {
+/// roll about their own axis (right-hand rule). A joint that turns without end (`endless`:
+/// its range spans a full turn, as [`clear_of_end_stops`](armcal::standards::simulate::clear_of_end_stops) reads it) turns the short way, at
+/// most half a turn: -180 deg and 180 deg are the same posture of it.
+fn plain(chain: &Chain, endless: &[bool], prev: Option<&[Real]>, q: &[Real]) -> String {
     let from_rad: Vec<Real> = match prev {
         Some(p) => p.to_vec(),
         None => vec![0.0; q.len()],
+    };
+    let short_way = |k: usize, d: Real| {
+        if endless.get(k).copied().unwrap_or(false) {
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        } else {
+            d
+        }
     };
     let mut moves: Vec<(usize, Real)> = q
         .iter()
         .zip(&from_rad)
         .enumerate()
-        .map(|(k, (a, b))| (k, rad_to_deg(a - b)))
+        .map(|(k, (a, b))| (k, rad_to_deg(short_way(k, a - b))))
         .filter(|(_, d)| d.abs() >= SAY_MOVE_DEG)
         .collect();
     moves.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
@@ -160,6 +169,12 @@ fn plain(chain: &Chain, prev: Option<&[Real]>, q: &[Real]) -> String {
         },
         said.join(", ")
     )
+}
+
+/// Whether a joint turns without end: its range spans a full turn (the reading of
+/// [`clear_of_end_stops`](armcal::standards::simulate::clear_of_end_stops), which keeps such a joint's postures at +-180 deg).
+fn turns_without_end(l: &armcal::machine::Link) -> bool {
+    l.max_rad - l.min_rad >= std::f64::consts::TAU - 1e-9
 }
 
 fn target_line(a: &Artefacts, t: usize) -> String {
@@ -279,6 +294,7 @@ fn procedure(
     opts: &DesignOptions,
     curve: &Path,
     chain: &Chain,
+    endless: &[bool],
     proposal: Option<(&Proposal, &Artefacts)>,
 ) -> String {
     let mut s = String::new();
@@ -454,7 +470,7 @@ fn procedure(
             "{step}. {}{from_where}: joints [{}] deg; {}",
             target_line(art, t),
             deg.join(", "),
-            plain(chain, prev.as_deref(), &o.joints_rad)
+            plain(chain, endless, prev.as_deref(), &o.joints_rad)
         );
         prev = Some(o.joints_rad.clone());
     }
@@ -475,6 +491,9 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     for d in &a.data {
         outs.input("--data", d);
     }
+    // a file given twice would count its rows twice (as `identify` refuses it)
+    let data: Vec<(&str, &Path)> = a.data.iter().map(|p| ("--data", p.as_path())).collect();
+    armcal_io::output::refuse_repeated_inputs(&data, "its rows would count twice")?;
     let text_slot = outs.output("--output", &a.output)?;
     let curve = curve_path(&a.output);
     let curve_slot = outs.output("--output (its curve)", &curve)?;
@@ -589,6 +608,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         d.curve_mm.iter().chain(&d.random_curve_mm).copied(),
     )?;
     let chain = Chain::new(&m);
+    let endless: Vec<bool> = m.links().iter().map(turns_without_end).collect();
     let text = procedure(
         &a,
         m.name(),
@@ -598,6 +618,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         &opts,
         &curve,
         &chain,
+        &endless,
         proposal.as_ref().map(|p| (p, &art.artefacts)),
     );
     outs.set(text_slot, text.into_bytes());
@@ -711,20 +732,20 @@ mod tests {
         let zero = vec![0.0; m.dof()];
         let mut q = zero.clone();
         q[0] = deg_to_rad(40.0);
-        let w = plain(&chain, None, &q);
+        let w = plain(&chain, &[], None, &q);
         assert_eq!(
             w,
             "from the zero posture: the base (joint 1) turned counter-clockwise seen from above \
              by 40 deg"
         );
         q[0] = deg_to_rad(-40.0);
-        assert!(plain(&chain, Some(&zero), &q).contains("clockwise seen from above by 40 deg"));
-        assert!(!plain(&chain, Some(&zero), &q).contains("counter-clockwise"));
+        assert!(plain(&chain, &[], Some(&zero), &q).contains("clockwise seen from above by 40 deg"));
+        assert!(!plain(&chain, &[], Some(&zero), &q).contains("counter-clockwise"));
         // the shoulder: up or down as the probe's height says
         let mut s = zero.clone();
         s[1] = deg_to_rad(30.0);
         let dz = chain.fk(&s)[2] - chain.fk(&zero)[2];
-        let w = plain(&chain, Some(&zero), &s);
+        let w = plain(&chain, &[], Some(&zero), &s);
         let want = if dz > 0.0 {
             "joint 2 up by 30 deg"
         } else {
@@ -734,18 +755,55 @@ mod tests {
         // below SAY_MOVE_DEG nothing is said
         let mut t = zero.clone();
         t[3] = deg_to_rad(SAY_MOVE_DEG * 0.5);
-        assert!(plain(&chain, Some(&zero), &t).starts_with("hold the arm"));
+        assert!(plain(&chain, &[], Some(&zero), &t).starts_with("hold the arm"));
         // the three largest, largest first
         let q5: Vec<Real> = [20.0, 90.0, 30.0, 60.0, 50.0, 0.0]
             .iter()
             .map(|d| deg_to_rad(*d))
             .collect();
-        let w = plain(&chain, None, &q5);
+        let w = plain(&chain, &[], None, &q5);
         let at = |j: &str| w.find(j).unwrap_or(usize::MAX);
         assert!(
             at("joint 2 ") < at("joint 4 ") && at("joint 4 ") < at("joint 5 "),
             "{w}"
         );
         assert!(!w.contains("joint 1") && !w.contains("joint 3 "), "{w}");
+    }
+
+    /// A joint that turns without end (the ROMER's joints 1, 3 and 5 span a full turn) is
+    /// turned the short way: from -180 deg to 180 deg is no move at all, from 170 deg to
+    /// -170 deg a turn of 20 deg (not 340 deg back); a joint with end stops (joint 2) turns
+    /// the way its stops allow.
+    #[test]
+    fn plain_turns_an_endless_joint_the_short_way() {
+        let m = romer();
+        let chain = Chain::new(&m);
+        let endless: Vec<bool> = m.links().iter().map(turns_without_end).collect();
+        assert_eq!(
+            endless,
+            vec![true, false, true, false, true, false],
+            "the shipped ROMER's ranges"
+        );
+        let deg = |v: [Real; 6]| -> Vec<Real> { v.iter().map(|d| deg_to_rad(*d)).collect() };
+        let a = deg([-180.0, 30.0, -180.0, 40.0, 10.0, 20.0]);
+        let b = deg([180.0, 30.0, 180.0, 40.0, 10.0, 20.0]);
+        assert!(
+            plain(&chain, &endless, Some(&a), &b).starts_with("hold the arm"),
+            "{}",
+            plain(&chain, &endless, Some(&a), &b)
+        );
+        let a = deg([170.0, 30.0, 0.0, 40.0, 10.0, 20.0]);
+        let b = deg([-170.0, 30.0, 0.0, 40.0, 10.0, 20.0]);
+        let w = plain(&chain, &endless, Some(&a), &b);
+        assert!(
+            w.contains("the base (joint 1) turned counter-clockwise seen from above by 20 deg"),
+            "{w}"
+        );
+        // without the ranges, the long way round (what the procedure said before)
+        assert!(plain(&chain, &[], Some(&a), &b).contains("by 340 deg"));
+        // joint 2 has end stops: its move is never wrapped
+        let a = deg([0.0, -90.0, 0.0, 40.0, 10.0, 20.0]);
+        let b = deg([0.0, 95.0, 0.0, 40.0, 10.0, 20.0]);
+        assert!(plain(&chain, &endless, Some(&a), &b).contains("by 185 deg"));
     }
 }

@@ -338,3 +338,52 @@ fn a_placement_is_proposed_when_the_artefacts_give_no_positions() {
         .unwrap()
         .contains("## Where to put the artefacts"));
 }
+
+/// The same measured file given twice to `--data` (by another spelling or a hard link) would
+/// count its rows twice: refused with exit 2 before anything is designed or written, as
+/// `identify` refuses it.
+#[test]
+fn design_refuses_the_same_data_twice() {
+    let d = tmp();
+    let data = d.path().join("first.csv");
+    ok(
+        &armcal(&[
+            "simulate-artefacts",
+            "--truth",
+            ARM7,
+            "--artefacts",
+            ARM7_ART_TRUTH,
+            "--postures",
+            "2",
+            "--output",
+            s(&data),
+        ]),
+        "simulate",
+    );
+    let link = d.path().join("again.csv");
+    std::fs::hard_link(&data, &link).unwrap();
+    let proc_ = d.path().join("next.md");
+    for second in [&data, &link] {
+        let o = armcal(&[
+            "design",
+            "--machine",
+            ARM7,
+            "--artefacts",
+            ARM7_ART_TRUTH,
+            "--data",
+            s(&data),
+            "--data",
+            s(second),
+            "--postures",
+            "4",
+            "--candidates",
+            "50",
+            "--output",
+            s(&proc_),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("its rows would count twice"), "{err}");
+        assert!(!proc_.exists());
+    }
+}
