@@ -1364,7 +1364,17 @@ pub fn design(
              sphere of unknown position), {seeds_needed} here"
         )));
     }
-    let cands: Vec<usize> = (measured.len()..stage.all.len()).collect();
+    // the pool's candidates only: the comparison's postures (after `first_operator`) are
+    // the random operator-like ones the design is compared with, not candidates of it
+    let cands: Vec<usize> = (measured.len()..stage.first_operator).collect();
+    if matches!(opts.stop, Stop::Postures(_)) && n_post > cands.len() {
+        return Err(DesignError::InvalidOption(format!(
+            "{n_post} postures from {} candidates in reach ({} per target asked): a posture is \
+             chosen once, so ask for more candidates per target or fewer postures",
+            cands.len(),
+            opts.pool_per_target
+        )));
+    }
     let plan = Plan {
         cands: &cands,
         target_of: &target_of,

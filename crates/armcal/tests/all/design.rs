@@ -375,3 +375,40 @@ fn curves_for_inspection() {
         }
     }
 }
+
+/// Every designed posture is one of the pool's candidates (`candidate_pool`, as many per
+/// target as asked), never one of the random operator-like comparison's own postures: with
+/// 4 candidates per target no target gets more than 4 postures. More postures than the
+/// pool holds are refused, not silently fewer.
+#[test]
+fn designed_postures_come_from_the_pool_only() {
+    use armcal::identify::design::candidate_pool;
+    let m = machine("machines/arm7-2.5m.toml");
+    let a = artefacts("examples/artefacts/arm7-nests-truth.toml");
+    let opts = |n: usize| DesignOptions {
+        stop: Stop::Postures(n),
+        pool_per_target: 4,
+        random_postures: 120,
+        seed: 3,
+        ..DesignOptions::default()
+    };
+    let d = design(&m, &a, &[], &opts(16)).expect("design");
+    let pool = candidate_pool(&m, &a, 4, 3).expect("pool");
+    assert_eq!(d.postures.len(), 16);
+    for o in &d.postures {
+        let t = match o.kind {
+            ObsKind::Nest { target } | ObsKind::Sphere { target } => target,
+            ObsKind::Point { .. } => unreachable!(),
+        };
+        assert!(
+            pool[t].iter().any(|c| c.joints_rad == o.joints_rad),
+            "a designed posture of target {t} is not among its {} candidates",
+            pool[t].len()
+        );
+    }
+    let in_pool: usize = pool.iter().map(Vec::len).sum();
+    let e = design(&m, &a, &[], &opts(in_pool + 1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("candidates in reach"), "{e}");
+}
