@@ -341,7 +341,7 @@ fn procedure(
             s,
             "* No {n} postures from these candidates can do better than {floor:.4e} mm (a \
              bound on every such set, from the design's continuous relaxation); this design \
-             is {:.1} % above it, so no other choice of as many can gain more. Fewer postures \
+             is {:.1} % above it: another choice of as many could gain at most that. Fewer postures \
              for the same figure need other artefacts or placements (more nests, another \
              length; `design` with artefacts without positions proposes a placement) or less \
              noise.",
@@ -369,10 +369,10 @@ fn procedure(
         let k = d.curve_mm.iter().position(|v| *v <= r);
         let _ = writeln!(
             s,
-            "* 120 random postures give {r:.4e} mm; the design reaches that {}.",
+            "* 120 random postures give {r:.4e} mm; the design {}.",
             match k {
-                Some(k) => format!("with {k} postures"),
-                None => "not within this design".into(),
+                Some(k) => format!("reaches that with {k} postures"),
+                None => format!("does not reach that within its {n} postures"),
             }
         );
     }

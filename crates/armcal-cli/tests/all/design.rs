@@ -72,6 +72,36 @@ fn design_simulate_identify() {
     ] {
         assert!(text.contains(want), "{want}:\n{text}");
     }
+    // the summary's words: the floor bounds what another choice could gain, and the
+    // random-120 figure is reached, or not, in a sentence that reads
+    assert!(
+        text.contains("another choice of as many could gain at most that"),
+        "{text}"
+    );
+    assert!(
+        text.contains("the design reaches that with")
+            || text.contains("the design does not reach that within its 30 postures"),
+        "{text}"
+    );
+    // the ROMER's joints 1, 3 and 5 turn without end: the procedure turns them the short
+    // way, never more than half a turn (-180 and 180 deg are one posture)
+    let mut said = 0;
+    for step in text.lines().filter(|l| l.contains(": joints [")) {
+        for part in step.split(", ") {
+            let endless = ["the base (joint 1) ", "joint 3 ", "joint 5 "]
+                .iter()
+                .any(|j| part.starts_with(j) || part.contains(&format!(": {j}")));
+            let Some(by) = part.split(" by ").nth(1) else {
+                continue;
+            };
+            let deg: f64 = by.split(' ').next().unwrap().parse().unwrap();
+            if endless {
+                said += 1;
+                assert!(deg <= 180.0, "{part}: {step}");
+            }
+        }
+    }
+    assert!(said > 0, "{text}");
     let svg = std::fs::read_to_string(d.path().join("procedure-curve.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("designed"));
     let csv = std::fs::read_to_string(&poses).unwrap();
