@@ -484,6 +484,48 @@ fn procedure(
     s
 }
 
+/// A calibrated length between two targets whose positions are both given may differ from
+/// their distance by at most this fraction of the length: more is a typing error of the
+/// length or of a position (a bar of that length cannot join them), not a placement
+/// measured roughly.
+const LENGTH_POSITION_MISMATCH: Real = 0.1;
+
+/// Refuse a calibrated length that the given positions of its two targets contradict (see
+/// [`LENGTH_POSITION_MISMATCH`]), at the length's line.
+fn refuse_lengths_against_positions(
+    path: &Path,
+    art: &armcal_io::artefacts::ArtefactsFile,
+) -> Result<(), armcal_io::FormatError> {
+    let a = &art.artefacts;
+    for (k, l) in a.lengths.iter().enumerate() {
+        let (Some(p), Some(q)) = (
+            a.targets[l.between[0]].position_mm,
+            a.targets[l.between[1]].position_mm,
+        ) else {
+            continue;
+        };
+        let apart = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+        if (apart - l.length_mm).abs() > LENGTH_POSITION_MISMATCH * l.length_mm {
+            let mut at = armcal_io::error::Location::file(path);
+            if let Some(line) = art.length_lines.get(k) {
+                at = at.at_line(*line);
+            }
+            return Err(armcal_io::FormatError::invalid(
+                at,
+                format!(
+                    "the calibrated length {} mm between `{}` and `{}`, but their position_mm \
+                     are {apart:.1} mm apart: a bar of that length cannot join them (correct \
+                     the length or a position)",
+                    l.length_mm,
+                    name(&a.targets[l.between[0]].name),
+                    name(&a.targets[l.between[1]].name)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
     let mut outs = Outputs::new(a.out.overwrite);
     outs.input("--machine", &a.machine);
@@ -505,6 +547,7 @@ pub fn run(a: DesignArgs, t: &mut Term) -> anyhow::Result<()> {
         ..read_prior(&a.machine, m.dof())?.unwrap_or_default()
     };
     let art = read_artefacts(&a.artefacts)?;
+    refuse_lengths_against_positions(&a.artefacts, &art)?;
     let unplaced = art
         .artefacts
         .targets

@@ -417,3 +417,64 @@ fn design_refuses_the_same_data_twice() {
         assert!(!proc_.exists());
     }
 }
+
+/// A calibrated length that the given positions of its two nests contradict (a 6000 mm bar
+/// between nests 600 mm apart: a typing error) is refused at the length's line with exit 2,
+/// nothing written; the shipped `-truth.toml` files, whose lengths are their nests' distances,
+/// are taken.
+#[test]
+fn design_refuses_a_length_the_positions_contradict() {
+    let d = tmp();
+    let art = d.path().join("bar.toml");
+    std::fs::write(
+        &art,
+        "[[nest]]\nname = \"a\"\nposition_mm = [800.0, 200.0, 100.0]\n\
+         [[nest]]\nname = \"b\"\nposition_mm = [800.0, -400.0, 100.0]\n\
+         [[length]]\nbetween = [\"a\", \"b\"]\nlength_mm = 6000.0\nstd_mm = 0.001\n",
+    )
+    .unwrap();
+    let proc_ = d.path().join("p.md");
+    let o = armcal(&[
+        "design",
+        "--machine",
+        ARM7,
+        "--artefacts",
+        s(&art),
+        "--postures",
+        "6",
+        "--candidates",
+        "50",
+        "--output",
+        s(&proc_),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("line 7") && err.contains("6000 mm") && err.contains("600.0 mm apart"),
+        "{err}"
+    );
+    assert!(!proc_.exists());
+    std::fs::write(
+        &art,
+        std::fs::read_to_string(&art)
+            .unwrap()
+            .replace("6000.0", "600.0"),
+    )
+    .unwrap();
+    ok(
+        &armcal(&[
+            "design",
+            "--machine",
+            ARM7,
+            "--artefacts",
+            s(&art),
+            "--postures",
+            "6",
+            "--candidates",
+            "50",
+            "--output",
+            s(&proc_),
+        ]),
+        "the length agrees with the positions",
+    );
+}
