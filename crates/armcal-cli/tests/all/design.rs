@@ -72,6 +72,36 @@ fn design_simulate_identify() {
     ] {
         assert!(text.contains(want), "{want}:\n{text}");
     }
+    // the summary's words: the floor bounds what another choice could gain, and the
+    // random-120 figure is reached, or not, in a sentence that reads
+    assert!(
+        text.contains("another choice of as many could gain at most that"),
+        "{text}"
+    );
+    assert!(
+        text.contains("the design reaches that with")
+            || text.contains("the design does not reach that within its 30 postures"),
+        "{text}"
+    );
+    // the ROMER's joints 1, 3 and 5 turn without end: the procedure turns them the short
+    // way, never more than half a turn (-180 and 180 deg are one posture)
+    let mut said = 0;
+    for step in text.lines().filter(|l| l.contains(": joints [")) {
+        for part in step.split(", ") {
+            let endless = ["the base (joint 1) ", "joint 3 ", "joint 5 "]
+                .iter()
+                .any(|j| part.starts_with(j) || part.contains(&format!(": {j}")));
+            let Some(by) = part.split(" by ").nth(1) else {
+                continue;
+            };
+            let deg: f64 = by.split(' ').next().unwrap().parse().unwrap();
+            if endless {
+                said += 1;
+                assert!(deg <= 180.0, "{part}: {step}");
+            }
+        }
+    }
+    assert!(said > 0, "{text}");
     let svg = std::fs::read_to_string(d.path().join("procedure-curve.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("designed"));
     let csv = std::fs::read_to_string(&poses).unwrap();
@@ -337,4 +367,114 @@ fn a_placement_is_proposed_when_the_artefacts_give_no_positions() {
     assert!(!std::fs::read_to_string(&again)
         .unwrap()
         .contains("## Where to put the artefacts"));
+}
+
+/// The same measured file given twice to `--data` (by another spelling or a hard link) would
+/// count its rows twice: refused with exit 2 before anything is designed or written, as
+/// `identify` refuses it.
+#[test]
+fn design_refuses_the_same_data_twice() {
+    let d = tmp();
+    let data = d.path().join("first.csv");
+    ok(
+        &armcal(&[
+            "simulate-artefacts",
+            "--truth",
+            ARM7,
+            "--artefacts",
+            ARM7_ART_TRUTH,
+            "--postures",
+            "2",
+            "--output",
+            s(&data),
+        ]),
+        "simulate",
+    );
+    let link = d.path().join("again.csv");
+    std::fs::hard_link(&data, &link).unwrap();
+    let proc_ = d.path().join("next.md");
+    for second in [&data, &link] {
+        let o = armcal(&[
+            "design",
+            "--machine",
+            ARM7,
+            "--artefacts",
+            ARM7_ART_TRUTH,
+            "--data",
+            s(&data),
+            "--data",
+            s(second),
+            "--postures",
+            "4",
+            "--candidates",
+            "50",
+            "--output",
+            s(&proc_),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("its rows would count twice"), "{err}");
+        assert!(!proc_.exists());
+    }
+}
+
+/// A calibrated length that the given positions of its two nests contradict (a 6000 mm bar
+/// between nests 600 mm apart: a typing error) is refused at the length's line with exit 2,
+/// nothing written; the shipped `-truth.toml` files, whose lengths are their nests' distances,
+/// are taken.
+#[test]
+fn design_refuses_a_length_the_positions_contradict() {
+    let d = tmp();
+    let art = d.path().join("bar.toml");
+    std::fs::write(
+        &art,
+        "[[nest]]\nname = \"a\"\nposition_mm = [800.0, 200.0, 100.0]\n\
+         [[nest]]\nname = \"b\"\nposition_mm = [800.0, -400.0, 100.0]\n\
+         [[length]]\nbetween = [\"a\", \"b\"]\nlength_mm = 6000.0\nstd_mm = 0.001\n",
+    )
+    .unwrap();
+    let proc_ = d.path().join("p.md");
+    let o = armcal(&[
+        "design",
+        "--machine",
+        ARM7,
+        "--artefacts",
+        s(&art),
+        "--postures",
+        "6",
+        "--candidates",
+        "50",
+        "--output",
+        s(&proc_),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("line 7") && err.contains("6000 mm") && err.contains("600.0 mm apart"),
+        "{err}"
+    );
+    assert!(!proc_.exists());
+    std::fs::write(
+        &art,
+        std::fs::read_to_string(&art)
+            .unwrap()
+            .replace("6000.0", "600.0"),
+    )
+    .unwrap();
+    ok(
+        &armcal(&[
+            "design",
+            "--machine",
+            ARM7,
+            "--artefacts",
+            s(&art),
+            "--postures",
+            "6",
+            "--candidates",
+            "50",
+            "--output",
+            s(&proc_),
+        ]),
+        "the length agrees with the positions",
+    );
 }
