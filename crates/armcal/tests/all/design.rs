@@ -99,7 +99,7 @@ fn run(m: &Machine, a: &Artefacts, task: Task, n: usize, seed: u64) -> Design {
 ///   every case (by 3 to 8 %). The pool holds 1,000 candidates per target from three start
 ///   families (uniform, arcsine, near the ends); the shortfall is the artefacts' and the
 ///   noise's, not the choice's.
-/// - **The design is near that floor**: within 6 % of it at 60 (measured 3.7 to 4.4 %).
+/// - **The design is near that floor**: within 6 % of it at 60 (measured 3.5 to 4.7 %).
 /// - At 60, a figure at least 20 % lower than 60 random postures (measured 24 to 28 %), and
 ///   80 designed postures (two thirds of 120) reach the random-120 figure (measured: 69 to
 ///   76 are enough).
@@ -248,13 +248,13 @@ fn designed_postures_are_reseated_on_the_true_arm() {
 /// The prediction against what identifications show: data simulated at the designed
 /// postures on a truth with an error in every parameter (5 um probing, 2 arcsec encoders:
 /// the design's noise), identified with that noise stated and the prior at its stated
-/// scale (as the design assumes), over 20 seeds; the observed RMS error of a 500 mm length
+/// scale (as the design assumes), over 40 seeds; the observed RMS error of a 500 mm length
 /// over fresh working-volume pairs (held out: not the design's task postures) over the
 /// predicted RMS standard uncertainty; the same for the 120 random operator-like postures
 /// of the comparison.
 #[test]
 fn the_prediction_agrees_with_identifications_over_seeds() {
-    const SEEDS: u64 = 20;
+    const SEEDS: u64 = 40;
     for c in &CASES {
         let m = machine(c.machine);
         let a = artefacts(c.artefacts);
