@@ -102,7 +102,7 @@ fn run(m: &Machine, a: &Artefacts, task: Task, n: usize, seed: u64) -> Design {
 /// - **The design is near that floor**: within 6 % of it at 60 (measured 3.5 to 4.7 %).
 /// - At 60, a figure at least 20 % lower than 60 random postures (measured 24 to 28 %), and
 ///   80 designed postures (two thirds of 120) reach the random-120 figure (measured: 69 to
-///   76 are enough).
+///   77 are enough).
 ///
 /// The curve falls as postures are added, every designed posture is clear of the end stops
 /// and reaches its target on the nominal machine, and every target gets the rows
