@@ -669,6 +669,29 @@ struct Stage {
     a_data: DMatrix<Real>,
 }
 
+/// Refuse a design whose dense Jacobian (`rows` x `unknowns`, every candidate's rows) would
+/// take more than [`MAX_JACOBIAN_BYTES`], rather than abort on the allocation.
+fn check_jacobian_memory(
+    artefacts: &Artefacts,
+    opts: &DesignOptions,
+    rows: usize,
+    unknowns: usize,
+) -> Result<(), DesignError> {
+    let bytes = (rows as u128) * (unknowns as u128) * 8;
+    if bytes <= MAX_JACOBIAN_BYTES {
+        return Ok(());
+    }
+    Err(DesignError::InvalidOption(format!(
+        "{} targets with {} candidate postures each: the design's Jacobian ({rows} rows of \
+         {unknowns} unknowns) would need {:.1} GB of memory, more than the {:.1} GB it may \
+         take; give fewer candidates per target (--candidates) or fewer targets",
+        artefacts.targets.len(),
+        opts.pool_per_target,
+        bytes as Real / 1e9,
+        MAX_JACOBIAN_BYTES as Real / 1e9
+    )))
+}
+
 fn prepare(
     nominal: &Machine,
     artefacts: &Artefacts,
@@ -676,11 +699,23 @@ fn prepare(
     opts: &DesignOptions,
     n_post: usize,
 ) -> Result<Stage, DesignError> {
-    let pool = candidate_pool(nominal, artefacts, opts.pool_per_target, opts.seed)?;
-    let pool_sizes: Vec<usize> = pool.iter().map(Vec::len).collect();
     // the random operator-like comparison: its own postures, enough for the targets in turn
     let n_rand = opts.random_postures.max(n_post);
     let per_target_rand = n_rand.div_ceil(artefacts.targets.len()) + 2;
+    // before any inverse kinematics: at most 3 rows per posture, at least a centre per
+    // target (unless known) and a parameter per joint as unknowns
+    let most_rows = 3
+        * (measured.len() + artefacts.targets.len() * (opts.pool_per_target + per_target_rand))
+        + artefacts.lengths.len();
+    let least_unknowns = nominal.dof()
+        + if opts.positions_known {
+            0
+        } else {
+            3 * artefacts.targets.len()
+        };
+    check_jacobian_memory(artefacts, opts, most_rows, least_unknowns)?;
+    let pool = candidate_pool(nominal, artefacts, opts.pool_per_target, opts.seed)?;
+    let pool_sizes: Vec<usize> = pool.iter().map(Vec::len).collect();
     let operator = operator_postures(nominal, artefacts, per_target_rand, opts.seed)?;
     let model_art = if opts.positions_known {
         artefacts.clone()
@@ -715,6 +750,7 @@ fn prepare(
         setup.r0,
         setup.has_instrument,
     );
+    check_jacobian_memory(artefacts, opts, problem.layout.n_residuals, n)?;
     problem.set_kind_noise([opts.noise.instrument_mm; 3], opts.noise.encoder_arcsec)?;
     let x0 = problem.x0();
     let (_, j) = problem
@@ -1058,6 +1094,11 @@ fn choose(
     }
     Ok(())
 }
+
+/// The most memory the design's dense Jacobian of every candidate's rows may take, bytes
+/// (2 GB; it is held twice, as is and transposed). The shipped artefacts with 50,000
+/// candidates per target take 0.4 GB; 300 nests with the default 2,000 would take 13 GB.
+const MAX_JACOBIAN_BYTES: u128 = 2_000_000_000;
 
 /// The most postures the relaxation refines (beyond, the greedy choice stands: the
 /// relaxation's cost grows with the screened candidates, and the greedy's loss to the

@@ -412,3 +412,38 @@ fn designed_postures_come_from_the_pool_only() {
         .to_string();
     assert!(e.contains("candidates in reach"), "{e}");
 }
+
+/// Many targets with many candidates each would need a dense Jacobian larger than memory
+/// (300 nests with the default 2,000 candidates: 13 GB): refused at once as an invalid
+/// option naming the memory and what to lower, not an abort on the allocation.
+#[test]
+fn a_design_too_large_for_memory_is_refused() {
+    let m = machine("machines/arm7-2.5m.toml");
+    let mut text = String::new();
+    for i in 0..300 {
+        let a = std::f64::consts::TAU * i as f64 / 300.0;
+        text += &format!(
+            "[[nest]]\nname = \"n{i}\"\nposition_mm = [{:.1}, {:.1}, 200.0]\n",
+            700.0 * a.cos(),
+            700.0 * a.sin()
+        );
+    }
+    let a = armcal_io::artefacts::parse_artefacts(Path::new("many.toml"), &text)
+        .expect("300 nests")
+        .artefacts;
+    let opts = DesignOptions {
+        stop: Stop::Postures(600),
+        pool_per_target: 2000,
+        ..DesignOptions::default()
+    };
+    let t0 = std::time::Instant::now();
+    let e = design(&m, &a, &[], &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("GB of memory") && e.contains("fewer candidates per target"),
+        "{e}"
+    );
+    assert!(
+        t0.elapsed().as_secs_f64() < 2.0,
+        "refused before the candidates' IK"
+    );
+}
