@@ -208,14 +208,14 @@ fn bad_placement_requests_are_refused() {
 /// identified with that noise stated (centres unknown), and the observed RMS error of a
 /// 500 mm length over 200 held-out working-volume pairs. The prediction holds at both
 /// placements (observed over predicted within [0.8, 1.25], the bound of the design's own
-/// test; measured 0.82 to 1.09: at 30 postures a few parameters are still seen mostly
+/// test; measured 0.89 to 1.06: at 30 postures a few parameters are still seen mostly
 /// through the prior, whose tolerance is wider than the truth's errors, so the observed
 /// may fall below the predicted); the chosen placement measures clearly better than the
-/// compact one (by 29 to 32 %, as predicted), and no worse than the hand-made one beyond
-/// [`SHIPPED_TOL`] (measured: 10 to 15 % better).
+/// compact one (by 27 to 28 %, as predicted), and no worse than the hand-made one beyond
+/// [`SHIPPED_TOL`] (measured: 27 % better on the ROMER, 2 % worse on the 7-axis arm).
 /// The chosen placement's observed length error over the shipped placement's, at most: the
 /// hand-made placements of the shipped files were chosen with care, and 40 seeds cannot
-/// tell apart figures within about 10 % (observed over predicted ranges 0.82 to 1.09 over
+/// tell apart figures within about 10 % (observed over predicted ranges 0.89 to 1.06 over
 /// the placements here, so a predicted lead smaller than that may not show).
 const SHIPPED_TOL: f64 = 1.1;
 
