@@ -271,24 +271,6 @@ fn groups(a: &Artefacts) -> Result<Vec<Group>, PlacementError> {
     Ok(out)
 }
 
-/// Joint-range-limited random start (each joint within +-170 deg), as an operator holds
-/// the arm.
-fn random_start(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
-    let lim = deg_to_rad(170.0);
-    m.links()
-        .iter()
-        .map(|l| {
-            let lo = l.min_rad.max(-lim);
-            let hi = l.max_rad.min(lim);
-            if hi > lo {
-                rng.random_range(lo..=hi)
-            } else {
-                lo
-            }
-        })
-        .collect()
-}
-
 /// The fraction of [`REACH_STARTS`] random starts from which `p` is reached in a posture
 /// clear of the end stops.
 pub fn reach_fraction(m: &Machine, p: [Real; 3], seed: u64) -> Real {
@@ -301,7 +283,7 @@ pub fn reach_fraction(m: &Machine, p: [Real; 3], seed: u64) -> Real {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x91AC);
     let ok = (0..REACH_STARTS)
         .filter(|_| {
-            let s = random_start(m, &mut rng);
+            let s = super::simulate::random_start(m, &mut rng);
             solve_position(m, p, &s, &ik).is_ok_and(|sol| clear_of_end_stops(m, &sol.joints_rad))
         })
         .count();

@@ -52,7 +52,10 @@ impl Default for ArtefactSimOptions {
     }
 }
 
-fn random_start(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
+/// Joint-range-limited random start (each joint within +-170 deg), as an operator holds
+/// the arm: the one definition of an operator-like start (`simulate-artefacts`, the
+/// placement's reach test).
+pub(crate) fn random_start(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
     let lim = deg_to_rad(170.0);
     m.links()
         .iter()

@@ -274,38 +274,8 @@ fn the_prediction_agrees_with_identifications_over_seeds() {
             ..IdentifyOptions::all(m.dof())
         };
         // held-out pairs: random postures clear of the stops, the second 500 mm away
-        let mut rng = ChaCha8Rng::seed_from_u64(99);
         let tc = Chain::new(&truth);
-        let mut pairs = Vec::new();
-        while pairs.len() < 200 {
-            let qa: Vec<f64> = m
-                .links()
-                .iter()
-                .map(|l| {
-                    let lim = 170f64.to_radians();
-                    rng.random_range(l.min_rad.max(-lim)..=l.max_rad.min(lim))
-                })
-                .collect();
-            if !clear_of_end_stops(&m, &qa) {
-                continue;
-            }
-            let e = Vector3::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            );
-            if e.norm() < 0.1 || e.norm() > 1.0 {
-                continue;
-            }
-            let pa = Vector3::from(tc.fk(&qa));
-            let t = pa + e.normalize() * 500.0;
-            let Ok(s) = solve_position(&truth, [t.x, t.y, t.z], &qa, &IkOptions::default()) else {
-                continue;
-            };
-            if clear_of_end_stops(&m, &s.joints_rad) {
-                pairs.push((qa, s.joints_rad));
-            }
-        }
+        let pairs = held_out_pairs(&m, &truth, 200, 500.0, 99);
         // the designed 60 and the 120 random operator-like postures of the same design run
         let sets = [
             ("designed 60", &d.postures[..], predicted),
@@ -345,6 +315,51 @@ fn the_prediction_agrees_with_identifications_over_seeds() {
             assert!((0.8..=1.25).contains(&ratio), "{} {what}: {ratio}", c.name);
         }
     }
+}
+
+/// Held-out working-volume pairs for a length's observed error: `n` random postures clear
+/// of the nominal machine's end stops (joints within +-170 deg), each with a second posture
+/// `length_mm` away on the true arm in a random direction, also clear (seeded).
+pub(crate) fn held_out_pairs(
+    m: &Machine,
+    truth: &Machine,
+    n: usize,
+    length_mm: f64,
+    seed: u64,
+) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let tc = Chain::new(truth);
+    let mut pairs = Vec::new();
+    while pairs.len() < n {
+        let qa: Vec<f64> = m
+            .links()
+            .iter()
+            .map(|l| {
+                let lim = 170f64.to_radians();
+                rng.random_range(l.min_rad.max(-lim)..=l.max_rad.min(lim))
+            })
+            .collect();
+        if !clear_of_end_stops(m, &qa) {
+            continue;
+        }
+        let e = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if e.norm() < 0.1 || e.norm() > 1.0 {
+            continue;
+        }
+        let pa = Vector3::from(tc.fk(&qa));
+        let t = pa + e.normalize() * length_mm;
+        let Ok(s) = solve_position(truth, [t.x, t.y, t.z], &qa, &IkOptions::default()) else {
+            continue;
+        };
+        if clear_of_end_stops(m, &s.joints_rad) {
+            pairs.push((qa, s.joints_rad));
+        }
+    }
+    pairs
 }
 
 #[test]

@@ -242,10 +242,7 @@ fn the_chosen_placement_measures_better_than_compact_and_shipped() {
 fn measured_at_placements(name: &str, m: &str, a: &str, shipped: &str) {
     use armcal::identify::simulate::{simulate_at_postures, ArtefactSimOptions};
     use armcal::identify::{identify, IdentifyOptions, NoiseModel, PriorOptions};
-    use armcal::kinematics::{solve_position, Chain, IkOptions};
-    use armcal::standards::simulate::clear_of_end_stops;
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
+    use armcal::kinematics::Chain;
     const SEEDS: u64 = 40;
     const POSTURES: usize = 30;
     let m = machine(m);
@@ -275,38 +272,8 @@ fn measured_at_placements(name: &str, m: &str, a: &str, shipped: &str) {
         ..IdentifyOptions::all(m.dof())
     };
     // held-out pairs: random postures clear of the stops, the second 500 mm away
-    let mut rng = ChaCha8Rng::seed_from_u64(99);
     let tc = Chain::new(&truth);
-    let mut pairs = Vec::new();
-    while pairs.len() < 200 {
-        let qa: Vec<f64> = m
-            .links()
-            .iter()
-            .map(|l| {
-                let lim = 170f64.to_radians();
-                rng.random_range(l.min_rad.max(-lim)..=l.max_rad.min(lim))
-            })
-            .collect();
-        if !clear_of_end_stops(&m, &qa) {
-            continue;
-        }
-        let e = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        if e.norm() < 0.1 || e.norm() > 1.0 {
-            continue;
-        }
-        let pa = Vector3::from(tc.fk(&qa));
-        let t = pa + e.normalize() * 500.0;
-        let Ok(s) = solve_position(&truth, [t.x, t.y, t.z], &qa, &IkOptions::default()) else {
-            continue;
-        };
-        if clear_of_end_stops(&m, &s.joints_rad) {
-            pairs.push((qa, s.joints_rad));
-        }
-    }
+    let pairs = super::design::held_out_pairs(&m, &truth, 200, 500.0, 99);
     let mut observed = Vec::new();
     for (what, placed) in [
         (p.layouts[p.chosen].name.as_str(), &p.artefacts),
