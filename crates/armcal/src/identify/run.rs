@@ -268,8 +268,8 @@ pub fn identify(
 ) -> Result<Identification, IdentifyError> {
     check_options(opts)?;
     let setup = setup(nominal, artefacts, data, opts)?;
-    let (solved, noise) = weighted_solution(&setup, opts)?;
-    let screened = screen(&setup, solved, noise, opts)?;
+    let (solved, noise, leverage) = weighted_solution(&setup, opts)?;
+    let screened = screen(&setup, solved, noise, leverage, opts)?;
     let Screened {
         solved,
         noise,
@@ -940,7 +940,7 @@ fn unit_weights(p: &Problem<'_>) -> Vec<Whiten> {
 fn weighted_solution<'a>(
     setup: &'a Setup<'a>,
     opts: &IdentifyOptions<'_>,
-) -> Result<(Solved<'a>, NoiseReport), IdentifyError> {
+) -> Result<(Solved<'a>, NoiseReport, Vec<Real>), IdentifyError> {
     let mut base = Problem::new(
         setup.artefacts,
         setup.data,
@@ -985,7 +985,7 @@ fn weighted_solution<'a>(
                 resolve(setup, prev, &base.weights, &prior, c)?
             }
         };
-        let (fits, _) = group_fits(&solved)?;
+        let (fits, leverage) = group_fits(&solved)?;
         let next = if opts.noise.is_some() {
             sigma
         } else {
@@ -1012,7 +1012,7 @@ fn weighted_solution<'a>(
             );
             report.prior_scale = prior.scale;
             let solved = with_final_selection(solved)?;
-            return Ok((solved, report));
+            return Ok((solved, report, leverage));
         }
         used = sigma;
         sigma = next;
@@ -1043,8 +1043,20 @@ fn with_final_selection(mut s: Solved<'_>) -> Result<Solved<'_>, IdentifyError> 
     let r = r_from_normal(&a);
     let kept = observe::free_columns(&r);
     let free = s.problem.free.clone();
-    s.data_sv = kept_singular_values(&r, &kept);
-    s.selection = observe::select_given(&r, &free, s.sol.x.as_slice(), kept);
+    let x = s.sol.x.as_slice();
+    // where the data see every free unknown, their singular values are the selection's
+    // (the same scaled columns); else both, side by side
+    let (data_sv, selection) = if kept.len() == free.len() {
+        let sel = observe::select_given(&r, &free, x, kept);
+        (sel.singular_values.clone(), sel)
+    } else {
+        rayon::join(
+            || kept_singular_values(&r, &kept),
+            || observe::select_given(&r, &free, x, kept.clone()),
+        )
+    };
+    s.data_sv = data_sv;
+    s.selection = selection;
     Ok(s)
 }
 
@@ -1271,6 +1283,10 @@ struct Screened<'a> {
     flagged: Vec<(usize, Real)>,
 }
 
+/// A singular value of the scaled posterior factor below this fraction of the largest is a
+/// direction the covariance leaves out (none, in practice: the prior bounds every direction).
+const RANK_TOL: Real = 1e-12;
+
 /// The statistics at a solution: the posterior covariance of the free unknowns `H^-1` (the
 /// data's normal matrix with the prior's precision added; scaled by chi2/dof where a given
 /// noise model disagrees with the residuals), the singular values of the column-scaled
@@ -1308,8 +1324,6 @@ fn statistics(
         Some(c) => c.l().transpose(),
         None => r_from_normal(&hs),
     };
-    let sv = singular_values(&rs);
-    let smax = sv.first().copied().unwrap_or(0.0);
     // the condition number and the observability index are the data's own, over what they
     // see (the prior makes every posterior well-conditioned; that says nothing of the data)
     let condition_number = match (data_sv.first(), data_sv.last()) {
@@ -1322,15 +1336,20 @@ fn statistics(
     } else {
         0.0
     };
-    let rank = sv.iter().filter(|s| **s > 1e-12 * smax).count();
-    let inverse = (rank == n_free)
-        .then(|| rs.solve_upper_triangular(&DMatrix::identity(n_free, n_free)))
-        .flatten();
+    // full rank (every singular value above RANK_TOL of the largest) is proved without an
+    // SVD: sigma_max / sigma_min <= |R|_F |R^-1|_F, the Frobenius norms bounding the 2-norms
+    let inverse = rs
+        .solve_upper_triangular(&DMatrix::identity(n_free, n_free))
+        .filter(|ri| {
+            let bound = rs.norm() * ri.norm();
+            bound.is_finite() && bound * RANK_TOL < 1.0
+        });
     let mut cov = match inverse {
         Some(ri) => &ri * ri.transpose(),
         None => {
             let (sv, v) = svd_square(&rs);
-            let kept = sv.iter().filter(|s| **s > 1e-12 * smax).count();
+            let smax = sv.first().copied().unwrap_or(0.0);
+            let kept = sv.iter().filter(|s| **s > RANK_TOL * smax).count();
             let w = DMatrix::from_fn(n_free, kept, |i, k| v[(i, k)] / sv[k]);
             &w * w.transpose()
         }
@@ -1706,8 +1725,9 @@ fn standardized_rows(solved: &Solved<'_>, leverage: &[Real], given: bool) -> Vec
             continue;
         }
         let dim = rows.iter().find(|(_, _, k)| *k == g).map_or(3, |r| r.1);
-        ts.sort_by(|a, b| a.total_cmp(b));
-        let med = ts[ts.len() / 2];
+        // the middle value (the element a sort would put there, without sorting)
+        let mid = ts.len() / 2;
+        let med = *ts.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
         // judged against the bulk of the rows. With a given noise model, never against a
         // bulk tighter than the weights say (a model that overstates some rows' noise would
         // make the others look like outliers); an estimated noise came from these residuals,
@@ -1733,17 +1753,27 @@ fn bad_rows(
     let p = &solved.problem;
     let u = standardized_rows(solved, leverage, given);
     let n_rows = u.len().max(1) as Real;
+    let beyond: Vec<usize> = u
+        .iter()
+        .enumerate()
+        .filter(|(_, (ui, dim))| {
+            let threshold = chi2_upper_quantile(*dim, SCREEN_ALPHA / n_rows)
+                .max(SCREEN_MIN_SIGMA.powi(2) * *dim as Real);
+            *ui > threshold
+        })
+        .map(|(i, _)| i)
+        .collect();
+    if beyond.is_empty() {
+        return Ok(Vec::new());
+    }
+    // the rows' residuals in mm (not whitened), for the rows beyond the threshold
     let state = p.state(&solved.sol.x)?;
     let blocks = p
         .residual_blocks(&state)
         .ok_or_else(|| bad("the residuals are not finite at the solution"))?;
     let mut out = Vec::new();
-    for (i, (ui, dim)) in u.iter().enumerate() {
-        let threshold = chi2_upper_quantile(*dim, SCREEN_ALPHA / n_rows)
-            .max(SCREEN_MIN_SIGMA.powi(2) * *dim as Real);
-        if *ui <= threshold {
-            continue;
-        }
+    for i in beyond {
+        let (ui, dim) = &u[i];
         let o = &p.data[i];
         let b = blocks[i];
         let (target, residual_mm) = match o.kind {
@@ -1788,9 +1818,9 @@ fn screen<'a>(
     setup: &'a Setup<'a>,
     solved: Solved<'a>,
     noise: NoiseReport,
+    leverage: Vec<Real>,
     opts: &IdentifyOptions<'_>,
 ) -> Result<Screened<'a>, IdentifyError> {
-    let (_, leverage) = group_fits(&solved)?;
     let bad = bad_rows(&solved, &leverage, noise.given)?;
     if !opts.robust {
         if !bad.is_empty() {
@@ -1809,8 +1839,12 @@ fn screen<'a>(
         .unwrap_or_else(|| unit_weights(&solved.problem));
     let mut current = solved;
     let mut w_prev: Vec<Real> = vec![1.0; setup.data.len()];
+    let mut at_current = Some(leverage);
     for _ in 0..ROBUST_ROUNDS {
-        let (_, leverage) = group_fits(&current)?;
+        let leverage = match at_current.take() {
+            Some(l) => l,
+            None => group_fits(&current)?.1,
+        };
         let u = standardized_rows(&current, &leverage, noise.given);
         let w: Vec<Real> = u
             .iter()

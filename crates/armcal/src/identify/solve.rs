@@ -146,9 +146,19 @@ pub struct LmNormalResult {
     /// Why it stopped.
     pub reason: String,
     /// The normal equations at `x`, when they were evaluated there (the usual end: the
-    /// Gauss-Newton step from `x` promised nothing worth taking); `None` when the last step
-    /// was taken without them.
+    /// Gauss-Newton step from `x` promised nothing worth taking), or carried over a last step
+    /// that was negligible before it was tried (see [`LmNormalResult::normal_carried`]);
+    /// `None` when the last step was taken without them.
     pub normal_at_x: Option<NormalEquations>,
+    /// Whether `normal_at_x` is the previous point's, carried over the last step: a step the
+    /// linear model promised less than the cost tolerance for (in identification, less than
+    /// `step_sigma` standard deviations in any direction) is tried with the residuals alone,
+    /// and the normal equations it would end with are the previous point's with the gradient
+    /// moved along the step (`g + A dx`, exact for a linear model). The normal matrix then
+    /// differs from the one at `x` by the change of the Jacobian over that step, a relative
+    /// change of the order of the step over the model's curvature radius (micrometres over
+    /// metres, ~1e-6): far below any figure the covariance gives.
+    pub normal_carried: bool,
 }
 
 /// The relative decrease below which the step just taken is in Gauss-Newton's quadratic
@@ -241,6 +251,8 @@ pub fn levenberg_marquardt_normal_from(
     };
     // whether `ne` is at `x`
     let mut ne_at_x = true;
+    // whether `ne` was carried over the last (negligible) step
+    let mut carried = false;
     // whether the next trial comes with its normal equations (see `TRUSTED_RATIO`)
     let mut trusted = true;
     let mut evaluations = 1;
@@ -269,6 +281,7 @@ pub fn levenberg_marquardt_normal_from(
             converged: true,
             reason: "nothing to solve".into(),
             normal_at_x: Some(ne),
+            normal_carried: false,
         });
     }
     let tiny_cost = 1e-30 * r.len().max(1) as Real;
@@ -339,10 +352,14 @@ pub fn levenberg_marquardt_normal_from(
             // predicted decrease of the linear model: dy^T (lambda dy - g)
             let predicted = dy.dot(&(dy.scale(lambda) - &g));
             let near_end = predicted <= NEAR_END_REL * cost;
+            // a step that promises less than the cost tolerance is the last if it is taken:
+            // nothing needs the normal equations at its end beyond what the ones here give
+            // (see `LmNormalResult::normal_carried`), so it is tried with the residuals alone
+            let negligible = ne_at_x && predicted <= negligible_rel(cost) * cost;
             // where the linear model has just proved right, the step is as good as taken:
             // the normal equations come with the trial's residuals in one pass (else the
             // residuals alone, and the normal equations only once the step is taken)
-            let trial = if trusted {
+            let trial = if trusted && !negligible {
                 eval(&x_new, near_end).map(|(r, ne)| (r, Some(ne)))
             } else {
                 residuals(&x_new).map(|r| (r, None))
@@ -368,6 +385,9 @@ pub fn levenberg_marquardt_normal_from(
                 // the iteration goes on
                 let (r_new, ne_new) = if ne_trial.is_some() {
                     (r_new, ne_trial)
+                } else if negligible {
+                    carried = true;
+                    (r_new, Some(carry_over(&ne, &dx)))
                 } else if last {
                     (r_new, None)
                 } else {
@@ -439,7 +459,23 @@ pub fn levenberg_marquardt_normal_from(
         converged,
         reason,
         normal_at_x: ne_at_x.then_some(ne),
+        normal_carried: carried && ne_at_x,
     })
+}
+
+/// The normal equations at `x` carried to `x + dx` by the linear model: the same normal
+/// matrices, each gradient moved by its matrix times the step (`J^T (r + J dx)`).
+fn carry_over(ne: &NormalEquations, dx: &DVector<Real>) -> NormalEquations {
+    NormalEquations {
+        a: ne.a.clone(),
+        g: &ne.g + &ne.a * dx,
+        col_norms: ne.col_norms.clone(),
+        groups: ne
+            .groups
+            .iter()
+            .map(|(k, a, g)| (*k, a.clone(), g + a * dx))
+            .collect(),
+    }
 }
 
 /// `J^T J`, block of rows by block of rows, each block multiplied by the cache-blocked matrix
