@@ -269,31 +269,41 @@ pub fn identify(
     check_options(opts)?;
     let setup = setup(nominal, artefacts, data, opts)?;
     let (solved, noise, leverage) = weighted_solution(&setup, opts)?;
-    let screened = screen(&setup, solved, noise, leverage, opts)?;
-    let Screened {
-        solved,
-        noise,
-        flagged,
-    } = screened;
-    let Solved {
-        problem,
-        sol,
-        selection,
-        prior,
-        data_sv,
-    } = solved;
-    let free = problem.free.clone();
-    let state = whole_turns_removed(problem.state(&sol.x)?, &setup.start, &free)?;
-    // the residuals of every row, and the statistics, side by side
-    let (blocks, stats) = rayon::join(
+    // what the data alone see at the weighted solution (the words' choice and the singular
+    // values), side by side with the screening and the statistics: neither needs the other
+    let data_normal = data_normal_matrix(&solved)?;
+    let (free_w, x_w) = (solved.problem.free.clone(), solved.sol.x.clone());
+    let (seen, judged) = rayon::join(
+        || what_the_data_see(&data_normal, &free_w, x_w.as_slice()),
         || {
-            problem
-                .residual_blocks(&state)
-                .ok_or_else(|| bad("the residuals are not finite at the solution"))
+            let Screened {
+                solved,
+                noise,
+                flagged,
+            } = screen(&setup, solved, noise, leverage, opts)?;
+            let Solved {
+                problem,
+                sol,
+                prior,
+            } = solved;
+            let free = problem.free.clone();
+            let state = whole_turns_removed(problem.state(&sol.x)?, &setup.start, &free)?;
+            // the residuals of every row, and the statistics, side by side
+            let (blocks, stats) = rayon::join(
+                || {
+                    problem
+                        .residual_blocks(&state)
+                        .ok_or_else(|| bad("the residuals are not finite at the solution"))
+                },
+                || statistics(&problem, &sol, &prior, free.clone(), &noise),
+            );
+            Ok::<_, IdentifyError>((problem, sol, prior, state, blocks?, stats?, noise, flagged))
         },
-        || statistics(&problem, &sol, &prior, &data_sv, free.clone(), &noise),
     );
-    let (blocks, stats) = (blocks?, stats?);
+    let (problem, sol, prior, state, blocks, mut stats, noise, flagged) = judged?;
+    let (selection, data_sv) = seen;
+    stats.set_conditioning(data_sv, problem.n_residuals());
+    let free = problem.free.clone();
     let residual_rms_mm = rms_of_blocks(&blocks, &problem.layout.sizes);
     if !sol.converged {
         return Err(IdentifyError::NotConverged {
@@ -607,11 +617,7 @@ fn scale_gauge_of(
 struct Solved<'a> {
     problem: Problem<'a>,
     sol: LmNormalResult,
-    selection: observe::Selection,
     prior: Prior,
-    /// Singular values of the data's own column-scaled Jacobian at the solution, over the
-    /// unknowns the data see (the selection's free ones), largest first.
-    data_sv: Vec<Real>,
 }
 
 /// The posterior mode for given row weights, from `init`.
@@ -749,9 +755,7 @@ fn solve_stage<'a>(
         outcome = Some(Solved {
             problem,
             sol,
-            selection: observe::Selection::default(),
             prior,
-            data_sv: Vec::new(),
         });
         if only_drops {
             break;
@@ -1011,7 +1015,6 @@ fn weighted_solution<'a>(
                 round,
             );
             report.prior_scale = prior.scale;
-            let solved = with_final_selection(solved)?;
             return Ok((solved, report, leverage));
         }
         used = sigma;
@@ -1021,10 +1024,8 @@ fn weighted_solution<'a>(
     }
 }
 
-/// The words' choice and the data's singular values at the final solution, from the data's
-/// part of its normal equations (the free unknowns in the candidates' order: the candidates
-/// that are not free were left out because the data do not see them).
-fn with_final_selection(mut s: Solved<'_>) -> Result<Solved<'_>, IdentifyError> {
+/// The data's part of the normal matrix at a solution (the prior's precision taken off).
+fn data_normal_matrix(s: &Solved<'_>) -> Result<DMatrix<Real>, IdentifyError> {
     let a_post = match &s.sol.normal_at_x {
         Some(ne) => ne.a.clone(),
         None => {
@@ -1040,24 +1041,33 @@ fn with_final_selection(mut s: Solved<'_>) -> Result<Solved<'_>, IdentifyError> 
     for (k, w) in s.prior.inv_tol.iter().enumerate() {
         a[(k, k)] -= w * w;
     }
-    let r = r_from_normal(&a);
+    Ok(a)
+}
+
+/// The words' choice and the data's singular values at the final solution, from the data's
+/// normal matrix `a` over the free unknowns `free` at `x` (in the candidates' order: the
+/// candidates that are not free were left out because the data do not see them). The
+/// singular values are those of the data's own column-scaled Jacobian over the unknowns the
+/// data see (the selection's free ones), largest first.
+fn what_the_data_see(
+    a: &DMatrix<Real>,
+    free: &[Unknown],
+    x: &[Real],
+) -> (observe::Selection, Vec<Real>) {
+    let r = r_from_normal(a);
     let kept = observe::free_columns(&r);
-    let free = s.problem.free.clone();
-    let x = s.sol.x.as_slice();
     // where the data see every free unknown, their singular values are the selection's
     // (the same scaled columns); else both, side by side
-    let (data_sv, selection) = if kept.len() == free.len() {
-        let sel = observe::select_given(&r, &free, x, kept);
-        (sel.singular_values.clone(), sel)
+    if kept.len() == free.len() {
+        let sel = observe::select_given(&r, free, x, kept);
+        let sv = sel.singular_values.clone();
+        (sel, sv)
     } else {
         rayon::join(
+            || observe::select_given(&r, free, x, kept.clone()),
             || kept_singular_values(&r, &kept),
-            || observe::select_given(&r, &free, x, kept.clone()),
         )
-    };
-    s.data_sv = data_sv;
-    s.selection = selection;
-    Ok(s)
+    }
 }
 
 /// A solution solved again from where it ended, with new row weights and prior (the same
@@ -1105,9 +1115,7 @@ fn resolve<'a>(
     Ok(Solved {
         problem,
         sol,
-        selection: prev.selection,
         prior,
-        data_sv: prev.data_sv,
     })
 }
 
@@ -1295,7 +1303,6 @@ fn statistics(
     problem: &Problem<'_>,
     sol: &LmNormalResult,
     prior: &Prior,
-    data_sv: &[Real],
     free: Vec<Unknown>,
     noise: &NoiseReport,
 ) -> Result<Stats, IdentifyError> {
@@ -1324,18 +1331,6 @@ fn statistics(
         Some(c) => c.l().transpose(),
         None => r_from_normal(&hs),
     };
-    // the condition number and the observability index are the data's own, over what they
-    // see (the prior makes every posterior well-conditioned; that says nothing of the data)
-    let condition_number = match (data_sv.first(), data_sv.last()) {
-        (Some(a), Some(b)) if *b > 0.0 => a / b,
-        _ => Real::INFINITY,
-    };
-    let observability_index = if !data_sv.is_empty() && data_sv.iter().all(|s| *s > 0.0) {
-        (data_sv.iter().map(|s| s.ln()).sum::<Real>() / data_sv.len() as Real).exp()
-            / (m_res as Real).sqrt()
-    } else {
-        0.0
-    };
     // full rank (every singular value above RANK_TOL of the largest) is proved without an
     // SVD: sigma_max / sigma_min <= |R|_F |R^-1|_F, the Frobenius norms bounding the 2-norms
     let inverse = rs
@@ -1363,9 +1358,9 @@ fn statistics(
     Ok(Stats {
         free,
         cov,
-        sv: data_sv.to_vec(),
-        condition_number,
-        observability_index,
+        sv: Vec::new(),
+        condition_number: Real::INFINITY,
+        observability_index: 0.0,
         chi2_per_dof: Some(noise.chi2_per_dof),
         dof,
     })
@@ -1375,11 +1370,32 @@ fn statistics(
 struct Stats {
     free: Vec<Unknown>,
     cov: DMatrix<Real>,
+    /// The data's own singular values (see [`what_the_data_see`]), and what they give:
+    /// [`Stats::set_conditioning`].
     sv: Vec<Real>,
     condition_number: Real,
     observability_index: Real,
     chi2_per_dof: Option<Real>,
     dof: usize,
+}
+
+impl Stats {
+    /// The data's own singular values `sv` over what they see, with the condition number and
+    /// the observability index they give for `m_res` residual components (the prior makes
+    /// every posterior well-conditioned; that says nothing of the data).
+    fn set_conditioning(&mut self, sv: Vec<Real>, m_res: usize) {
+        self.condition_number = match (sv.first(), sv.last()) {
+            (Some(a), Some(b)) if *b > 0.0 => a / b,
+            _ => Real::INFINITY,
+        };
+        self.observability_index = if !sv.is_empty() && sv.iter().all(|s| *s > 0.0) {
+            (sv.iter().map(|s| s.ln()).sum::<Real>() / sv.len() as Real).exp()
+                / (m_res as Real).sqrt()
+        } else {
+            0.0
+        };
+        self.sv = sv;
+    }
 }
 
 /// RMS of the residual components of per-row blocks, mm.
