@@ -123,6 +123,7 @@ pub fn point_and_length_std(
     // the columns of the machine's free parameters in one pass (the bits of `frames` and
     // `param_column`)
     let kernel = ParamColumns::new(m, &params);
+    let (base_mm, reach_bound_mm) = Chain::new(m).reach_bound_mm();
     // C = F F^T: the variance of a point is then |(J F)^T e|^2 for a unit direction e, and
     // that of a length |F^T g|^2, without the products with C itself
     let np = params.len();
@@ -163,6 +164,10 @@ pub fn point_and_length_std(
             }
             let e = dir.normalize();
             let target = pa + e * length_mm;
+            // beyond any posture's reach, the solver below would give up: not tried
+            if (target - base_mm).norm() > reach_bound_mm {
+                return (point, 0.0);
+            }
             // reached from the first posture by the arm's own motion, as an operator carries
             // the probe from one end of a bar to the other (and a few times faster to solve
             // than from a random posture)

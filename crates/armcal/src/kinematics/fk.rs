@@ -155,6 +155,19 @@ impl Chain {
         self.n
     }
 
+    /// The base's place (mm, reference frame) and a distance (mm) the probe-ball centre is
+    /// never farther from it, in any posture: each link moves the next frame by its
+    /// translation `Rz(theta) (a, b, d)`, of length `sqrt(a^2 + b^2 + d^2)` whatever the
+    /// angles, and the probe adds its own length (the triangle inequality). A target farther
+    /// than this is out of reach; nearer, it may still be (this is no reach test).
+    pub fn reach_bound_mm(&self) -> (Vector3<Real>, Real) {
+        let links: Real = self.links[..self.n]
+            .iter()
+            .map(|l| Vector3::from(l.t).norm())
+            .sum();
+        (self.base_t, links + Vector3::from(self.tip).norm())
+    }
+
     /// Probe-ball centre (mm, reference frame) for joint angles in radians.
     ///
     /// `joints_rad` must hold exactly `dof()` angles; any other length gives NaN coordinates
@@ -455,6 +468,25 @@ mod tests {
     use super::*;
     use crate::machine::{Link, Pose, Probe};
     use crate::test_machines::{arm7_like, romer_like};
+
+    /// No posture of a random spread puts the probe beyond the reach bound, and the ROMER-like
+    /// arm's farthest sampled tip comes within 25 % of it (a bound, but not a loose one).
+    #[test]
+    fn the_reach_bound_holds_and_is_near() {
+        let m = romer_like();
+        let c = Chain::new(&m);
+        let (base, bound_mm) = c.reach_bound_mm();
+        let mut farthest_mm: Real = 0.0;
+        for i in 0..20_000 {
+            let q: Vec<Real> = (0..m.dof())
+                .map(|k| ((i * 7919 + k * 104_729) % 6283) as Real / 1000.0 - 3.1415)
+                .collect();
+            let d = (Vector3::from(c.fk(&q)) - base).norm();
+            assert!(d <= bound_mm, "{d} mm beyond the bound {bound_mm} mm at {q:?}");
+            farthest_mm = farthest_mm.max(d);
+        }
+        assert!(farthest_mm >= 0.75 * bound_mm, "{farthest_mm} of {bound_mm} mm");
+    }
 
     /// Reference FK: the literal product of 4x4 homogeneous matrices of the paper's Eq. 7.
     fn fk_reference(m: &Machine, q: &[Real]) -> Vector3<Real> {
