@@ -469,23 +469,38 @@ mod tests {
     use crate::machine::{Link, Pose, Probe};
     use crate::test_machines::{arm7_like, romer_like};
 
-    /// No posture of a random spread puts the probe beyond the reach bound, and the ROMER-like
-    /// arm's farthest sampled tip comes within 25 % of it (a bound, but not a loose one).
+    /// No posture of a spread over the joints puts the probe beyond the reach bound, and on
+    /// the ROMER-like and the 7-axis arms the farthest sampled tip comes within 25 % of it (a
+    /// bound, but not a loose one).
     #[test]
     fn the_reach_bound_holds_and_is_near() {
-        let m = romer_like();
-        let c = Chain::new(&m);
+        for m in [romer_like(), arm7_like()] {
+            reach_bound_on(&m);
+        }
+    }
+
+    fn reach_bound_on(m: &Machine) {
+        let c = Chain::new(m);
         let (base, bound_mm) = c.reach_bound_mm();
         let mut farthest_mm: Real = 0.0;
         for i in 0..20_000 {
             let q: Vec<Real> = (0..m.dof())
-                .map(|k| ((i * 7919 + k * 104_729) % 6283) as Real / 1000.0 - 3.1415)
+                .map(|k| {
+                    let f = ((i * 7919 + k * 104_729) % 10_007) as Real / 10_007.0;
+                    (2.0 * f - 1.0) * std::f64::consts::PI
+                })
                 .collect();
             let d = (Vector3::from(c.fk(&q)) - base).norm();
-            assert!(d <= bound_mm, "{d} mm beyond the bound {bound_mm} mm at {q:?}");
+            assert!(
+                d <= bound_mm,
+                "{d} mm beyond the bound {bound_mm} mm at {q:?}"
+            );
             farthest_mm = farthest_mm.max(d);
         }
-        assert!(farthest_mm >= 0.75 * bound_mm, "{farthest_mm} of {bound_mm} mm");
+        assert!(
+            farthest_mm >= 0.75 * bound_mm,
+            "{farthest_mm} of {bound_mm} mm"
+        );
     }
 
     /// Reference FK: the literal product of 4x4 homogeneous matrices of the paper's Eq. 7.
