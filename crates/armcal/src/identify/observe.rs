@@ -179,29 +179,37 @@ fn scaled_columns(r: &DMatrix<Real>) -> (Vec<Real>, DMatrix<Real>) {
 /// Ordered Gram-Schmidt with re-orthogonalisation over the scaled columns: the kept ones
 /// (at least [`IDENT_TOL`] of the column is new), in order.
 fn kept_columns(norms: &[Real], scaled: &DMatrix<Real>) -> Vec<usize> {
-    let mut basis: Vec<DVector<Real>> = Vec::new();
+    let rows = scaled.nrows();
+    // an upper-triangular (or trapezoidal) factor: column j, and every basis vector made
+    // from the columns before it, lie in the first j + 1 rows, so the work stays there
+    let triangular = (0..scaled.ncols()).all(|j| (j + 1..rows).all(|i| scaled[(i, j)] == 0.0));
+    let norm = |v: &[Real]| v.iter().map(|x| x * x).sum::<Real>().sqrt();
+    let mut basis: Vec<Vec<Real>> = Vec::new();
     let mut free = Vec::new();
-    for (j, norm) in norms.iter().enumerate() {
-        if *norm == 0.0 {
+    for (j, col_norm) in norms.iter().enumerate() {
+        if *col_norm == 0.0 {
             continue;
         }
-        let mut v = scaled.column(j).into_owned();
+        let len = if triangular { (j + 1).min(rows) } else { rows };
+        let mut v: Vec<Real> = scaled.column(j).iter().take(len).copied().collect();
         // a second pass only where the first took away more than half of the (unit) column:
         // otherwise the first is as orthogonal as a second would make it (Kahan and Parlett's
         // "twice is enough")
         for pass in 0..2 {
-            if pass == 1 && v.norm() >= 0.5 {
+            if pass == 1 && norm(&v) >= 0.5 {
                 break;
             }
             for b in &basis {
-                let c = b.dot(&v);
-                // v -= c b in place (the same operations as `v -= b * c`, no new vector)
-                v.axpy(-c, b, 1.0);
+                // over the basis vector's rows (the others are zero in it)
+                let c: Real = b.iter().zip(&v).map(|(x, y)| x * y).sum();
+                for (vi, bi) in v.iter_mut().zip(b) {
+                    *vi -= c * bi;
+                }
             }
         }
-        let res = v.norm();
+        let res = norm(&v);
         if res > IDENT_TOL {
-            basis.push(v / res);
+            basis.push(v.iter().map(|x| x / res).collect());
             free.push(j);
         }
     }

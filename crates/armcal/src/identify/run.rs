@@ -5,10 +5,12 @@ use super::model::{kind_index, ParamSelection, Problem, State, Unknown, Whiten};
 use super::observe::{self, describe};
 use super::prior::{Prior, PriorOptions};
 use super::solve::{
-    levenberg_marquardt_normal_from, r_from_normal, singular_values, svd_square, LmNormalResult,
-    LmOptions, NormalEquations,
+    levenberg_marquardt_normal_from, r_from_normal, singular_values, spd_inverse, svd_square,
+    LmNormalResult, LmOptions, NormalEquations,
 };
-use super::uncertainty::{monte_carlo, point_and_length_std, summarise};
+use super::uncertainty::{
+    monte_carlo, point_and_length_std_at, posture_pairs, summarise, PosturePair,
+};
 use super::{
     Artefacts, BadRow, DataKind, DownWeighted, Identification, IdentifyError, KindNoise,
     NoiseModel, NoiseReport, ObsKind, Observation, ParamReport, ResidualGroup, RowResidual,
@@ -267,76 +269,52 @@ pub fn identify(
     opts: &IdentifyOptions<'_>,
 ) -> Result<Identification, IdentifyError> {
     check_options(opts)?;
-    let setup = setup(nominal, artefacts, data, opts)?;
-    let (solved, noise, leverage) = weighted_solution(&setup, opts)?;
+    // the posture pairs of the point and length uncertainty, on the nominal arm while the
+    // first stage runs (mostly one thread's work)
+    let (setup, pairs) = rayon::join(
+        || setup(nominal, artefacts, data, opts),
+        || {
+            posture_pairs(
+                nominal,
+                UNCERTAINTY_LENGTH_MM,
+                UNCERTAINTY_SAMPLES,
+                opts.seed,
+            )
+        },
+    );
+    let setup = setup?;
+    let weighted = weighted_solution(&setup, opts)?;
     // what the data alone see at the weighted solution (the words' choice and the singular
-    // values), side by side with the screening and the statistics: neither needs the other
-    let data_normal = data_normal_matrix(&solved)?;
-    let (free_w, x_w) = (solved.problem.free.clone(), solved.sol.x.clone());
+    // values), side by side with the screening, the statistics and the uncertainty they
+    // leave on a point and a length: neither needs the other
+    let data_normal = data_normal_matrix(&weighted.solved)?;
+    let free_w = weighted.solved.problem.free.clone();
+    let x_w = weighted.solved.sol.x.clone();
     let (seen, judged) = rayon::join(
-        || what_the_data_see(&data_normal, &free_w, x_w.as_slice()),
         || {
-            let Screened {
-                solved,
-                noise,
-                flagged,
-            } = screen(&setup, solved, noise, leverage, opts)?;
-            let Solved {
-                problem,
-                sol,
-                prior,
-            } = solved;
-            let free = problem.free.clone();
-            let state = whole_turns_removed(problem.state(&sol.x)?, &setup.start, &free)?;
-            // the residuals of every row, and the statistics, side by side
-            let (blocks, stats) = rayon::join(
-                || {
-                    problem
-                        .residual_blocks(&state)
-                        .ok_or_else(|| bad("the residuals are not finite at the solution"))
-                },
-                || statistics(&problem, &sol, &prior, free.clone(), &noise),
-            );
-            Ok::<_, IdentifyError>((problem, sol, prior, state, blocks?, stats?, noise, flagged))
+            let (selection, data_sv) = what_the_data_see(&data_normal, &free_w, x_w.as_slice());
+            let described = describe(&selection, artefacts, data);
+            (selection, data_sv, described)
         },
+        || judge(&setup, weighted, &pairs, opts),
     );
-    let (problem, sol, prior, state, blocks, mut stats, noise, flagged) = judged?;
-    let (selection, data_sv) = seen;
+    let Judged {
+        problem,
+        sol,
+        prior,
+        state,
+        mut stats,
+        noise,
+        flagged,
+        residual_rms_mm,
+        point_std_mm,
+        length_500_std_mm,
+        groups,
+    } = judged?;
+    let (selection, data_sv, described) = seen;
     stats.set_conditioning(data_sv, problem.n_residuals());
-    let free = problem.free.clone();
-    let residual_rms_mm = rms_of_blocks(&blocks, &problem.layout.sizes);
-    if !sol.converged {
-        return Err(IdentifyError::NotConverged {
-            iterations: sol.iterations,
-            residual_rms_mm,
-            reason: sol.reason,
-        });
-    }
-    // judged without the rows the robust weights took down (they are the outliers)
-    let judged_rms_mm = if flagged.is_empty() {
-        residual_rms_mm
-    } else {
-        let kept: Vec<(Vector3<Real>, usize)> = blocks
-            .iter()
-            .zip(&problem.layout.sizes)
-            .enumerate()
-            .filter(|(i, _)| !flagged.iter().any(|(k, w)| k == i && *w < 0.5))
-            .map(|(_, (b, s))| (*b, *s))
-            .collect();
-        let (b, s): (Vec<Vector3<Real>>, Vec<usize>) = kept.into_iter().unzip();
-        rms_of_blocks(&b, &s)
-    };
-    plausible(nominal, &state.machine, &free, judged_rms_mm)?;
-    // the words, the warnings and the residual groups while the point and length uncertainty
-    // is sampled (independent: each is the same whatever the order)
-    let ((point_std_mm, length_500_std_mm), (words, warnings, groups)) = rayon::join(
-        || point_and_length_std(&state.machine, &free, &stats.cov, 500.0, 100, opts.seed),
-        || {
-            let (words, warnings) =
-                words_and_warnings(&setup, &selection, &stats, &prior, &noise, residual_rms_mm);
-            (words, warnings, residual_groups(artefacts, data, &blocks))
-        },
-    );
+    let (words, warnings) =
+        words_and_warnings(&setup, described, &stats, &prior, &noise, residual_rms_mm);
     let mut warnings = warnings;
     if !flagged.is_empty() {
         warnings.push(format!(
@@ -368,6 +346,102 @@ pub fn identify(
     ))
 }
 
+/// A weighted solution judged: its rows screened, its statistics, its residuals in groups,
+/// and the uncertainty it leaves on a measured point and a 500 mm length.
+struct Judged<'a> {
+    problem: Problem<'a>,
+    sol: LmNormalResult,
+    prior: Prior,
+    state: State,
+    stats: Stats,
+    noise: NoiseReport,
+    flagged: Vec<(usize, Real)>,
+    residual_rms_mm: Real,
+    point_std_mm: Real,
+    length_500_std_mm: Real,
+    /// The residuals by kind, by target, the worst rows and every row's.
+    groups: Groups,
+}
+
+/// The third stage: the screening ([`screen`]), the statistics, the residuals (a solution
+/// that did not converge, or is implausible, is refused here), then the point and length
+/// uncertainty.
+fn judge<'a>(
+    setup: &'a Setup<'a>,
+    weighted: Weighted<'a>,
+    pairs: &[PosturePair],
+    opts: &IdentifyOptions<'_>,
+) -> Result<Judged<'a>, IdentifyError> {
+    let Screened {
+        solved,
+        noise,
+        flagged,
+        h_inv,
+    } = screen(setup, weighted, opts)?;
+    let Solved {
+        problem,
+        sol,
+        prior,
+    } = solved;
+    let free = problem.free.clone();
+    let state = whole_turns_removed(problem.state(&sol.x)?, &setup.start, &free)?;
+    // the residuals of every row, and the statistics, side by side
+    let (blocks, stats) = rayon::join(
+        || {
+            problem
+                .residual_blocks(&state)
+                .ok_or_else(|| bad("the residuals are not finite at the solution"))
+        },
+        || statistics(&problem, &sol, &prior, free.clone(), &noise, h_inv.as_ref()),
+    );
+    let (blocks, stats) = (blocks?, stats?);
+    let residual_rms_mm = rms_of_blocks(&blocks, &problem.layout.sizes);
+    if !sol.converged {
+        return Err(IdentifyError::NotConverged {
+            iterations: sol.iterations,
+            residual_rms_mm,
+            reason: sol.reason,
+        });
+    }
+    // judged without the rows the robust weights took down (they are the outliers)
+    let judged_rms_mm = if flagged.is_empty() {
+        residual_rms_mm
+    } else {
+        let kept: Vec<(Vector3<Real>, usize)> = blocks
+            .iter()
+            .zip(&problem.layout.sizes)
+            .enumerate()
+            .filter(|(i, _)| !flagged.iter().any(|(k, w)| k == i && *w < 0.5))
+            .map(|(_, (b, s))| (*b, *s))
+            .collect();
+        let (b, s): (Vec<Vector3<Real>>, Vec<usize>) = kept.into_iter().unzip();
+        rms_of_blocks(&b, &s)
+    };
+    plausible(setup.nominal, &state.machine, &free, judged_rms_mm)?;
+    let ((point_std_mm, length_500_std_mm), groups) = rayon::join(
+        || point_and_length_std_at(&state.machine, &free, &stats.cov, pairs),
+        || residual_groups(setup.artefacts, setup.data, &blocks),
+    );
+    Ok(Judged {
+        problem,
+        sol,
+        prior,
+        state,
+        stats,
+        noise,
+        flagged,
+        residual_rms_mm,
+        point_std_mm,
+        length_500_std_mm,
+        groups,
+    })
+}
+
+/// The length whose uncertainty an identification reports (`length_500_std_mm`), mm.
+const UNCERTAINTY_LENGTH_MM: Real = 500.0;
+/// The random postures (and pairs) the point and length uncertainty are the largest over.
+const UNCERTAINTY_SAMPLES: usize = 100;
+
 /// The options' own checks.
 fn check_options(opts: &IdentifyOptions<'_>) -> Result<(), IdentifyError> {
     if opts.monte_carlo > limits::MAX_MONTE_CARLO {
@@ -388,6 +462,8 @@ fn check_options(opts: &IdentifyOptions<'_>) -> Result<(), IdentifyError> {
 
 /// What every stage shares: the data, the start, the candidates and the exact gauge.
 struct Setup<'a> {
+    /// The nominal machine.
+    nominal: &'a Machine,
     artefacts: &'a Artefacts,
     data: &'a [Observation],
     rows_per_target: Vec<usize>,
@@ -474,6 +550,7 @@ fn setup<'a>(
     };
     candidates.retain(|u| Some(*u) != scale_gauge);
     Ok(Setup {
+        nominal,
         artefacts,
         data,
         rows_per_target,
@@ -842,22 +919,27 @@ impl GroupFit {
 /// The traces: the prior's is `tr(H^-1 P)`, the groups' add up to the number of free unknowns
 /// less it; the largest group's is found so, by difference, and each other's from its own
 /// normal matrix, which the solution's normal equations carry (no pass of its own).
-fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), IdentifyError> {
+fn group_fits(solved: &Solved<'_>) -> Result<GroupFits, IdentifyError> {
     let p = &solved.problem;
     let x = &solved.sol.x;
     let cannot = || bad("the model cannot be evaluated at the solution");
+    let evaluated;
     let ne = match &solved.sol.normal_at_x {
-        Some(ne) => ne.clone(),
-        None => solved
-            .prior
-            .add_to(p.normal_equations(x).ok_or_else(cannot)?.1, x),
-    };
-    let h = ne.a;
-    let n = h.nrows();
-    let h_inv = match h.clone().cholesky() {
-        Some(c) => c.inverse(),
+        Some(ne) => ne,
         None => {
-            let (sv, v) = svd_square(&h);
+            evaluated = solved
+                .prior
+                .add_to(p.normal_equations(x).ok_or_else(cannot)?.1, x);
+            &evaluated
+        }
+    };
+    let h = &ne.a;
+    let n = h.nrows();
+    let inverse = spd_inverse(h);
+    let h_inv = match &inverse {
+        Some(i) => i.clone(),
+        None => {
+            let (sv, v) = svd_square(h);
             let smax = sv.first().copied().unwrap_or(0.0);
             let mut out = DMatrix::zeros(n, n);
             for (k, s) in sv.iter().enumerate() {
@@ -897,13 +979,15 @@ fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), Identif
     // each group's normal matrix comes with the solution's (`Problem::normal_equations` sums
     // them in its pass whenever more than one group is present); tr(H^-1 N_g) is the sum of
     // the entrywise products (both symmetric)
+    let split;
     let groups = if ne.groups.is_empty() && (0..4).filter(|g| out[*g].n > 0).count() > 1 {
-        p.normal_equations(x).ok_or_else(cannot)?.1.groups
+        split = p.normal_equations(x).ok_or_else(cannot)?.1.groups;
+        &split
     } else {
-        ne.groups
+        &ne.groups
     };
     let mut tr_others = 0.0;
-    for (g, m, _) in &groups {
+    for (g, m, _) in groups {
         if *g != largest {
             let t = h_inv.component_mul(m).sum();
             out[*g].trace = t;
@@ -917,7 +1001,22 @@ fn group_fits(solved: &Solved<'_>) -> Result<([GroupFit; 4], Vec<Real>), Identif
             out[g].trace / rows_in[g].max(1) as Real
         })
         .collect();
-    Ok((out, rows))
+    Ok(GroupFits {
+        fits: out,
+        leverage: rows,
+        h_inv: inverse,
+    })
+}
+
+/// What [`group_fits`] finds at a solution.
+struct GroupFits {
+    /// Each group's fit.
+    fits: [GroupFit; 4],
+    /// Every row's leverage.
+    leverage: Vec<Real>,
+    /// The inverse of the posterior normal matrix `H` (prior included) by its Cholesky
+    /// factor, where it has one: the statistics' covariance before any scaling.
+    h_inv: Option<DMatrix<Real>>,
 }
 
 /// Weights of 1 on every row.
@@ -944,7 +1043,7 @@ fn unit_weights(p: &Problem<'_>) -> Vec<Whiten> {
 fn weighted_solution<'a>(
     setup: &'a Setup<'a>,
     opts: &IdentifyOptions<'_>,
-) -> Result<(Solved<'a>, NoiseReport, Vec<Real>), IdentifyError> {
+) -> Result<Weighted<'a>, IdentifyError> {
     let mut base = Problem::new(
         setup.artefacts,
         setup.data,
@@ -989,7 +1088,11 @@ fn weighted_solution<'a>(
                 resolve(setup, prev, &base.weights, &prior, c)?
             }
         };
-        let (fits, leverage) = group_fits(&solved)?;
+        let GroupFits {
+            fits,
+            leverage,
+            h_inv,
+        } = group_fits(&solved)?;
         let next = if opts.noise.is_some() {
             sigma
         } else {
@@ -1015,13 +1118,27 @@ fn weighted_solution<'a>(
                 round,
             );
             report.prior_scale = prior.scale;
-            return Ok((solved, report, leverage));
+            return Ok(Weighted {
+                solved,
+                noise: report,
+                leverage,
+                h_inv,
+            });
         }
         used = sigma;
         sigma = next;
         prior.scale = next_scale;
         previous = Some(solved);
     }
+}
+
+/// The second stage's outcome: the solution, the noise it was weighted by, and what its last
+/// round's [`group_fits`] found (the rows' leverages, the posterior's inverse).
+struct Weighted<'a> {
+    solved: Solved<'a>,
+    noise: NoiseReport,
+    leverage: Vec<Real>,
+    h_inv: Option<DMatrix<Real>>,
 }
 
 /// The data's part of the normal matrix at a solution (the prior's precision taken off).
@@ -1289,6 +1406,9 @@ struct Screened<'a> {
     noise: NoiseReport,
     /// The rows the robust weights down-weighted (`robust`): index and weight.
     flagged: Vec<(usize, Real)>,
+    /// The inverse of the posterior normal matrix at `solved`, where [`group_fits`] found
+    /// it there.
+    h_inv: Option<DMatrix<Real>>,
 }
 
 /// A singular value of the scaled posterior factor below this fraction of the largest is a
@@ -1305,6 +1425,7 @@ fn statistics(
     prior: &Prior,
     free: Vec<Unknown>,
     noise: &NoiseReport,
+    h_inv: Option<&DMatrix<Real>>,
 ) -> Result<Stats, IdentifyError> {
     let m_res = problem.n_residuals();
     let n_free = free.len();
@@ -1325,29 +1446,19 @@ fn statistics(
         .map(|k| h[(k, k)].max(0.0).sqrt().max(Real::MIN_POSITIVE))
         .collect();
     let hs = DMatrix::from_fn(n_free, n_free, |i, k| h[(i, k)] / (norms[i] * norms[k]));
-    // R of the scaled posterior normal matrix (R^T R = Hs): its singular values are the
-    // scaled Jacobian's (the prior's rows stacked under the data's)
-    let rs = match hs.clone().cholesky() {
-        Some(c) => c.l().transpose(),
-        None => r_from_normal(&hs),
-    };
-    // full rank (every singular value above RANK_TOL of the largest) is proved without an
-    // SVD: sigma_max / sigma_min <= |R|_F |R^-1|_F, the Frobenius norms bounding the 2-norms
-    let inverse = rs
-        .solve_upper_triangular(&DMatrix::identity(n_free, n_free))
-        .filter(|ri| {
-            let bound = rs.norm() * ri.norm();
-            bound.is_finite() && bound * RANK_TOL < 1.0
+    // full rank (every singular value of R, R^T R = Hs, above RANK_TOL of the largest) is
+    // proved without an SVD: sigma_max / sigma_min <= |R|_F |R^-1|_F, the Frobenius norms
+    // bounding the 2-norms (and cond(R)^2 = cond(Hs) <= |Hs|_F |Hs^-1|_F)
+    let given = h_inv.and_then(|hi| {
+        let hs_inv = DMatrix::from_fn(n_free, n_free, |i, k| {
+            0.5 * (hi[(i, k)] + hi[(k, i)]) * norms[i] * norms[k]
         });
-    let mut cov = match inverse {
-        Some(ri) => &ri * ri.transpose(),
-        None => {
-            let (sv, v) = svd_square(&rs);
-            let smax = sv.first().copied().unwrap_or(0.0);
-            let kept = sv.iter().filter(|s| **s > RANK_TOL * smax).count();
-            let w = DMatrix::from_fn(n_free, kept, |i, k| v[(i, k)] / sv[k]);
-            &w * w.transpose()
-        }
+        let bound = (hs.norm() * hs_inv.norm()).sqrt();
+        (bound.is_finite() && bound * RANK_TOL < 1.0).then_some(hs_inv)
+    });
+    let mut cov = match given {
+        Some(c) => c,
+        None => scaled_covariance(&hs),
     };
     let factor = noise.covariance_scale;
     for i in 0..n_free {
@@ -1364,6 +1475,34 @@ fn statistics(
         chi2_per_dof: Some(noise.chi2_per_dof),
         dof,
     })
+}
+
+/// `Hs^-1` of a scaled posterior normal matrix (unit diagonal), by its Cholesky factor `R`
+/// (`R^T R = Hs`: its singular values are the scaled Jacobian's, the prior's rows stacked
+/// under the data's); where `R` is not of full rank (below [`RANK_TOL`]), the
+/// pseudo-inverse over its range.
+fn scaled_covariance(hs: &DMatrix<Real>) -> DMatrix<Real> {
+    let n_free = hs.nrows();
+    let rs = match hs.clone().cholesky() {
+        Some(c) => c.l().transpose(),
+        None => r_from_normal(hs),
+    };
+    let inverse = rs
+        .solve_upper_triangular(&DMatrix::identity(n_free, n_free))
+        .filter(|ri| {
+            let bound = rs.norm() * ri.norm();
+            bound.is_finite() && bound * RANK_TOL < 1.0
+        });
+    match inverse {
+        Some(ri) => &ri * ri.transpose(),
+        None => {
+            let (sv, v) = svd_square(&rs);
+            let smax = sv.first().copied().unwrap_or(0.0);
+            let kept = sv.iter().filter(|s| **s > RANK_TOL * smax).count();
+            let w = DMatrix::from_fn(n_free, kept, |i, k| v[(i, k)] / sv[k]);
+            &w * w.transpose()
+        }
+    }
 }
 
 /// The statistics of a solution.
@@ -1416,7 +1555,7 @@ const PRIOR_ONLY: Real = 0.9;
 /// The words (what the data cannot see, what only the prior decides) and the warnings.
 fn words_and_warnings(
     setup: &Setup<'_>,
-    selection: &observe::Selection,
+    described: Vec<String>,
     stats: &Stats,
     prior: &Prior,
     noise: &NoiseReport,
@@ -1424,7 +1563,7 @@ fn words_and_warnings(
 ) -> (Vec<String>, Vec<String>) {
     let artefacts = setup.artefacts;
     let data = setup.data;
-    let mut words = describe(selection, artefacts, data);
+    let mut words = described;
     for w in words.iter_mut() {
         *w = w.replace("held at nominal", "kept near nominal by its prior");
     }
@@ -1832,11 +1971,15 @@ fn bad_rows(
 /// pulls no harder than a row at `HUBER_K` sigma).
 fn screen<'a>(
     setup: &'a Setup<'a>,
-    solved: Solved<'a>,
-    noise: NoiseReport,
-    leverage: Vec<Real>,
+    weighted: Weighted<'a>,
     opts: &IdentifyOptions<'_>,
 ) -> Result<Screened<'a>, IdentifyError> {
+    let Weighted {
+        solved,
+        noise,
+        leverage,
+        h_inv,
+    } = weighted;
     let bad = bad_rows(&solved, &leverage, noise.given)?;
     if !opts.robust {
         if !bad.is_empty() {
@@ -1846,6 +1989,7 @@ fn screen<'a>(
             solved,
             noise,
             flagged: Vec::new(),
+            h_inv,
         });
     }
     let base = solved
@@ -1855,12 +1999,18 @@ fn screen<'a>(
         .unwrap_or_else(|| unit_weights(&solved.problem));
     let mut current = solved;
     let mut w_prev: Vec<Real> = vec![1.0; setup.data.len()];
-    let mut at_current = Some(leverage);
+    let mut at_current = Some((leverage, h_inv));
+    // the posterior's inverse at `current` (none after a solution without its fits)
+    let mut inverse = None;
     for _ in 0..ROBUST_ROUNDS {
-        let leverage = match at_current.take() {
+        let (leverage, h_inv) = match at_current.take() {
             Some(l) => l,
-            None => group_fits(&current)?.1,
+            None => {
+                let f = group_fits(&current)?;
+                (f.leverage, f.h_inv)
+            }
         };
+        inverse = h_inv;
         let u = standardized_rows(&current, &leverage, noise.given);
         let w: Vec<Real> = u
             .iter()
@@ -1893,6 +2043,7 @@ fn screen<'a>(
             })
             .collect();
         current = resolve(setup, current, &Some(weights), &opts.prior, None)?;
+        inverse = None;
         w_prev = w;
     }
     let flagged = w_prev
@@ -1905,6 +2056,7 @@ fn screen<'a>(
         solved: current,
         noise,
         flagged,
+        h_inv: inverse,
     })
 }
 

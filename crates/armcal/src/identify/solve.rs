@@ -1176,6 +1176,47 @@ pub fn r_from_normal(a: &DMatrix<Real>) -> DMatrix<Real> {
     r
 }
 
+/// The inverse of a symmetric positive definite matrix by its Cholesky factor `L` (nalgebra's;
+/// `None` if there is none): the columns of `M = L^-1` by forward substitution, then
+/// `A^-1 = M^T M` as dot products of those columns, each over the triangles alone and on
+/// contiguous memory (a third of the arithmetic of solving against the identity, and
+/// symmetric to the bit).
+pub fn spd_inverse(a: &DMatrix<Real>) -> Option<DMatrix<Real>> {
+    let n = a.nrows();
+    let chol = a.clone().cholesky()?;
+    let l = chol.l_dirty();
+    // L row by row (the lower triangle)
+    let mut lr = vec![0.0; n * n];
+    for i in 0..n {
+        for k in 0..=i {
+            lr[i * n + k] = l[(i, k)];
+        }
+    }
+    // column j of M (rows j..n) at m[j * n + j..(j + 1) * n]
+    let mut m = vec![0.0; n * n];
+    for j in 0..n {
+        let col = &mut m[j * n..(j + 1) * n];
+        col[j] = 1.0 / lr[j * n + j];
+        for i in j + 1..n {
+            let row = &lr[i * n + j..i * n + i];
+            let s: Real = row.iter().zip(&col[j..i]).map(|(x, y)| x * y).sum();
+            col[i] = -s / lr[i * n + i];
+        }
+    }
+    let mut out = DMatrix::zeros(n, n);
+    for a_ in 0..n {
+        for b in 0..=a_ {
+            // (M^T M)_ab = sum over k >= a of M_ka M_kb (M_ka is zero for k < a)
+            let ca = &m[a_ * n + a_..(a_ + 1) * n];
+            let cb = &m[b * n + a_..(b + 1) * n];
+            let v: Real = ca.iter().zip(cb).map(|(x, y)| x * y).sum();
+            out[(a_, b)] = v;
+            out[(b, a_)] = v;
+        }
+    }
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
 /// The singular values of a matrix, largest first (no singular vectors are computed).
 pub fn singular_values(r: &DMatrix<Real>) -> Vec<Real> {
     let mut s: Vec<Real> = r
@@ -1376,6 +1417,29 @@ mod tests {
             "{}",
             a.x
         );
+    }
+
+    /// The inverse of a symmetric positive definite matrix (a 37-column normal matrix) agrees
+    /// with nalgebra's (Cholesky, solved against the identity) to 1e-12 of its largest entry
+    /// (both are backward stable: they differ by round-off times the condition number), is
+    /// symmetric to the bit, and a matrix with no Cholesky factor has none.
+    #[test]
+    fn spd_inverse_matches_nalgebra() {
+        let n = 37;
+        let j = DMatrix::from_fn(2 * n, n, |i, k| {
+            ((i * 13 + k * 7) as Real * 0.61).sin() + if i == k { 2.0 } else { 0.0 }
+        });
+        let a = j.transpose() * &j;
+        let mine = spd_inverse(&a).unwrap();
+        let theirs = a.clone().cholesky().unwrap().inverse();
+        let err = (&mine - &theirs).amax() / theirs.amax();
+        assert!(err < 1e-12, "{err:e}");
+        assert_eq!(mine, mine.transpose());
+        let identity = &a * &mine;
+        assert!((identity - DMatrix::identity(n, n)).amax() < 1e-9);
+        let mut not_spd = a.clone();
+        not_spd[(3, 3)] = -1.0;
+        assert!(spd_inverse(&not_spd).is_none());
     }
 
     /// The normal-matrix factor equals the QR factor up to signs of its rows, and gives a zero

@@ -96,7 +96,8 @@ fn random_posture(m: &Machine, rng: &mut ChaCha8Rng) -> Vec<Real> {
 }
 
 /// The largest standard uncertainty of a measured point (mm) and of a measured length of
-/// `length_mm` (mm) that the covariance leaves, over `n` random postures (and pairs).
+/// `length_mm` (mm) that the covariance leaves, over `n` random postures (and pairs), the
+/// pairs chosen on `m` itself ([`posture_pairs`], [`point_and_length_std_at`]).
 pub fn point_and_length_std(
     m: &Machine,
     free: &[Unknown],
@@ -105,14 +106,35 @@ pub fn point_and_length_std(
     n: usize,
     seed: u64,
 ) -> (Real, Real) {
-    let (params, c) = machine_block(free, cov);
-    if params.is_empty() {
+    if free.iter().all(|u| !u.is_machine()) {
         return (0.0, 0.0);
     }
+    point_and_length_std_at(m, free, cov, &posture_pairs(m, length_mm, n, seed))
+}
+
+/// A posture of the uncertainty's samples, and a second one a length away (none where that
+/// length, in the drawn direction, is out of reach).
+#[derive(Debug, Clone)]
+pub struct PosturePair {
+    /// The first posture, rad.
+    pub a_rad: Vec<Real>,
+    /// The second, rad.
+    pub b_rad: Option<Vec<Real>>,
+}
+
+/// `n` random postures spread uniformly over the joint ranges of `m`, each with a second
+/// posture `length_mm` away from it in a random direction, reached from the first by the
+/// arm's own motion, as an operator carries the probe from one end of a bar to the other
+/// (and a few times faster to solve than from a random posture). The draws come first, in
+/// the order of one draw after the other (a posture, then a direction), then the inverse
+/// kinematics on rayon's threads.
+///
+/// Chosen on the nominal arm, the pairs serve any identified one: there the two postures
+/// lie `length_mm` apart to within the arm's departure from nominal (a millimetre or less,
+/// which changes no uncertainty of a length by a measurable amount), so the pairs can be
+/// found while the identification runs.
+pub fn posture_pairs(m: &Machine, length_mm: Real, n: usize, seed: u64) -> Vec<PosturePair> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    // the samples drawn first, in the order of one draw after the other (a posture, then a
-    // direction), then evaluated on rayon's threads: the largest values do not depend on the
-    // order they are found in
     let samples: Vec<(Vec<Real>, Vector3<Real>)> = (0..n)
         .map(|_| {
             let qa = random_posture(m, &mut rng);
@@ -120,15 +142,9 @@ pub fn point_and_length_std(
             (qa, dir)
         })
         .collect();
-    // the columns of the machine's free parameters in one pass (the bits of `frames` and
-    // `param_column`)
-    let kernel = ParamColumns::new(m, &params);
+    // the tip alone, with the bits of the columns' kernel
+    let tip = ParamColumns::new(m, &[]);
     let (base_mm, reach_bound_mm) = Chain::new(m).reach_bound_mm();
-    // C = F F^T: the variance of a point is then |(J F)^T e|^2 for a unit direction e, and
-    // that of a length |F^T g|^2, without the products with C itself
-    let np = params.len();
-    let f = factor(&c);
-    let first = |l: usize| if f.lower { l } else { 0 };
     // a length of 500 mm to within a micrometre is plenty for its uncertainty; unreachable
     // targets are given up early
     let ik = IkOptions {
@@ -138,11 +154,47 @@ pub fn point_and_length_std(
         ..IkOptions::default()
     };
     samples
-        .par_iter()
+        .into_par_iter()
         .map(|(qa, dir)| {
+            let pa = tip.eval(&qa, &mut []);
+            let b_rad = (dir.norm() > 0.0)
+                .then(|| pa + dir.normalize() * length_mm)
+                // beyond any posture's reach, the solver would give up: not tried
+                .filter(|t| (t - base_mm).norm() <= reach_bound_mm)
+                .and_then(|t| solve_position(m, [t.x, t.y, t.z], &qa, &ik).ok())
+                .map(|sol| sol.joints_rad);
+            PosturePair { a_rad: qa, b_rad }
+        })
+        .collect()
+}
+
+/// The largest standard uncertainty of a measured point (mm) at the first postures of
+/// `pairs`, and of a measured length between the two of each pair (mm), that the covariance
+/// of the free unknowns leaves on machine `m`.
+pub fn point_and_length_std_at(
+    m: &Machine,
+    free: &[Unknown],
+    cov: &DMatrix<Real>,
+    pairs: &[PosturePair],
+) -> (Real, Real) {
+    let (params, c) = machine_block(free, cov);
+    if params.is_empty() {
+        return (0.0, 0.0);
+    }
+    // the columns of the machine's free parameters in one pass (the bits of `frames` and
+    // `param_column`)
+    let kernel = ParamColumns::new(m, &params);
+    // C = F F^T: the variance of a point is then |(J F)^T e|^2 for a unit direction e, and
+    // that of a length |F^T g|^2, without the products with C itself
+    let np = params.len();
+    let f = factor(&c);
+    let first = |l: usize| if f.lower { l } else { 0 };
+    pairs
+        .par_iter()
+        .map(|pair| {
             let mut ja = vec![Vector3::zeros(); np];
             let mut jb = vec![Vector3::zeros(); np];
-            let pa = kernel.eval(qa, &mut ja);
+            let pa = kernel.eval(&pair.a_rad, &mut ja);
             // S = (J F)(J F)^T, 3 x 3
             let mut s3 = Matrix3::zeros();
             for l in 0..np {
@@ -158,23 +210,10 @@ pub fn point_and_length_std(
                 .cloned()
                 .fold(0.0, Real::max);
             let point = lmax.max(0.0).sqrt();
-            // a second posture length_mm away, in a random direction
-            if dir.norm() == 0.0 {
-                return (point, 0.0);
-            }
-            let e = dir.normalize();
-            let target = pa + e * length_mm;
-            // beyond any posture's reach, the solver below would give up: not tried
-            if (target - base_mm).norm() > reach_bound_mm {
-                return (point, 0.0);
-            }
-            // reached from the first posture by the arm's own motion, as an operator carries
-            // the probe from one end of a bar to the other (and a few times faster to solve
-            // than from a random posture)
-            let Ok(sol) = solve_position(m, [target.x, target.y, target.z], qa, &ik) else {
+            let Some(qb) = &pair.b_rad else {
                 return (point, 0.0);
             };
-            let pb = kernel.eval(&sol.joints_rad, &mut jb);
+            let pb = kernel.eval(qb, &mut jb);
             let u = (pa - pb).normalize();
             let g: Vec<Real> = ja.iter().zip(&jb).map(|(a, b)| (a - b).dot(&u)).collect();
             // |F^T g|^2
