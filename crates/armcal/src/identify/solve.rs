@@ -1442,6 +1442,81 @@ mod tests {
         assert!(spd_inverse(&not_spd).is_none());
     }
 
+    /// A step the damped linear model promises less than the statistical tolerance for (while
+    /// the undamped Gauss-Newton step promises more) is the last: it is tried with the
+    /// residuals alone, and the normal equations the solver ends with are the previous
+    /// point's carried over it. This is the case of a direction the data barely see (in
+    /// identification, one the prior decides): a linear problem whose two unit columns are
+    /// 4.5e-5 rad apart (scaled normal matrix eigenvalues 2 and 1e-9, far below the first
+    /// damping of 1e-6), started off its minimum along that direction alone by a decrease
+    /// of 1e-3 of the cost, with a tolerance of 1e-4 of it. For a linear model the carried
+    /// normal equations are exact: the matrix to the bit, the gradient to round-off (1e-9 of
+    /// its scale); the residuals are those at the end point; and one evaluation of the
+    /// normal equations (at the start) served two points.
+    #[test]
+    fn a_negligible_last_step_carries_the_normal_equations() {
+        let m = 40;
+        let theta: Real = 4.5e-5;
+        // two orthonormal directions, and the columns `u` and `u cos(theta) + w sin(theta)`
+        let u = DVector::from_fn(m, |i, _| ((i * 7 + 3) as Real * 0.37).sin()).normalize();
+        let w0 = DVector::from_fn(m, |i, _| ((i * 5 + 1) as Real * 0.71).cos());
+        let w = (&w0 - &u * u.dot(&w0)).normalize();
+        let a = DMatrix::from_fn(m, 2, |i, k| {
+            if k == 0 {
+                u[i]
+            } else {
+                u[i] * theta.cos() + w[i] * theta.sin()
+            }
+        });
+        // whitened noise: the minimum cost is about the degrees of freedom
+        let noise = DVector::from_fn(m, |i, _| ((((i * 37) % 11) as Real) - 5.0) / 3.2);
+        let b = &a * DVector::from_vec(vec![1.0, 2.0]) + noise;
+        let ata = a.transpose() * &a;
+        let x_min = ata.clone().cholesky().unwrap().solve(&(a.transpose() * &b));
+        let cost_min = (&a * &x_min - &b).norm_squared();
+        let dof = (m - 2) as Real;
+        // off the minimum along the barely seen direction, by 1e-3 of the cost
+        let small = 1.0 - theta.cos();
+        let delta = (1e-3 * cost_min / (1.0 - 1e-3) / small).sqrt();
+        let x0 = &x_min + DVector::from_vec(vec![delta, -delta]) / 2.0_f64.sqrt();
+        // a tolerance of 1e-4 of the cost: k^2 / dof = 1e-4
+        let opts = LmOptions {
+            step_sigma: Some((1e-4 * dof).sqrt()),
+            ..LmOptions::default()
+        };
+        let normal_calls = std::cell::Cell::new(0);
+        let s = levenberg_marquardt_normal(
+            |x| {
+                normal_calls.set(normal_calls.get() + 1);
+                let r = &a * x - &b;
+                Some((r.clone(), NormalEquations::from_dense(&a, &r)))
+            },
+            |x| Some(&a * x - &b),
+            x0.clone(),
+            &opts,
+        )
+        .unwrap();
+        assert!(s.converged, "{}", s.reason);
+        assert!(
+            s.normal_carried,
+            "{}: {} evaluations",
+            s.reason, s.evaluations
+        );
+        assert_ne!(s.x, x0, "the step was taken");
+        assert_eq!(s.residuals, &a * &s.x - &b);
+        let ne = s.normal_at_x.as_ref().unwrap();
+        let exact = NormalEquations::from_dense(&a, &s.residuals);
+        assert_eq!(ne.a, exact.a);
+        let g_scale = exact.a.amax().sqrt() * s.residuals.norm();
+        assert!(
+            (&ne.g - &exact.g).amax() <= 1e-9 * g_scale,
+            "{} {}",
+            ne.g,
+            exact.g
+        );
+        assert_eq!((normal_calls.get(), s.evaluations), (1, 2));
+    }
+
     /// The normal-matrix factor equals the QR factor up to signs of its rows, and gives a zero
     /// row for a dependent column.
     #[test]
