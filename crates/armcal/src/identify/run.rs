@@ -866,7 +866,7 @@ const NOISE_ROUNDS: usize = 12;
 const STEP_SIGMA: Real = 0.05;
 
 /// The solver's options in identification.
-fn lm_options() -> LmOptions {
+pub(crate) fn lm_options() -> LmOptions {
     LmOptions {
         step_sigma: Some(STEP_SIGMA),
         ..LmOptions::default()

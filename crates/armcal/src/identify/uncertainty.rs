@@ -308,9 +308,12 @@ pub(crate) fn monte_carlo(
         .collect::<Result<_, _>>()?;
     let s_enc = arcsec_to_rad(noise.encoder_arcsec);
     let s_probe = noise.instrument_mm;
+    // each trial stops as the identification does, within `step_sigma` of its own minimum
+    // (which adds 0.125 % in quadrature to the spread at 0.05 sigma: nothing measurable over
+    // any number of trials one would run)
     let lm = LmOptions {
         max_iterations: 30,
-        ..LmOptions::default()
+        ..super::run::lm_options()
     };
     let results: Vec<Option<DVector<Real>>> = (0..n)
         .into_par_iter()
