@@ -260,8 +260,9 @@ fn start_state(
 /// exact gauge holds); `artefacts` names the targets the rows refer to. The stages, each a
 /// function below: [`setup`] (checks, start values, the candidates and the exact gauge),
 /// [`weighted_solution`] (the noise, given or estimated, and the posterior mode by
-/// [`solve_stage`]), [`screen`] (bad rows), [`statistics`], [`words_and_warnings`] and
-/// [`report`].
+/// [`solve_stage`]), then side by side [`what_the_data_see`] and [`judge`] ([`screen`] for
+/// bad rows, [`statistics`], the residuals, the point and length uncertainty), then
+/// [`words_and_warnings`] and [`report`].
 pub fn identify(
     nominal: &Machine,
     artefacts: &Artefacts,
@@ -298,50 +299,51 @@ pub fn identify(
         },
         || judge(&setup, weighted, &pairs, opts),
     );
-    let Judged {
-        problem,
-        sol,
-        prior,
-        state,
-        mut stats,
-        noise,
-        flagged,
-        residual_rms_mm,
-        point_std_mm,
-        length_500_std_mm,
-        groups,
-    } = judged?;
+    let mut j = judged?;
     let (selection, data_sv, described) = seen;
-    stats.set_conditioning(data_sv, problem.n_residuals());
-    let (words, warnings) =
-        words_and_warnings(&setup, described, &stats, &prior, &noise, residual_rms_mm);
-    let mut warnings = warnings;
-    if !flagged.is_empty() {
+    j.stats.set_conditioning(data_sv, j.problem.n_residuals());
+    let (words, mut warnings) = words_and_warnings(
+        &setup,
+        described,
+        &j.stats,
+        &j.prior,
+        &j.noise,
+        j.residual_rms_mm,
+    );
+    if !j.flagged.is_empty() {
         warnings.push(format!(
             "{} row(s) down-weighted by the robust weights (Huber, {HUBER_K} sigma): see \
              down_weighted",
-            flagged.len()
+            j.flagged.len()
         ));
     }
-    let mc = monte_carlo_stage(&problem, &sol, &prior, &stats, &setup, opts, &mut warnings)?;
+    let mc = monte_carlo_stage(
+        &j.problem,
+        &j.sol,
+        &j.prior,
+        &j.stats,
+        &setup,
+        opts,
+        &mut warnings,
+    )?;
     Ok(report(
         &setup,
         Reported {
-            problem: &problem,
-            sol,
+            problem: &j.problem,
+            sol: j.sol,
             selection,
-            prior: &prior,
-            state,
-            stats,
-            noise,
+            prior: &j.prior,
+            state: j.state,
+            stats: j.stats,
+            noise: j.noise,
             mc,
-            blocks_groups: groups,
-            residual_rms_mm,
-            point_std_mm,
-            length_500_std_mm,
+            blocks_groups: j.groups,
+            residual_rms_mm: j.residual_rms_mm,
+            point_std_mm: j.point_std_mm,
+            length_500_std_mm: j.length_500_std_mm,
             words,
             warnings,
-            down_weighted: flagged,
+            down_weighted: j.flagged,
         },
     ))
 }
@@ -936,8 +938,9 @@ fn group_fits(solved: &Solved<'_>) -> Result<GroupFits, IdentifyError> {
     let h = &ne.a;
     let n = h.nrows();
     let inverse = spd_inverse(h);
+    let pseudo;
     let h_inv = match &inverse {
-        Some(i) => i.clone(),
+        Some(i) => i,
         None => {
             let (sv, v) = svd_square(h);
             let smax = sv.first().copied().unwrap_or(0.0);
@@ -948,7 +951,8 @@ fn group_fits(solved: &Solved<'_>) -> Result<GroupFits, IdentifyError> {
                     out += c * c.transpose() / *s;
                 }
             }
-            out
+            pseudo = out;
+            &pseudo
         }
     };
     let group_of = |i: usize| {
